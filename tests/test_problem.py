@@ -67,3 +67,15 @@ def test_bad_problems_name_the_field(mutate, field):
         problem_from_dict(d)
     assert field in str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def test_problem_model_does_not_import_the_simulation():
+    # the problem model is the foundation: importing it must not pull in vicopt.sim (nor the
+    # designer, the filters or the CLI)
+    import subprocess
+    import sys
+    code = ("import sys, vicopt.problem; "
+            "bad = sorted(m for m in sys.modules if m.startswith(('vicopt.sim.', 'vicopt.designer', "
+            "'vicopt.filters', 'vicopt.cli')) or m == 'vicopt.sim'); print(bad); sys.exit(1 if bad else 0)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr

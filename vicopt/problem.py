@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from .errors import InputError
 from .profile import AXIS_ORDER, AxisProfile, Profile
-from .sim.config import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
+from .simspec import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
 
 Breakpoints = List[Tuple[float, float]]
 

@@ -27,8 +27,8 @@ __all__ = ["METHODS", "SimulationOutcome", "simulate_problem"]
 
 
 def __getattr__(name):
-    # lazy (PEP 562): vicopt.problem imports vicopt.sim.config, so this package must not import
-    # vicopt.problem back at import time
+    # lazy (PEP 562): importing the package stays cheap (session pulls in the problem model,
+    # the filters and the dynamics)
     if name in __all__:
         from . import session
 

@@ -44,7 +44,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
-from .config import MAX_LAYERS  # tissue layers the compiled step supports (unused ones are never reached)
+from ..simspec import MAX_LAYERS  # tissue layers the compiled step supports (unused ones are never reached)
 
 
 class Layout:

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..problem import Problem
-from .config import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
+from ..simspec import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
 from .robot import MAX_LAYERS, PARAM, STATE, RobotModel, load_robot, solve_ik
 from .tissue import LAST_BOTTOM, LayerParams, layer_bounds
 

@@ -22,7 +22,7 @@ from typing import Dict, List, Optional
 from ..errors import InputError, SolveError
 from ..problem import Problem
 from ..profile import Profile
-from .config import SimulationSpec, TankSpec
+from ..simspec import SimulationSpec, TankSpec
 
 #: Methods of ``--method`` (``all`` runs the others).
 METHODS = ("raw", "v2", "v4", "v4-smooth", "tank", "offline", "all")

@@ -1,5 +1,9 @@
 """Optional problem-file sections for the closed-loop simulation (``vicopt simulate``).
 
+This module is part of the problem model (``vicopt.problem`` validates these sections), so it
+holds validated data only and imports nothing from ``vicopt.sim``: the simulation depends on the
+problem model, never the reverse.
+
 Schema (all sections optional; SI units)::
 
     robot:
