@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vicopt import lti
+from vicopt.analysis import lti
 
 HAVE_CVXOPT = importlib.util.find_spec("cvxopt") is not None
 

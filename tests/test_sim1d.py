@@ -13,7 +13,7 @@ from vicopt.conditions import check
 from vicopt.errors import InputError
 from vicopt.filters import filter_problem, make_stepper
 from vicopt.profile import AxisProfile, Profile
-from vicopt.sim1d import SineReference, paper_reference, simulate_1d
+from vicopt.sim.loop1d import SineReference, paper_reference, simulate_1d
 
 
 def _constant(m=10.0, k=2.0, d=0.9, duration=20.0, rate=500):

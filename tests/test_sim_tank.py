@@ -1,4 +1,4 @@
-"""The energy-tank baseline (vicopt.tank) in the iiwa 14 loop: against the 1-D simulation, the
+"""The energy-tank baseline (vicopt.baselines.tank) in the iiwa 14 loop: against the 1-D simulation, the
 limits (never / always blocked), its own storage balance H + T, and the CLI."""
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ from vicopt.problem import load_problem, problem_from_dict  # noqa: E402
 from vicopt.sim.report import summarize, tank_storage_series  # noqa: E402
 from vicopt.sim.run import Simulator  # noqa: E402
 from vicopt.sim.scenario import build_scenario  # noqa: E402
-from vicopt.sim1d import simulate_1d  # noqa: E402
-from vicopt.tank import TankParams, make_tank  # noqa: E402
+from vicopt.sim.loop1d import simulate_1d  # noqa: E402
+from vicopt.baselines.tank import TankParams, make_tank  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 INJECTION = ROOT / "problems" / "energy_injection.yaml"

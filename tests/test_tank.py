@@ -7,8 +7,8 @@ import pytest
 from conftest import make_problem
 
 from vicopt.errors import InputError
-from vicopt.sim1d import paper_reference, simulate_1d
-from vicopt.tank import TankParams, TankVIC, make_tank
+from vicopt.sim.loop1d import paper_reference, simulate_1d
+from vicopt.baselines.tank import TankParams, TankVIC, make_tank
 
 
 def _problem(k_levels, d=0.05, m=1.0, duration=30.0):

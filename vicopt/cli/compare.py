@@ -3,14 +3,14 @@ side by side.
 
 Rows: the raw desired profile, filter (19) (V2), filter (36) (V4), the smooth V4 filter, the
 offline V4 design, (unless ``--no-v3``) the offline V3 design, and the energy-tank baseline
-(Ferraguti et al. 2013, :mod:`vicopt.tank`). Columns: ISE
+(Ferraguti et al. 2013, :mod:`vicopt.baselines.tank`). Columns: ISE
 (:func:`vicopt.metrics.ise`), time to 90 % of each desired step (:func:`vicopt.metrics.step_times`),
 the minimum relative margin under each storage V1..V4 (:func:`vicopt.conditions.check`, V2 with
 each profile's own alpha) and compute time. Written to OUTDIR as ``compare.md``,
 ``compare.csv``, ``stiffness.png`` (k(t), d(t)), ``margins.png`` (relative margins of (30) and
 (13) over time) and the offline profiles (``offline_v4.csv``, ``offline_v3.csv``).
 
-Closed loop (1-D, :func:`vicopt.sim1d.simulate_1d`, each axis on its own, no external force, the
+Closed loop (1-D, :func:`vicopt.sim.loop1d.simulate_1d`, each axis on its own, no external force, the
 paper's reference p_r = 10 sin(0.1 t) m of Section IV-A): every profile is replayed and the
 columns ``cl_v4_balance_min_J`` (min over t of -(V4(t) - V4(0)), paper (14) with f_ext = 0) and
 ``cl_v4_drawdown_J`` (largest rise of V4 between any two times) give what the certificate
@@ -103,8 +103,8 @@ def _closed_loop(problem, profile: Profile = None, tank_params=None):
 
     Returns the applied profile and the closed-loop figures (V4 balance, drawdown, tank blocking).
     """
-    from ..sim1d import paper_reference, simulate_1d
-    from ..tank import make_tank
+    from ..sim.loop1d import paper_reference, simulate_1d
+    from ..baselines.tank import make_tank
 
     axes, bal, draw, blocked, own = {}, [], [], [], []
     for name in problem.axes:
@@ -129,7 +129,7 @@ def _plot_margins(profiles: Dict[str, Profile], path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from ..plots import _save
+    from ..reports.plots import _save
 
     fig, axs = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for label, prof in profiles.items():
@@ -156,10 +156,10 @@ def run(args) -> int:
     from ..designer import design, resolve
     from ..errors import SolveError
     from ..filters import filter_problem
-    from ..plots import plot_stiffness
+    from ..reports.plots import plot_stiffness
     from ..problem import load_problem
     from ..profile_io import profile_to_csv_text
-    from ..tank import TankParams
+    from ..baselines.tank import TankParams
 
     tank_params = TankParams(initial_energy=args.tank_energy, threshold=args.tank_threshold)
     problem = load_problem(args.problem)

@@ -17,9 +17,9 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from ..conditions import check
     from ..filters import METHODS, filter_problem
-    from ..lti import levels_report
+    from ..analysis.lti import levels_report
     from ..metrics import ise, step_times
-    from ..plots import plot_gamma, plot_stiffness
+    from ..reports.plots import plot_gamma, plot_stiffness
     from ..problem import load_problem
     from ..profile_io import write_profile_csv, write_text_atomic
 

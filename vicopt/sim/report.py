@@ -61,7 +61,7 @@ def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.n
 def tank_storage_series(res: SimResult) -> Dict[str, np.ndarray]:
     """The tank's own storage W = sum over x, y, z of H + T and its balance (energy-tank runs).
 
-    H = m edot^2 / 2 + k_min e^2 / 2 per axis, T the tank energy at t_n (:mod:`vicopt.tank`);
+    H = m edot^2 / 2 + k_min e^2 / 2 per axis, T the tank energy at t_n (:mod:`vicopt.baselines.tank`);
     robot plus tank is passive from f to edot with storage H + T, so the balance is
     B_T(t) = int_0^t edot f dtau - (W(t) - W(0)) [J] (trapezoidal rule).
     """
@@ -188,7 +188,7 @@ def table(rows: List[Mapping[str, object]]) -> str:
 # ---------------------------------------------------------------------- plots
 def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir: Path) -> List[str]:
     """depth.png, force.png, stiffness.png, storage_balance.png in ``outdir``; returns the names."""
-    from ..plots import _save, plt
+    from ..reports.plots import _save, plt
 
     alpha = sc.problem.alpha()
     u = np.asarray(sc.env.direction, float)

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..profile import AxisProfile, Profile
-from ..tank import TankParams
+from ..baselines.tank import TankParams
 from .compiled import CompiledStep
 from .robot import INPUT, OUTPUT, STATE, build_step
 from .scenario import TRANSLATION, Scenario, depth_level
@@ -263,7 +263,7 @@ class Simulator:
 
     # ------------------------------------------------------------------ energy tank in the loop
     def run_tank(self, params: TankParams, trigger: str = "depth", substeps: Optional[int] = None) -> SimResult:
-        """Run the energy-tank baseline (:class:`vicopt.tank.TankVIC`, one tank per x, y, z) in the loop.
+        """Run the energy-tank baseline (:class:`vicopt.baselines.tank.TankVIC`, one tank per x, y, z) in the loop.
 
         The desired level is the raw one: from the needle's layer (``trigger="depth"``, as
         :meth:`run_depth_triggered`) or from the problem's axes (``"time"``). At every t_n each
@@ -275,7 +275,7 @@ class Simulator:
         the booking of the period that ended at t_n), the counters of each tank
         (``tank_counters``), k_min per axis and the desired levels ``k_des`` (N + 1, 3).
         """
-        from ..tank import TankVIC
+        from ..baselines.tank import TankVIC
 
         sc = self.scenario
         pb = sc.problem

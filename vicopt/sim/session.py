@@ -8,7 +8,7 @@ runner (:mod:`vicopt.sweep.tasks`) keeps the scalar figures of ``outcome.report`
 
 Methods: ``raw`` (desired profile), ``v2``, ``v4``, ``v4-smooth`` (the filters; in the loop when
 depth-triggered, over the scheduled profile when time-triggered), ``tank`` (the energy-tank
-baseline of :mod:`vicopt.tank`, always in the loop because it is state-dependent; tank settings
+baseline of :mod:`vicopt.baselines.tank`, always in the loop because it is state-dependent; tank settings
 from ``simulation.tank``), ``offline`` (the designer, imported lazily and only for this method;
 always time-scheduled) and ``all`` (each of them; ``offline`` is listed under ``skipped`` when
 the designer is not available).
@@ -63,8 +63,8 @@ class SimulationOutcome:
 
 
 def tank_params(spec: Optional[TankSpec]):
-    """:class:`vicopt.tank.TankParams` of a ``simulation.tank`` section (defaults when absent)."""
-    from ..tank import TankParams
+    """:class:`vicopt.baselines.tank.TankParams` of a ``simulation.tank`` section (defaults when absent)."""
+    from ..baselines.tank import TankParams
 
     t = spec or TankSpec()
     return TankParams(initial_energy=t.initial_energy_j, threshold=t.threshold_j, max_energy=t.max_energy_j)

@@ -56,8 +56,8 @@ import math
 from dataclasses import dataclass
 from typing import Dict, Optional, Tuple
 
-from .errors import InputError
-from .problem import Problem
+from ..errors import InputError
+from ..problem import Problem
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ class TankVIC:
     Attributes
     ----------
     state_dependent : bool
-        True: :func:`vicopt.sim1d.simulate_1d` calls ``step(k_des, d_des, e, edot)``.
+        True: :func:`vicopt.sim.loop1d.simulate_1d` calls ``step(k_des, d_des, e, edot)``.
     energy : float
         Tank energy T(t_n) [J] after the last ``step``.
     min_energy : float

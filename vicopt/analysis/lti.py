@@ -32,7 +32,7 @@ from typing import Dict, List, Optional, Tuple
 import control
 import numpy as np
 
-from .problem import Problem
+from ..problem import Problem
 
 PORTS = ("v1", "v2", "v4")
 

@@ -25,7 +25,7 @@ Steppers
 --------
 A stepper has ``step(k_des, d_des) -> (k_n, d_n)`` (the filters of :mod:`vicopt.filters`: the
 output applied at t_n, then the state advances to t_{n+1}). A state-dependent stepper (the energy
-tank of :mod:`vicopt.tank`) sets the attribute ``state_dependent = True`` and is called as
+tank of :mod:`vicopt.baselines.tank`) sets the attribute ``state_dependent = True`` and is called as
 ``step(k_des, d_des, e_n, edot_n)`` with the measured error at t_n. A stepper that has a
 ``storage(e, edot)`` method (its own storage function, e.g. the tank's H + T) gets it recorded
 along the trajectory under the name ``stepper.storage_name``.
@@ -51,11 +51,11 @@ from typing import Callable, Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
-from .conditions import held_rate
-from .errors import InputError
-from .problem import Problem
-from .profile import AxisProfile, Profile
-from .storage import port_variable, storage_balance, v1, v2, v4
+from ..conditions import held_rate
+from ..errors import InputError
+from ..problem import Problem
+from ..profile import AxisProfile, Profile
+from ..storage import port_variable, storage_balance, v1, v2, v4
 
 #: External force model: f_ext [N] as a function of (t [s], p [m], p' [m/s]).
 ExternalForce = Callable[[float, float, float], float]

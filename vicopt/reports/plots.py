@@ -10,8 +10,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .profile import Profile  # noqa: E402
-from .profile_io import atomic_path  # noqa: E402
+from ..profile import Profile  # noqa: E402
+from ..profile_io import atomic_path  # noqa: E402
 
 
 def _save(fig, path: str | Path) -> None:
