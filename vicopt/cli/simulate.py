@@ -41,7 +41,8 @@ def run(args) -> int:
     from ..errors import InputError
     from ..problem import load_problem
     from ..profile_io import read_profile_csv
-    from ..sim.report import plot_runs, table, to_json
+    from ..reports.simulation import plot_runs, to_json
+    from ..sim.report import table
     from ..sim.session import simulate_problem
 
     problem = load_problem(args.problem)

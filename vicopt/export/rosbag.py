@@ -149,9 +149,10 @@ def reference_motion(problem: Problem, t: np.ndarray, pose: Optional[Tuple[float
         Linear [m/s, m/s^2] then angular [rad/s, rad/s^2] parts.
 
     With a ``trajectory`` section: the reference of ``vicopt simulate``
-    (:func:`vicopt.sim.scenario.build_scenario`: ``p_ref``, ``v_ref``, ``a_ref`` along the
-    environment direction and the constant tool orientation ``R_ref``, in the robot model's base
-    frame; angular rates zero). Without one: the constant ``pose`` (identity by default), zero
+    (:func:`vicopt.sim.reference.reference_path`: ``p_ref``, ``v_ref``, ``a_ref`` along the
+    environment direction, and the constant tool orientation of
+    :func:`vicopt.sim.scenario.reference_rotation`, in the robot model's base frame; angular
+    rates zero). Only that orientation loads the robot model (one forward-kinematics call). Without one: the constant ``pose`` (identity by default), zero
     twist and acceleration.
     """
     n = len(t)
@@ -159,13 +160,14 @@ def reference_motion(problem: Problem, t: np.ndarray, pose: Optional[Tuple[float
     if traj is not None:
         if pose is not None:
             raise InputError("--pose", pose, "the problem has a trajectory section; a constant pose would override it")
-        from ..sim.scenario import build_scenario
+        from ..sim.reference import reference_path
+        from ..sim.scenario import reference_rotation
 
-        sc = build_scenario(problem)
-        p_ref, v_ref, a_ref = (np.asarray(x, dtype=float) for x in (sc.p_ref, sc.v_ref, sc.a_ref))
+        _, p_ref, v_ref, a_ref = reference_path(problem)
+        R_ref = reference_rotation(problem)
         if p_ref.shape != (n, 3) or v_ref.shape != (n, 3) or a_ref.shape != (n, 3):
             raise InputError("trajectory", p_ref.shape, f"reference must have {n} samples")
-        poses = np.column_stack([p_ref, np.tile(quaternion_xyzw(sc.R_ref), (n, 1))])
+        poses = np.column_stack([p_ref, np.tile(quaternion_xyzw(R_ref), (n, 1))])
         zeros = np.zeros((n, 3))
         motion = (poses, np.column_stack([v_ref, zeros]), np.column_stack([a_ref, zeros]))
         if not all(np.all(np.isfinite(x)) for x in motion):

@@ -14,7 +14,16 @@ from ..profile import Profile  # noqa: E402
 from ..profile_io import atomic_path  # noqa: E402
 
 
-def _save(fig, path: str | Path) -> None:
+def save_figure(fig, path: str | Path) -> None:
+    """Write ``fig`` as a PNG (120 dpi) through a temporary name and close it.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure; closed afterwards.
+    path : str or Path
+        Destination; it appears complete or not at all.
+    """
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
     plt.close(fig)
@@ -35,7 +44,7 @@ def plot_gamma(profiles: Mapping[str, Profile], desired: Profile, axis: str, pat
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def plot_stiffness(profiles: Mapping[str, Profile], desired: Profile, path: str | Path) -> None:
@@ -56,4 +65,4 @@ def plot_stiffness(profiles: Mapping[str, Profile], desired: Profile, path: str 
     axs[-1, 1].set_xlabel("t [s]")
     axs[0, 0].legend(loc="best", fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

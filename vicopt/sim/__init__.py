@@ -15,7 +15,8 @@ Modules, one idea each:
 - :mod:`.scenario`: a problem turned into arrays (reference, schedule, parameters, initial state);
 - :mod:`.run`: the 500 Hz loops (time-scheduled profile in compiled chunks, or an online filter in
   the loop, depth-triggered);
-- :mod:`.report`: storage balance, metrics, ``report.json`` and plots;
+- :mod:`.report`: storage balance and the figures of a run (plots and ``report.json`` are
+  drawn by :mod:`vicopt.reports.simulation`);
 - :mod:`.session`: :func:`simulate_problem`, the library form of ``vicopt simulate`` (methods,
   trigger, runs, summaries; no files).
 

@@ -28,49 +28,11 @@ import numpy as np
 from ..errors import InputError
 from ..problem import Problem
 from ..simspec import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
+from .reference import extraction_start, min_jerk, reference_orientation, reference_path
 from .robot import MAX_LAYERS, PARAM, STATE, RobotModel, load_robot, solve_ik
 from .tissue import LAST_BOTTOM, LayerParams, layer_bounds
 
 TRANSLATION = ("x", "y", "z")
-
-
-def min_jerk(waypoints, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Position [m], velocity [m/s], acceleration [m/s^2] of a rest-to-rest quintic through
-    ``waypoints`` (t [s], s [m]) at times ``t``; constant before the first and after the last."""
-    t = np.asarray(t, float)
-    s = np.full_like(t, waypoints[-1][1])
-    sd = np.zeros_like(t)
-    sdd = np.zeros_like(t)
-    s[t < waypoints[0][0]] = waypoints[0][1]
-    for (t0, s0), (t1, s1) in zip(waypoints[:-1], waypoints[1:]):
-        m = (t >= t0) & (t < t1)
-        T = t1 - t0
-        tau = (t[m] - t0) / T
-        ds = s1 - s0
-        s[m] = s0 + ds * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
-        sd[m] = ds / T * (30 * tau**2 - 60 * tau**3 + 30 * tau**4)
-        sdd[m] = ds / T**2 * (60 * tau - 180 * tau**2 + 120 * tau**3)
-    return s, sd, sdd
-
-
-def extraction_start(waypoints) -> Optional[float]:
-    """Start time [s] of the first segment along which the depth decreases (None if none)."""
-    for (t0, s0), (_, s1) in zip(waypoints[:-1], waypoints[1:]):
-        if s1 < s0:
-            return float(t0)
-    return None
-
-
-def reference_orientation(u: np.ndarray, x_hint: np.ndarray) -> np.ndarray:
-    """Rotation whose z column is u and whose x column is ``x_hint`` (e.g. the seed pose's tool
-    x axis) made orthogonal to u (world x or y if x_hint is parallel to u)."""
-    z = np.asarray(u, float) / np.linalg.norm(u)
-    a = np.asarray(x_hint, float)
-    if np.linalg.norm(a - z * (a @ z)) < 1e-6:
-        a = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = a - z * (a @ z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 def resolve_urdf(path: str) -> Path:
@@ -135,6 +97,29 @@ class Scenario:
         return out, per, ext
 
 
+def _load_robot(rob: RobotSpec) -> RobotModel:
+    urdf = resolve_urdf(rob.urdf)
+    try:
+        return load_robot(urdf, rob.tool_frame, rob.tool_offset_m)
+    except ValueError as exc:
+        raise InputError("robot", str(urdf), str(exc)) from None
+
+
+def reference_rotation(problem: Problem, robot: Optional[RobotModel] = None) -> np.ndarray:
+    """The constant reference orientation R_ref, shape (3, 3), of a problem.
+
+    Tool z axis along ``environment.direction``; x axis the tool x axis of the robot's seed
+    pose ``robot.q_seed_rad`` made orthogonal to it (:func:`~vicopt.sim.reference.reference_orientation`).
+    Needs one forward-kinematics call: ``robot`` (a loaded model) or the problem's robot section
+    loaded here (Pinocchio). No inverse kinematics, so the start need not be reachable.
+    """
+    rob = problem.robot or RobotSpec()
+    env = problem.environment or EnvironmentSpec()
+    robot = robot if robot is not None else _load_robot(rob)
+    q_seed = np.asarray(rob.q_seed_rad, float)
+    return reference_orientation(np.asarray(env.direction, float), robot.tool_pose(q_seed).rotation[:, 0])
+
+
 def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario:
     """Validate the problem for simulation and build its :class:`Scenario`.
 
@@ -153,11 +138,7 @@ def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario
     sim = problem.simulation or SimulationSpec()
     if len(env.layers) > MAX_LAYERS:
         raise InputError("environment.layers", len(env.layers), f"at most {MAX_LAYERS} layers")
-    urdf = resolve_urdf(rob.urdf)
-    try:
-        robot = load_robot(urdf, rob.tool_frame, rob.tool_offset_m)
-    except ValueError as exc:
-        raise InputError("robot", str(urdf), str(exc)) from None
+    robot = _load_robot(rob)
     if not sim.gravity:
         robot.model.gravity.linear = np.zeros(3)
     if rob.armature_kg_m2 is not None:
@@ -166,12 +147,9 @@ def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario
     t = problem.times()
     u = np.asarray(env.direction, float)
     surface = np.asarray(env.surface_point_m, float)
-    s, sd, sdd = min_jerk(traj.waypoints, t)
-    p_ref = surface + np.outer(s, u)
-    v_ref = np.outer(sd, u)
-    a_ref = np.outer(sdd, u)
+    s, p_ref, v_ref, a_ref = reference_path(problem)
     q_seed = np.asarray(rob.q_seed_rad, float)
-    R_ref = reference_orientation(u, robot.tool_pose(q_seed).rotation[:, 0])
+    R_ref = reference_rotation(problem, robot)
     start = p_ref[0] + np.asarray(traj.initial_error_m, float)
     try:
         q0 = solve_ik(robot, start, R_ref, q_seed)

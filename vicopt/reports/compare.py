@@ -1,0 +1,219 @@
+"""Every method on one problem in one table: the library behind ``vicopt compare``.
+
+Rows: the raw desired profile, filter (19) (V2), filter (36) (V4), the smooth V4 filter, the
+offline V4 design, (unless ``include_v3=False``) the offline V3 design, and the energy-tank
+baseline (Ferraguti et al. 2013, :mod:`vicopt.baselines.tank`). Columns: ISE
+(:func:`vicopt.metrics.ise`), time to 90 % of each desired step (:func:`vicopt.metrics.step_times`),
+the minimum relative margin under each storage V1..V4 (:func:`vicopt.conditions.check`, V2 with
+each profile's own alpha) and compute time.
+
+Closed loop (1-D, :func:`vicopt.sim.loop1d.simulate_1d`, each axis on its own, no external force, the
+paper's reference p_r = 10 sin(0.1 t) m of Section IV-A): every profile is replayed and the
+columns ``cl_v4_balance_min_J`` (min over t of -(V4(t) - V4(0)), paper (14) with f_ext = 0) and
+``cl_v4_drawdown_J`` (largest rise of V4 between any two times) give what the certificate
+means in closed loop. The tank is state-dependent, so it exists only in closed loop: its row's
+profile is the stiffness it applied in that run, and ``tank_blocked_fraction`` says how often
+it blocked the variation.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List
+
+from ..baselines.tank import TankParams, make_tank
+from ..conditions import STORAGES, check
+from ..errors import SolveError
+from ..metrics import ise, step_times
+from ..problem import Problem
+from ..profile import AxisProfile, Profile
+from ..sim.loop1d import paper_reference, simulate_1d
+
+
+def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Dict[str, object]:
+    row: Dict[str, object] = {"method": label, "ise_s": ise(prof, desired)}
+    steps = step_times(prof, desired)
+    row["t90_s"] = "; ".join(f"{s.axis}@{s.t_switch:g}s: " + ("n/a" if math.isnan(s.time) else f"{s.time:.3f}")
+                             for s in steps)
+    for st in STORAGES:
+        cert = check(prof, st)
+        mins = cert.min_relative()
+        row[f"min_rel_{st}"] = min(mins.values()) if mins else float("nan")
+        row[f"holds_{st}"] = cert.holds
+    row["compute_s"] = seconds
+    return row
+
+
+def markdown(rows: List[Dict[str, object]], title: str) -> str:
+    head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
+            + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "tank blocked",
+               "1-D tank H+T drawdown [J]"])
+    lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [str(r["method"]), f"{r['ise_s']:.4g}", str(r["t90_s"])]
+        for s in STORAGES:
+            cells.append(f"{r[f'min_rel_{s}']:.3g} {'ok' if r[f'holds_{s}'] else 'FAIL'}")
+        cells.append(f"{r['compute_s']:.3f}")
+        cells.append(f"{r['cl_v4_balance_min_J']:.3g}")
+        cells.append(f"{r['cl_v4_drawdown_J']:.3g}")
+        tb = r["tank_blocked_fraction"]
+        cells.append(f"{tb:.1%}" if tb != "" else "")
+        own = r["cl_tank_storage_drawdown_J"]
+        cells.append(f"{own:.3g}" if own != "" else "")
+        lines.append("| " + " | ".join(cells) + " |")
+    lines += ["", "min rel.: smallest margin / scale of the storage's conditions over all samples and axes "
+              "(>= -1e-6 holds; V2 with each profile's own alpha). ISE: int ((kbar - k)/span)^2 dt.",
+              "1-D columns: each axis replayed in the 1-D impedance simulation (no external force, "
+              "p_r = 10 sin(0.1 t) m); balance min = min over t of -(V4(t) - V4(0)) >= 0 when passive, "
+              "drawdown = largest rise of V4. The tank row is the stiffness the tank applied in that run "
+              "(it certifies robot + tank, H + T with H = m edot^2/2 + k_min e^2/2, not V4: see its last column)."]
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(rows: List[Dict[str, object]]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    for r in rows:
+        w.writerow(r)
+    return buf.getvalue()
+
+
+def closed_loop(problem, profile: Profile = None, tank_params=None):
+    """Replay a profile (or run the tank) per axis in the 1-D simulation.
+
+    Returns the applied profile and the closed-loop figures (V4 balance, drawdown, tank blocking).
+    """
+    axes, bal, draw, blocked, own = {}, [], [], [], []
+    for name in problem.axes:
+        if tank_params is None:
+            run = simulate_1d(problem, name, profile=profile, reference=paper_reference())
+        else:
+            tank = make_tank(problem, name, tank_params)
+            run = simulate_1d(problem, name, stepper=tank, reference=paper_reference())
+            blocked.append(tank.counters()["tank_blocked_fraction"])
+            own.append(run.storages["tank"].max_drawdown)  # robot + tank, H + T: what the tank certifies
+        axes[name] = AxisProfile(k=run.k, d=run.d, mass=run.mass)
+        bal.append(run.storages["v4"].min_balance)
+        draw.append(run.storages["v4"].max_drawdown)
+    applied = Profile(t=problem.times(), axes=axes, meta={"method": "tank" if tank_params else "replay"})
+    figures = {"cl_v4_balance_min_J": min(bal), "cl_v4_drawdown_J": max(draw),
+               "tank_blocked_fraction": max(blocked) if blocked else "",
+               "cl_tank_storage_drawdown_J": max(own) if own else ""}
+    return applied, figures
+
+
+def plot_margins(profiles: Dict[str, Profile], path: Path) -> None:
+    """Relative margins of (30) (V4) and (13) (V2) over time, one curve per profile, to ``path``."""
+    import numpy as np
+
+    from .plots import plt, save_figure
+
+    fig, axs = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for label, prof in profiles.items():
+        for ax, st, cond in ((axs[0], "v4", "(30)"), (axs[1], "v2", "(13)")):
+            rel = None
+            for m in check(prof, st).margins:
+                if m.condition == cond:
+                    rel = m.relative if rel is None else np.minimum(rel, m.relative)
+                    t = m.t
+            if rel is not None:
+                ax.plot(t, rel, label=label, lw=1)
+    for ax, title in ((axs[0], "V4 condition (30), relative margin"), (axs[1], "V2 condition (13), relative margin")):
+        ax.set_yscale("symlog", linthresh=1e-3)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_title(title)
+        ax.grid(True, alpha=0.3)
+    axs[1].set_xlabel("t [s]")
+    axs[0].legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, path)
+
+
+@dataclass
+class Comparison:
+    """What :func:`compare_problem` computed.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One row per method (:func:`table_row` plus the closed-loop figures), table order.
+    profiles : dict of str to Profile
+        The profile of each row, by its label (the tank's: the stiffness it applied).
+    offline : dict of str to Profile
+        The offline designs by storage (``v4``, ``v3``).
+    markdown : str
+        The table as Markdown (:func:`markdown`).
+    """
+
+    rows: List[Dict[str, object]]
+    profiles: Dict[str, Profile]
+    offline: Dict[str, Profile]
+    markdown: str
+
+
+def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None) -> Comparison:
+    """Run every method on ``problem`` and tabulate them.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (any axes).
+    include_v3 : bool
+        Also design under V3 (the slowest row).
+    tank_params : TankParams, optional
+        Energy-tank settings; default :class:`~vicopt.baselines.tank.TankParams` (T(0) = 1 J,
+        threshold 0.01 J).
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    SolveError
+        An offline design that failed without a certified iterate.
+    """
+    from ..designer import design, resolve
+    from ..filters import filter_problem
+
+    if tank_params is None:
+        tank_params = TankParams(initial_energy=1.0, threshold=0.01)
+    desired = problem.desired_profile()
+    profiles: Dict[str, Profile] = {}
+    times: Dict[str, float] = {"desired (raw)": 0.0}
+    profiles["desired (raw)"] = desired
+    for method, label in (("v2", "filter (19) V2"), ("v4", "filter (36) V4"), ("v4-smooth", "smooth V4 filter")):
+        t0 = time.perf_counter()
+        profiles[label] = filter_problem(problem, method)
+        times[label] = time.perf_counter() - t0
+    offline: Dict[str, Profile] = {}
+    for storage in ("v4", "v3") if include_v3 else ("v4",):
+        t0 = time.perf_counter()
+        res = design(problem, resolve(problem, {"storage": storage, "objective": "track"}))
+        label = f"offline {storage.upper()}"
+        if not res.success:
+            if not (res.certificate.holds and res.status.startswith("not converged")):
+                raise SolveError(f"offline {storage} design: {res.status}; nothing written")
+            label += " (not converged)"  # certified iterate, not proven optimal
+        profiles[label] = res.profile
+        times[label] = time.perf_counter() - t0
+        offline[storage] = res.profile
+    rows = []
+    for label, prof in profiles.items():
+        row = table_row(label, prof, desired, times[label])
+        row.update(closed_loop(problem, profile=prof)[1])
+        rows.append(row)
+    t0 = time.perf_counter()
+    tank_profile, tank_figures = closed_loop(problem, tank_params=tank_params)
+    row = table_row("energy tank", tank_profile, desired, time.perf_counter() - t0)
+    row.update(tank_figures)
+    rows.append(row)
+    profiles["energy tank"] = tank_profile
+    return Comparison(rows=rows, profiles=profiles, offline=offline,
+                      markdown=markdown(rows, f"vicopt compare: {problem.name}"))
