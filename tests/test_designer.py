@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from vicopt.conditions import check
-from vicopt.designer import design, objective_value, resolve
+from vicopt.designer import SolveStatus, design, objective_value, resolve
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
@@ -89,7 +89,7 @@ def test_paper_case_v3_converges_on_its_long_window():
 
     problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "paper_1d.yaml")
     v3 = _solve(problem, storage="v3")  # asserts success: every window converged
-    assert all(w.status.startswith("converged") for w in v3.axes["x"].windows)
+    assert all(w.status in (SolveStatus.CONVERGED, SolveStatus.ACCEPTABLE) for w in v3.axes["x"].windows)
     assert v3.axes["x"].note == "V3 result: V3 optimum (b free)"
     assert check(v3.profile, "v3").holds
     v4 = _solve(problem)
@@ -197,3 +197,45 @@ def test_min_time_arrives_no_later_than_track_and_holds():
     assert mt.objective_value <= tr.axes["x"].arrival_s[0] + 0.5  # arrival [s] within the band
     after = np.flatnonzero(np.abs(k - 22.0) > 1e-3 * 20.0 * (1 + 1e-6))
     assert problem.times()[after[-1] + 1] - 1.0 == pytest.approx(mt.objective_value, abs=1e-9)
+
+
+# ------------------------------------------------------------------ issue 9 edge cases
+EDGE_CASES = {
+    # a 1-ulp damping difference at a recurring level (coupled damping stays affine)
+    "ulp": ([10.0, 20.0, 10.0], [0.0, 0.05, 0.1], dict(rate=100.0, duration=3.0, mass=1.0,
+                                                        damping=[1.0, 2.0, 1.0000000000000002])),
+    # damping changes where the stiffness does not: that window's damping is free
+    "damping-only": ([40.0, 40.0, 120.0], [0.0, 1.0, 2.0], dict(rate=200.0, duration=4.0, mass=2.0,
+                                                                 damping=[5.0, 12.0, 12.0])),
+    # a transition at the first sample and one at the last sample (free end)
+    "first-last": ([20.0, 80.0, 30.0, 90.0], [0.0, 0.005, 1.5, 3.0], dict(rate=200.0, duration=3.0, mass=3.0,
+                                                                         zeta=0.4)),
+    # damping ratio 0: d = 0, (30) allows no rise of k; falls only
+    "zeta0": ([10.0, 50.0, 5.0], [0.0, 1.0, 2.5], dict(rate=200.0, duration=4.0, mass=2.0, zeta=0.0)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(EDGE_CASES))
+@pytest.mark.parametrize("storage", ["v4", "v2"])
+def test_edge_cases_are_certified_and_never_worse_than_the_filter(case, storage):
+    levels, times, kw = EDGE_CASES[case]
+    problem = _problem(levels, times, **kw)
+    res = design(problem, resolve(problem, {"storage": storage}))
+    assert res.success, res.summary
+    assert check(res.profile, storage).holds
+    filt = filter_problem(problem, "v4-smooth" if storage == "v4" else "v2")
+    assert res.ise <= ise(filt, problem.desired_profile())
+    if res.status is not SolveStatus.CONVERGED:
+        assert res.detail  # says why
+    if case == "damping-only" and res.status is not SolveStatus.FILTER:
+        assert "free on this window" in res.axes["x"].damping
+
+
+def test_end_of_horizon_is_free():
+    # a causal rise 0.1 s before the end cannot reach the level: nothing pins the last samples
+    problem = _problem([2.0, 22.0], [0.0, 5.9], duration=6.0, rate=200.0)
+    res = _solve(problem, causal=True)
+    k = res.profile.axes["x"].k
+    assert res.status in (SolveStatus.CONVERGED, SolveStatus.ACCEPTABLE)
+    assert k[-1] < 21.0 and check(res.profile, "v4").holds
+    assert res.axes["x"].windows[-1].hi == len(k) - 1

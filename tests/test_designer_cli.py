@@ -70,16 +70,31 @@ def test_bad_input_exit_2_no_output(tmp_path, capsys):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
-def test_infeasible_exit_1_no_output(tmp_path, capsys):
-    # causal rise two samples before the end: the level must be reached at once -> (30) fails
+def test_rise_just_before_the_end_is_solved_with_a_free_end(tmp_path, capsys):
+    # causal rise two samples before the end: the level cannot be reached; the end is free
     data = {"name": "late", "rate_hz": 100, "duration_s": 2, "beta": 10,
             "axes": {"x": {"mass": 10, "stiffness": [[0, 2], [1.97, 22]], "damping_ratio": 0.1}}}
     prob = _write(tmp_path, data)
     out = tmp_path / "late.csv"
-    assert main(["solve", str(prob), "--causal", "-o", str(out), "--quiet"]) == 1
+    assert main(["solve", str(prob), "--causal", "-o", str(out), "--quiet"]) == 0
+    rep = json.loads(out.with_suffix(".json").read_text())
+    assert rep["success"] and rep["certificate"]["holds"]
+    assert rep["status"] in ("converged", "acceptable", "fallback", "filter")
+    assert "status " + rep["status"] in capsys.readouterr().out
+    assert main(["check", str(out), "--problem", str(prob), "--storage", "v4"]) == 0
+
+
+def test_infeasible_exit_1_no_output(tmp_path, capsys):
+    # causal and never above the desired stiffness: the fall must be a jump, which (30) forbids
+    # (its d-double-dot impulse); the filter's output is no fallback (it lags above the level)
+    data = {"name": "jump", "rate_hz": 100, "duration_s": 3, "beta": 10,
+            "axes": {"x": {"mass": 10, "stiffness": [[0, 22], [1.0, 2]], "damping_ratio": 0.5}}}
+    prob = _write(tmp_path, data)
+    out = tmp_path / "jump.csv"
+    assert main(["solve", str(prob), "--causal", "--never-above-desired", "-o", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
-    assert "failed" in err and len(err.strip().splitlines()) == 1
-    assert not out.exists() and not (tmp_path / "late.json").exists()
+    assert "status failed" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists() and not (tmp_path / "jump.json").exists()
 
 
 def test_compare_table_and_plots(tmp_path, capsys):
@@ -103,33 +118,39 @@ def test_compare_table_and_plots(tmp_path, capsys):
     assert "offline V4" in capsys.readouterr().out
 
 
-def test_unconverged_certified_result_is_refused_unless_asked(tmp_path, monkeypatch, capsys):
-    """A solve that stops before converging but whose iterate holds its certificate (the V3
-    stall case, reported by the designer as 'not converged: ...') exits 1 and writes nothing,
-    unless --accept-feasible; compare shows it labelled."""
+def test_status_is_reported_and_failed_design_is_refused(tmp_path, monkeypatch, capsys):
+    """The JSON and the summary line carry the status and KKT error; a design whose status is
+    'failed' exits 1 and writes nothing; a 'filter' result is written and labelled by compare."""
     import dataclasses
 
     import vicopt.designer as designer
+    from vicopt.designer import SolveStatus
 
     real = designer.design
+    forced = {}
 
-    def stalled(problem, opts, **kw):
+    def patched(problem, opts, **kw):
         res = real(problem, opts, **kw)
         assert res.success and res.certificate.holds
-        return dataclasses.replace(res, success=False, status="not converged: the V3 iterate holds its "
-                                   "certificate but axis x, window 0-1 s: stalled")
+        st = forced["status"]
+        return dataclasses.replace(res, success=st is not SolveStatus.FAILED, status=st, detail="forced")
 
-    monkeypatch.setattr(designer, "design", stalled)
+    monkeypatch.setattr(designer, "design", patched)
     prob = _write(tmp_path, STEP)
-    out = tmp_path / "o" / "v3.csv"
-    assert main(["solve", str(prob), "--storage", "v3", "--quiet", "-o", str(out)]) == 1
+    out = tmp_path / "o" / "v4.csv"
+    forced["status"] = SolveStatus.FAILED
+    assert main(["solve", str(prob), "--quiet", "-o", str(out)]) == 1
     err = capsys.readouterr().err
-    assert "not converged" in err and "--accept-feasible" in err and len(err.strip().splitlines()) == 1
+    assert "status failed" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and not out.with_suffix(".json").exists()
-    assert main(["solve", str(prob), "--storage", "v3", "--quiet", "-o", str(out), "--accept-feasible"]) == 0
-    assert "NOT CONVERGED" in capsys.readouterr().out
-    assert json.loads(out.with_suffix(".json").read_text())["success"] is False
-    assert main(["check", str(out), "--problem", str(prob), "--storage", "v3"]) == 0
-    assert main(["compare", str(prob), "-o", str(tmp_path / "cmp")]) == 0
+    for st in (SolveStatus.ACCEPTABLE, SolveStatus.FALLBACK, SolveStatus.FILTER):
+        forced["status"] = st
+        assert main(["solve", str(prob), "--quiet", "-o", str(out)]) == 0
+        line = capsys.readouterr().out.splitlines()[0]
+        assert f"status {st.value} ({st.describe})" in line and "KKT error" in line
+        assert "status converged" not in line
+        rep = json.loads(out.with_suffix(".json").read_text())
+        assert rep["status"] == st.value and "kkt_error" in rep and rep["status_detail"] == "forced"
+    assert main(["compare", str(prob), "-o", str(tmp_path / "cmp"), "--no-v3"]) == 0
     rows = {r["method"] for r in csv.DictReader((tmp_path / "cmp" / "compare.csv").open())}
-    assert "offline V3 (not converged)" in rows
+    assert "offline V4 (filter output)" in rows

@@ -1,6 +1,7 @@
 """The passivity checker: margins of the V1, V2, V3 and V4 conditions on a sampled profile.
 
-Conditions (scalar form per axis, paper numbering; a margin is the left-hand side, >= 0 holds):
+Conditions (scalar form per axis, paper numbering; a margin is the left-hand side, >= 0 holds;
+the formulas are those of :mod:`vicopt.formulas`, shared with the filters and the designer):
 
 ======== ===================================================== ===============================
 storage  condition                                             scale (tolerance reference)
@@ -43,6 +44,7 @@ from typing import Dict, List, Optional
 
 import numpy as np
 
+from . import formulas
 from .errors import InputError
 from .profile import AxisProfile, Profile
 
@@ -172,31 +174,23 @@ def _v1(k, d, m, dt):
     return [("(5)", "-kdot >= 0", -kd, sc), ("d>=0", "d >= 0", di, di)]
 
 
+def _rows(terms):
+    return [(name, formulas.FORMULAS[name], margin, scale) for name, (margin, scale) in terms.items()]
+
+
 def _v2(k, d, m, dt, alpha):
-    kd, dd = central_first(k, dt), central_first(d, dt)
-    ki, di = k[1:-1], d[1:-1]
-    return [("(12)", "d - alpha m >= 0", di - alpha * m, di),
-            ("(13)", "2 alpha k - kdot - alpha ddot >= 0", 2 * alpha * ki - kd - alpha * dd, 2 * alpha * ki)]
+    return _rows(formulas.v2(k[1:-1], d[1:-1], central_first(k, dt), central_first(d, dt), m, alpha))
 
 
 def _v4(k, d, m, dt):
-    kd, dd, ddd = central_first(k, dt), central_first(d, dt), central_second(d, dt)
-    ki, di = k[1:-1], d[1:-1]
-    return [("(29)", "k - ddot >= 0", ki - dd, ki),
-            ("(30)", "2 (d/m)(k - ddot) - kdot + dddot >= 0", 2 * di / m * (ki - dd) - kd + ddd,
-             2 * di * ki / m)]
+    return _rows(formulas.v4(k[1:-1], d[1:-1], central_first(k, dt), central_first(d, dt), central_second(d, dt), m))
 
 
 def _v3(k, d, b, m, dt):
-    kd, dd = central_first(k, dt), central_first(d, dt)
-    bd, bdd = central_first(b, dt), central_second(b, dt)
-    ki, di, bi = k[1:-1], d[1:-1], b[1:-1]
-    c = ki + bi * (di - bi) / m - bd
-    cdot = kd + (bd * (di - bi) + bi * (dd - bd)) / m - bdd
-    return [("(25)", "c = k + b (d - b)/m - bdot >= 0", c, ki),
-            ("(26)", "d - b >= 0", di - bi, di),
-            ("(27)", "(b/m)(k - bdot) - cdot/2 >= 0", bi / m * (ki - bd) - 0.5 * cdot, bi * ki / m),
-            ("b>0", "b > 0", bi, di)]
+    bi = b[1:-1]
+    rows = _rows(formulas.v3(k[1:-1], d[1:-1], bi, central_first(k, dt), central_first(d, dt),
+                             central_first(b, dt), central_second(b, dt), m))
+    return rows + [("b>0", "b > 0", bi, d[1:-1])]
 
 
 def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage: str,

@@ -2,8 +2,10 @@
 
 Writes the designed profile (CSV, core format; V3 adds the ``b_A`` columns) and ``OUT.json``
 beside it (storage, objective and its value, ISE, the checker's per-condition minimum margins,
-solver, iterations, status, build and solve times, per-axis windows and lead times). A solve
-that does not converge, or whose result fails the check, writes nothing and exits 1.
+solver, iterations, status and KKT error, build and solve times, per-axis windows and lead
+times). The status is one of converged / acceptable / fallback / filter (see
+:class:`vicopt.designer.SolveStatus`); a design whose result fails the check (status
+``failed``) writes nothing and exits 1.
 """
 
 from __future__ import annotations
@@ -49,8 +51,6 @@ def add_arguments(p) -> None:
     p.add_argument("--regularisation", type=float, default=None, help="rho [s^4] of the curvature term")
     p.add_argument("--solver", choices=list(SOLVER_NAMES), default=None, help="ipm (default, banded) or ipopt (reference)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
-    p.add_argument("--accept-feasible", action="store_true",
-                   help="write a solve that did not converge when its iterate holds the certificate (V3)")
 
 
 def _finite(x):
@@ -67,7 +67,10 @@ def report_dict(res: DesignResult, problem_name: str, wall_s: float) -> dict:
         "ise": res.ise,
         "alpha": res.alpha,
         "solver": res.solver,
-        "status": res.status,
+        "status": res.status.value,
+        "status_description": res.status.describe,
+        "kkt_error": _finite(res.kkt_error),
+        "status_detail": res.detail,
         "success": res.success,
         "iterations": res.iterations,
         "build_s": res.build_s,
@@ -77,11 +80,14 @@ def report_dict(res: DesignResult, problem_name: str, wall_s: float) -> dict:
         "certificate": {"storage": res.certificate.storage, "holds": res.certificate.holds,
                         "rtol": res.certificate.rtol, "alpha": res.certificate.alpha,
                         "min_relative": res.certificate.min_relative(), "margins": res.certificate.rows()},
-        "axes": {name: {"damping": a.damping, "switch_times_s": a.switch_times,
+        "axes": {name: {"status": a.status.value, "kkt_error": _finite(a.kkt_error), "status_detail": a.detail,
+                        "damping": a.damping, "switch_times_s": a.switch_times,
                         "lead_s": [_finite(v) for v in a.lead_s], "arrival_s": [_finite(v) for v in a.arrival_s],
                         "note": a.note,
                         "windows": [{"t_lo_s": w.t_lo, "t_hi_s": w.t_hi, "samples": w.hi - w.lo + 1,
-                                     "iterations": w.iterations, "status": w.status} for w in a.windows]}
+                                     "iterations": w.iterations, "status": w.status.value,
+                                     "solver": w.solver, "kkt_error": _finite(w.kkt_error),
+                                     "detail": w.detail} for w in a.windows]}
                  for name, a in res.axes.items()},
     }
 
@@ -124,10 +130,8 @@ def run(args) -> int:
     t0 = time.perf_counter()
     res = design(problem, opts, progress=_Progress(not args.quiet))
     wall = time.perf_counter() - t0
-    feasible = res.certificate.holds and res.status.startswith("not converged")
-    if not res.success and not (feasible and args.accept_feasible):
-        hint = " (--accept-feasible writes the certified iterate)" if feasible else ""
-        raise SolveError(f"{opts.storage} design of {problem.name}: {res.status}; nothing written{hint}")
+    if not res.success:
+        raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
     rep = json.dumps(report_dict(res, problem.name, wall), indent=2, default=float)
     with atomic_path(out) as tmp_csv, atomic_path(js) as tmp_js:
@@ -136,9 +140,7 @@ def run(args) -> int:
     cert = res.certificate.min_relative()
     leads = ", ".join(f"{n}: " + "/".join(f"{v:.3g}" for v in a.lead_s) for n, a in res.axes.items())
     print(f"wrote {out} and {js}: storage {res.storage}, objective {res.objective} = {res.objective_value:.6g}, "
-          f"ISE {res.ise:.6g} s, {res.iterations} iterations, {wall:.3f} s ({res.solver})")
-    if not res.success:
-        print(f"  NOT CONVERGED, written on request (--accept-feasible): {res.status}")
+          f"ISE {res.ise:.6g} s, {res.iterations} iterations, {wall:.3f} s ({res.solver}), {res.summary}")
     print(f"  certificate {res.storage}: HOLDS, min relative margins "
           + ", ".join(f"{c} {v:.3g}" for c, v in cert.items()))
     print(f"  starts before each switch by [s]: {leads}" + ("" if not opts.causal else " (causal)"))

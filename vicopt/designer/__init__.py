@@ -11,6 +11,7 @@ constraints of one window), :mod:`.vectorize` (numpy replay of CasADi stage func
 
 from .design import SOLVERS, design, objective_value
 from .options import resolve
-from .result import AxisReport, DesignResult, WindowReport
+from .result import AxisReport, DesignResult, SolveStatus, WindowReport
 
-__all__ = ["SOLVERS", "AxisReport", "DesignResult", "WindowReport", "design", "objective_value", "resolve"]
+__all__ = ["SOLVERS", "AxisReport", "DesignResult", "SolveStatus", "WindowReport", "design", "objective_value",
+           "resolve"]

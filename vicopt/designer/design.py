@@ -15,14 +15,15 @@ from typing import Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..conditions import check, central_second
-from ..errors import SolveError
+from ..errors import InputError, SolveError
 from ..filters import filter_problem
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from . import fatrop, ipm, ipopt
 from .options import MIN_TIME_TOL, MOVE_TOL
-from .result import AxisReport, DesignResult, WindowReport
+from .nlp import SolverResult
+from .result import AxisReport, DesignResult, SolveStatus, WindowReport, worst_kkt
 from .transcription import DampingRule, WindowModel, stage_nlp
 from .windows import Window, grow, initial_windows, merge, unsettled_edges
 
@@ -48,6 +49,10 @@ V3_B_OUTSIDE = 1.0 - 1e-7
 IPM_MU_MIN_COUPLED = 1e-9
 IPM_MU_MIN_V3_FREE = 1e-8
 
+#: Largest window (variables) handed to IPOPT when the banded interior point fails on it
+#: (IPOPT took 90-150 s on 48,000-sample windows; beyond this the axis falls back to the filter).
+IPOPT_FALLBACK_MAX_VARS = 12000
+
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
@@ -62,10 +67,12 @@ class _WindowSolution:
     gamma: np.ndarray  # normalised stiffness of the free samples
     gamma_left: float  # normalised stiffness of the fixed neighbours
     gamma_right: float
-    result: object  # ipm.IPMResult
+    result: SolverResult
     rule: DampingRule
     build_s: float
     solve_s: float
+    status: SolveStatus
+    detail: str
 
 
 @dataclass
@@ -85,27 +92,69 @@ def _span(x: np.ndarray) -> float:
     return s if s > 0 else max(float(np.max(np.abs(x))), 1.0)
 
 
-def _coupled_rule(problem: Problem, axis: str, kl: np.ndarray, dl: np.ndarray) -> DampingRule:
-    """d as a function of k on one window (see docs: damping-ratio rule, or affine)."""
-    spec = problem.axes[axis]
-    m = spec.mass
-    if spec.damping_ratio is not None:
-        return DampingRule(free=False, c=2.0 * spec.damping_ratio * np.sqrt(m),
-                           label="coupled: d = 2 zeta sqrt(m k) (damping-ratio rule)")
-    pairs = sorted(set(zip(kl.tolist(), dl.tolist(), strict=True)))
-    ks = [p[0] for p in pairs]
-    if len(set(ks)) < len(ks) or len(pairs) < 2:
-        raise SolveError(f"axis {axis}: coupled damping needs the stiffness to change whenever the "
-                         "damping does; use damping 'free'")
-    (k0, d0), (k1, d1) = pairs[0], pairs[-1]
+#: Relative tolerance of "the same level" and of collinearity in (k, d) (rounding, e.g. a
+#: damping written as 1.0000000000000002 at a recurring level).
+LEVEL_RTOL = 1e-12
+
+
+def coupled_rule(damping_ratio: Optional[float], mass: float, kl: np.ndarray, dl: np.ndarray
+                 ) -> Tuple[Optional[DampingRule], str]:
+    """d as a function of k on one window, or (None, reason) where no such function exists.
+
+    - damping given by ratio: d = 2 zeta sqrt(m k) (the desired damping's own rule);
+    - explicit damping: d affine in k through the window's lowest and highest level (the
+      paper's (15)-(16)), when every desired (k, d) pair of the window lies on that line to
+      LEVEL_RTOL. Otherwise (a damping change at constant stiffness, levels not collinear)
+      there is no coupling and the caller makes the window's damping free.
+    """
+    if damping_ratio is not None:
+        return DampingRule(free=False, c=2.0 * damping_ratio * np.sqrt(mass),
+                           label="coupled: d = 2 zeta sqrt(m k) (damping-ratio rule)"), ""
+    k0, k1 = float(np.min(kl)), float(np.max(kl))
+    dscale = max(float(np.max(np.abs(dl))), 1e-300)
+    if k1 - k0 <= LEVEL_RTOL * max(abs(k1), 1e-300):
+        if float(np.max(dl) - np.min(dl)) <= LEVEL_RTOL * dscale:
+            return DampingRule(free=False, a=float(np.mean(dl)), label="coupled: d constant"), ""
+        return None, "the damping changes where the stiffness does not"
+    near0 = kl <= k0 + LEVEL_RTOL * max(abs(k0), 1e-300)
+    near1 = kl >= k1 - LEVEL_RTOL * max(abs(k1), 1e-300)
+    d0, d1 = float(np.mean(dl[near0])), float(np.mean(dl[near1]))
     s = (d1 - d0) / (k1 - k0)
     a = d0 - s * k0
-    for kk, dd in pairs:
-        if abs(a + s * kk - dd) > 1e-9 * max(abs(dd), 1.0):
-            raise SolveError(f"axis {axis}: coupled damping is affine between two levels, but a window "
-                             "spans several transitions whose levels are not collinear in (k, d); "
-                             "use damping 'free'")
-    return DampingRule(free=False, a=a, s=s, label="coupled: d affine in k between levels (paper (15)-(16))")
+    if float(np.max(np.abs(a + s * kl - dl))) > LEVEL_RTOL * dscale:
+        return None, "the desired (k, d) pairs of the window are not collinear"
+    return DampingRule(free=False, a=a, s=s, label="coupled: d affine in k between levels (paper (15)-(16))"), ""
+
+
+def _at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """x[lo:hi] with indices clamped into the grid (placeholders beyond either end)."""
+    return x[np.clip(np.arange(lo, hi), 0, len(x) - 1)]
+
+
+def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
+               max_iter: int, progress: Optional[Callable]):
+    """Run the chosen solver; the banded interior point falls back to IPOPT on small windows.
+
+    Returns (result, status, detail)."""
+    if opts.solver == "ipopt":
+        res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
+    elif opts.solver == "fatrop":
+        res = fatrop.solve(nlp, x0, tol=SOLVER_TOL)
+    else:
+        mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
+        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
+        if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
+            first = res.status
+            fb = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
+            detail = f"ipm: {first}; ipopt: {fb.status}"
+            if fb.success:
+                return fb, SolveStatus.FALLBACK, detail
+            return fb, SolveStatus.FAILED, detail
+    if not res.success:
+        return res, SolveStatus.FAILED, f"{res.solver}: {res.status}"
+    if res.acceptable:
+        return res, SolveStatus.ACCEPTABLE, f"{res.solver}: {res.status}"
+    return res, SolveStatus.CONVERGED, ""
 
 
 def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: DesignOptions, alpha: float,
@@ -114,37 +163,47 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                   max_iter: int = 300) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
     min-time band from that sample on."""
-    m = problem.axes[axis].mass
-    sl = slice(w.lo - 2, w.hi + 3)  # window plus its fixed neighbours
-    kl, dl = kbar[sl], dbar[sl]
+    spec = problem.axes[axis]
+    m = spec.mass
+    N = len(kbar) - 1
+    kl, dl = _at(kbar, w.lo - 2, w.hi + 3), _at(dbar, w.lo - 2, w.hi + 3)  # window and its neighbours
     k_lo, k_hi = float(np.min(kl)), float(np.max(kl))
     dk = k_hi - k_lo
     k_fixed = dk == 0.0
     if k_fixed:
         dk = max(k_hi, 1.0)
     free = opts.damping == "free"
+    rule = None
+    free_label = f"free: d tracked with weight {opts.damping_weight:g}, d >= d_min"
+    if not free:
+        rule, why = coupled_rule(spec.damping_ratio, m, kl, dl)
+        if rule is None:
+            free = True
+            free_label = f"free on this window ({why}): d tracked with weight {opts.damping_weight:g}"
+    # a damping scale for the normalisers when the desired damping is 0 (damping ratio 0)
+    d_floor = 1e-6 * np.sqrt(max(k_hi, 1e-300) * m)
     if free:
-        rule = DampingRule(free=True, label="free: d tracked with weight %g, d >= d_min" % opts.damping_weight)
+        rule = DampingRule(free=True, label=free_label)
         d_min = float(np.min(dbar)) if opts.d_min is None else float(opts.d_min)
         if storage in ("v2", "v3"):
             d_min = max(d_min, alpha * m)
         d_lo = d_min
         dd = max(float(np.max(dl)) - d_lo, 1e-3 * max(float(np.max(dl)), 1.0))
-        d_max = float(np.max(dl))
+        d_max = max(float(np.max(dl)), d_floor)
     else:
-        rule = _coupled_rule(problem, axis, kl, dl)
         d_lo, dd = 0.0, 1.0
-        d_max = max(float(np.max(dl)), float(rule.of(np.array([k_hi]))[0]))
+        d_max = max(float(np.max(dl)), float(rule.of(np.array([k_hi]))[0]), d_floor)
     b_ref = d_max
     b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
     model = WindowModel(storage=storage, mass=m, dt=problem.dt, alpha=alpha, k_lo=k_lo, dk=dk, damping=rule,
-                        d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=k_hi, d_max=d_max, rho=opts.regularisation,
-                        w_d=opts.damping_weight)
+                        d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
+                        rho=opts.regularisation, w_d=opts.damping_weight)
     n, p = w.n, model.p
     idx = slice(w.lo, w.hi + 1)
-    ext = slice(w.lo - 1, w.hi + 2)  # free samples and the fixed neighbours (their stages)
-    P = np.vstack([(kbar[ext] - k_lo) / dk, np.full(n + 2, (dk / spans[0]) ** 2), (dbar[ext] - d_lo) / dd,
-                   np.full(n + 2, (dd / spans[1]) ** 2)])
+    centres = np.arange(w.lo - 1, w.hi + 2)  # stages of the free samples and their neighbours
+    active = ((centres >= 1) & (centres <= N - 1)).astype(float)
+    P = np.vstack([(_at(kbar, w.lo - 1, w.hi + 2) - k_lo) / dk, np.full(n + 2, (dk / spans[0]) ** 2),
+                   (_at(dbar, w.lo - 1, w.hi + 2) - d_lo) / dd, np.full(n + 2, (dd / spans[1]) ** 2), active])
     gbar = P[0, 1:-1]
     # bounds, sample-major (g[, e][, c])
     lb = np.zeros((n, p))
@@ -155,8 +214,9 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         ub[:, 0] = np.maximum(np.minimum(1.0, gbar), 1e-12)
     if arrive is not None and arrive <= w.hi:  # min-time probe: within MIN_TIME_TOL from sample `arrive` on
         j = max(0, arrive - w.lo)
-        tol = MIN_TIME_TOL * abs(float(kbar[w.hi + 1] - kbar[w.lo - 1])) / dk
-        if kbar[w.hi + 1] >= kbar[w.lo - 1]:
+        k_a, k_b = float(kbar[max(w.lo - 1, 0)]), float(kbar[min(w.hi + 1, N)])
+        tol = MIN_TIME_TOL * abs(k_b - k_a) / dk
+        if k_b >= k_a:
             lb[j:, 0] = 1.0 - tol
         else:
             ub[j:, 0] = tol
@@ -166,30 +226,24 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         lb[:, -1] = b_min / b_ref
         ub[:, -1] = np.inf
     fixed_b = None if storage != "v3" else V3_B_OUTSIDE * dbar
-    lft, rgt = slice(w.lo - 2, w.lo), slice(w.hi + 1, w.hi + 3)
-    left = model.normalised(kbar[lft], dbar[lft], None if fixed_b is None else fixed_b[lft]).ravel()
-    right = model.normalised(kbar[rgt], dbar[rgt], None if fixed_b is None else fixed_b[rgt]).ravel()
+
+    def fixed(lo, hi):
+        return model.normalised(_at(kbar, lo, hi), _at(dbar, lo, hi),
+                                None if fixed_b is None else _at(fixed_b, lo, hi)).ravel()
+
+    left, right = fixed(w.lo - 2, w.lo), fixed(w.hi + 1, w.hi + 3)
     k0, d0, b0 = init
     x0 = model.normalised(k0[idx], d0[idx], None if b0 is None else b0[idx])
     x0 = np.clip(x0, lb, np.where(np.isfinite(ub), ub, x0))
     t0 = time.perf_counter()
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
-    if opts.solver == "ipopt":
-        res = ipopt.solve(nlp, x0.ravel(), tol=SOLVER_TOL)
-    elif opts.solver == "fatrop":
-        res = fatrop.solve(nlp, x0.ravel(), tol=SOLVER_TOL)
-    else:
-        mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
-        res = ipm.solve(nlp, x0.ravel(), tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
-        if not res.success and arrive is None and storage != "v3":  # fallback: IPOPT on the same window
-            first = res.status
-            res = ipopt.solve(nlp, x0.ravel(), tol=SOLVER_TOL)
-            res.status = f"ipm: {first}; ipopt fallback: {res.status}"
+    res, status, detail = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress)
     t2 = time.perf_counter()
     X = res.x.reshape(n, p)
     k, d, b = model.physical(X)
-    return _WindowSolution(k, d, b, X[:, 0], float(left[p]), float(right[0]), res, rule, t1 - t0, t2 - t1)
+    return _WindowSolution(k, d, b, X[:, 0], float(left[p]), float(right[0]), res, rule, t1 - t0, t2 - t1,
+                           status, detail)
 
 
 def _transition_report(t: np.ndarray, k: np.ndarray, kbar: np.ndarray, sw: List[int]) -> Tuple[List, List]:
@@ -265,7 +319,7 @@ def _design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions,
         windows = _no_pre_rise(merge(grown, opts.causal), kbar, opts)
     k, d = kbar.copy(), dbar.copy()
     b = V3_B_OUTSIDE * dbar if storage == "v3" else None
-    reports, failures, rules = [], [], []
+    reports, failures, rules, notes = [], [], [], []
     t = problem.times()
     for w in windows:
         sol = cache[(w.lo, w.hi)]
@@ -274,16 +328,23 @@ def _design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions,
         k[idx], d[idx] = sol.k, sol.d
         if b is not None:
             b[idx] = sol.b
-        rules.append(sol.rule.label)
-        reports.append(WindowReport(w.lo, w.hi, float(t[w.lo]), float(t[w.hi]), res.iterations, res.status, res.f,
-                                    w.switches))
-        if not res.success:
-            failures.append(f"axis {axis}, window {t[w.lo]:.3f}-{t[w.hi]:.3f} s: solver status '{res.status}'")
+        if sol.rule.label not in rules:
+            rules.append(sol.rule.label)
+        where = f"axis {axis}, window {t[w.lo]:.3f}-{t[w.hi]:.3f} s"
+        reports.append(WindowReport(w.lo, w.hi, float(t[w.lo]), float(t[w.hi]), res.iterations, sol.status, res.f,
+                                    w.switches, kkt_error=res.kkt_error, solver=res.solver,
+                                    detail=sol.detail))
+        if sol.status is SolveStatus.FAILED:
+            failures.append(f"{where}: {sol.detail}")
+        elif sol.detail:
+            notes.append(f"{where}: {sol.detail}")
     sw = [int(s) for w in windows for s in w.switches]
     lead, arrival = _transition_report(t, k, kbar, sw)
-    label = rules[0] if rules else ("free" if opts.damping == "free" else "coupled")
+    label = "; ".join(rules) if rules else ("free" if opts.damping == "free" else "coupled")
+    status = SolveStatus.worst([r.status for r in reports])
     rep = AxisReport(axis=axis, damping=label, windows=reports, switch_times=[float(t[s]) for s in sw],
-                     lead_s=lead, arrival_s=arrival)
+                     lead_s=lead, arrival_s=arrival, status=status,
+                     kkt_error=worst_kkt([r.kkt_error for r in reports]), detail="; ".join(failures + notes))
     return _AxisOutcome(k, d, b, rep, iters, build_s, solve_s, failures)
 
 
@@ -331,16 +392,126 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     return prof, reports, iters, build_s, solve_s, failures
 
 
+def _single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
+    return Profile(t=t, axes={name: ax})
+
+
+def _axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, alpha: float):
+    """The checker's verdict on one axis (V2/V3 with the design's alpha, see :func:`design`)."""
+    return check(_single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
+
+
+def _failed_rows(cert) -> str:
+    return ", ".join(f"{r['axis']} {r['condition']} min relative {r['min_relative']:.3g} at t = {r['t_min_s']:.3f} s"
+                     for r in cert.rows() if not r["holds"])
+
+
+def _filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -> str:
+    """Why the filter's output is not a feasible point of the design's options ("" if it is):
+    ``never_above_desired`` (the filter lags behind a fall) and a ``d_min`` above its damping."""
+    if opts.never_above_desired and np.any(fax.k > kbar):
+        return "the filter's output exceeds the desired stiffness (never_above_desired)"
+    if opts.damping == "free" and opts.d_min is not None and float(np.min(fax.d)) < opts.d_min:
+        return "the filter's damping is below d_min"
+    return ""
+
+
+def _never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
+                 reports: Dict[str, AxisReport], filt: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
+    """Per axis: keep the designed samples when they hold the certificate and their ISE is at
+    most the filter's; otherwise take the filter's output (a feasible point of the design) and
+    say so in the axis's status. Options the filter does not satisfy (``never_above_desired``,
+    a ``d_min`` above its damping) exclude this fallback and the comparison."""
+    t = problem.times()
+    desired = problem.desired_profile()
+    axes, out = dict(prof.axes), dict(reports)
+    for name, ax in prof.axes.items():
+        rep = reports[name]
+        des = _single(t, name, desired.axes[name])
+        fax = filt.axes[name]
+        not_admissible = _filter_admissible(opts, fax, desired.axes[name].k)
+        reason = ""
+        if rep.status is SolveStatus.FAILED:
+            reason = rep.detail
+        else:
+            cert = _axis_certificate(t, name, ax, storage, alpha)
+            if not cert.holds:
+                reason = "certificate fails: " + _failed_rows(cert)
+            else:
+                e_ax, e_f = ise(_single(t, name, ax), des), ise(_single(t, name, fax), des)
+                if e_ax > e_f and not not_admissible:
+                    reason = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s"
+        if not reason:
+            continue
+        fcert = _axis_certificate(t, name, fax, storage, alpha)
+        if not_admissible:
+            out[name] = replace(rep, status=SolveStatus.FAILED, detail=f"{reason}; no fallback: {not_admissible}")
+        elif fcert.holds:
+            axes[name] = fax
+            out[name] = replace(rep, status=SolveStatus.FILTER, detail=reason)
+        else:
+            out[name] = replace(rep, status=SolveStatus.FAILED,
+                                detail=f"{reason}; the filter's output fails too: {_failed_rows(fcert)}")
+    return Profile(t=prof.t, axes=axes, meta=prof.meta), out
+
+
+def _filter_profile(problem: Problem, storage: str) -> Profile:
+    """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3 with
+    b = d, free damping), filter (19) (V2)."""
+    filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
+    if storage == "v3":
+        filt = Profile(t=filt.t, axes={n: replace(a, extra={"b": a.d.copy()}) for n, a in filt.axes.items()},
+                       meta=filt.meta)
+    return filt
+
+
 def _filter_inits(problem: Problem, method: str, with_b: bool):
     filt = filter_problem(problem, method)
     return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
 
 
+def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
+                   progress: Optional[Callable]) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+    """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
+    optimum and the V3 optimum started from the V4 one (b free), among those that hold V3."""
+    t = problem.times()
+    cands: Dict[str, list] = {n: [] for n in problem.axis_names}
+
+    def add(prof, reps, label, b_of):
+        for n, a in prof.axes.items():
+            if reps[n].status is SolveStatus.FAILED:
+                continue
+            ax = replace(a, extra={"b": b_of(a)})
+            if not _axis_certificate(t, n, ax, "v3", alpha).holds:
+                continue
+            value = objective_value(problem, _single(t, n, ax), opts)
+            cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
+
+    add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
+    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress)
+    add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
+    start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
+    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, windows=rep4)
+    add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
+    axes, reps = {}, {}
+    for n in problem.axis_names:
+        if cands[n]:
+            _, axes[n], reps[n] = min(cands[n], key=lambda c: c[0])
+        else:  # nothing certified: left to _never_worse (the filter's output)
+            axes[n] = replace(v4.axes[n], extra={"b": v4.axes[n].d.copy()})
+            reps[n] = replace(rep3[n], status=SolveStatus.FAILED,
+                              detail="no V3 candidate holds its certificate: " + (rep3[n].detail or "V3 solve"))
+    prof = Profile(t=t, axes=axes, meta={**v4.meta, "method": "offline-v3"})
+    return prof, reps, iters + it3, b_s + b3, s_s + s3
+
+
 def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
     """Design the profile of ``problem`` for ``opts.storage`` (see module docstring).
 
-    Returns a :class:`DesignResult` whose ``success`` is False when a window did not converge or
-    the certificate does not hold; the caller decides (``vicopt solve`` raises SolveError).
+    Every axis ends with a certified profile whose ISE is at most the online filter's: the
+    optimum when the solver finds one, else the filter's output (status ``filter``).
+    ``success`` is False only when not even that holds the certificate (status ``failed``);
+    the caller decides (``vicopt solve`` raises SolveError).
     """
     if opts.objective == "min-time":
         from .mintime import design_min_time
@@ -349,70 +520,35 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     storage = opts.storage
     alpha = problem.alpha()
     if storage == "v3" and alpha <= 0:
-        raise SolveError("V3 needs b >= b_min > 0 and V2's alpha > 0, but a desired damping is 0")
-    if storage in ("v4", "v3"):
-        inits = _filter_inits(problem, "v4-smooth", False)
-        prof, reports, iters, b_s, s_s, failures = _run(problem, "v4", opts, alpha, inits, progress)
-    else:
-        inits = _filter_inits(problem, "v2", False)
-        prof, reports, iters, b_s, s_s, failures = _run(problem, "v2", opts, alpha, inits, progress)
-    note = ""
+        raise InputError("storage", "v3", "needs every desired damping > 0 (V3's b must satisfy "
+                         "0 < b_min <= b <= d); a desired damping is 0")
+    filt = _filter_profile(problem, storage)
+    inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
+    prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
+                                             progress)
     if storage == "v3":
-        # V3 contains V4 (b = d) and V2 (b = alpha m): start from the V4 optimum, keep the best
-        cands = []
-        if not failures:
-            v4 = prof.with_meta(method="offline-v3")
-            v4 = Profile(t=v4.t, axes={n: replace(a, extra={"b": a.d.copy()}) for n, a in prof.axes.items()},
-                         meta=v4.meta)
-            cands.append((objective_value(problem, v4, opts), v4, "V4 optimum (b = d)"))
-        try:
-            v2prof, _, it2, b2, s2, f2 = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
-                                              progress)
-            iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
-        except SolveError as exc:  # e.g. coupled damping undefined on V2's longer windows
-            f2 = [f"V2 candidate: {exc}"]
-        if not f2:
-            v2 = Profile(t=v2prof.t, axes={n: replace(a, extra={"b": np.full_like(a.d, alpha * a.mass)})
-                                           for n, a in v2prof.axes.items()}, meta={**prof.meta, "method": "offline-v3"})
-            cands.append((objective_value(problem, v2, opts), v2, "V2 optimum (b = alpha m)"))
-        start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in prof.axes.items()}
-        v3prof, rep3, it3, b3, s3, f3 = _run(problem, "v3", opts, alpha, start, progress, windows=reports)
+        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress)
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
-        if check(v3prof, "v3").holds:
-            # the interior point keeps its iterates feasible once feasible: an unconverged V3
-            # iterate that holds its certificate is still a valid (if not optimal) V3 profile
-            label = "V3 optimum (b free)" if not f3 else "V3 feasible iterate, not converged (b free)"
-            cands.append((objective_value(problem, v3prof, opts), v3prof, label))
-        if not cands:
-            failures = failures + f2 + f3
-        else:
-            failures = []
-            _, prof, note = min(cands, key=lambda c: c[0])
-            prof = prof.with_meta(method="offline-v3")
-            if note.startswith("V3"):
-                reports = rep3
+    prof, reports = _never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt)
     cert = check(prof, storage)
-    desired = problem.desired_profile()
+    if not cert.holds:  # the axes hold with the design's alpha but not with the profile's own
+        reason = "certificate fails: " + _failed_rows(cert)
+        if check(filt, storage).holds and not any(_filter_admissible(opts, a, problem.desired_axis(n).k)
+                                                  for n, a in filt.axes.items()):
+            prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
+            reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
+        else:
+            reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
+        cert = check(prof, storage)
+    status = SolveStatus.worst([r.status for r in reports.values()])
+    detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
+    kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])
+    ok = cert.holds and status is not SolveStatus.FAILED
     value = objective_value(problem, prof, opts)
-    if note.startswith("V3 feasible iterate"):
-        # certified but not proven optimal: not a success (the CLI writes it only on request)
-        failures = ["not converged: the V3 iterate holds its certificate but "
-                    + "; ".join(f"axis {n}, window {w.t_lo:.3f}-{w.t_hi:.3f} s: {w.status}"
-                                for n, r in rep3.items() for w in r.windows if w.status != "converged")]
-    ok = cert.holds and not failures
-    if failures:
-        status = "; ".join(failures)
-    elif not cert.holds:
-        bad = [r for r in cert.rows() if not r["holds"]]
-        status = "certificate fails: " + ", ".join(f"{r['axis']} {r['condition']} min relative "
-                                                   f"{r['min_relative']:.3g} at t = {r['t_min_s']:.3f} s" for r in bad)
-    else:
-        status = "converged"
-    if note:
-        reports = {n: replace(r, note=f"V3 result: {note}") for n, r in reports.items()}
     total = time.perf_counter() - t_start
     return DesignResult(profile=prof.with_meta(storage=storage, objective=opts.objective), storage=storage,
-                        objective=opts.objective, solver=opts.solver, objective_value=value, ise=ise(prof, desired),
-                        certificate=cert, success=ok, status=status, iterations=iters, build_s=b_s,
-                        solve_s=total - b_s, axes=reports, alpha=alpha if storage in ("v2", "v3") else None,
-                        options=opts.model_dump())
+                        objective=opts.objective, solver=opts.solver, objective_value=value,
+                        ise=ise(prof, problem.desired_profile()), certificate=cert, success=ok, status=status,
+                        iterations=iters, build_s=b_s, solve_s=total - b_s, axes=reports,
+                        alpha=alpha if storage in ("v2", "v3") else None, options=opts.model_dump(),
+                        kkt_error=kkt, detail=detail)

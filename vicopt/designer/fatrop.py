@@ -14,11 +14,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ipm import IPMResult, StageNLP
+from .nlp import SolverResult, StageNLP
 
 
-def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> IPMResult:
-    """Solve ``nlp`` with fatrop from ``x0``; same result type as :func:`vicopt.designer.ipm.solve`."""
+def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
+    """Solve ``nlp`` with fatrop from ``x0``; a :class:`~vicopt.designer.nlp.SolverResult`."""
     n, p = nlp.n, nlp.p
     m = n + 2  # stages
     ms = nlp.ms
@@ -60,6 +60,7 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
     gv = np.asarray(sol["g"]).ravel().reshape(m, 2 * p + ms)[:, 2 * p:]
     ok = bool(st.get("success", False))
     status = "converged" if ok else f"fatrop return status {st.get('return_status', 'unknown')}"
-    return IPMResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok,
-                     status=status, iterations=int(st.get("iter_count", 0)),
-                     primal_infeasibility=float(max(0.0, -np.min(gv, initial=0.0))), kkt_error=float("nan"))
+    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok,
+                        status=status, iterations=int(st.get("iter_count", 0)),
+                        primal_infeasibility=float(max(0.0, -np.min(gv, initial=0.0))), kkt_error=float("nan"),
+                        solver="fatrop")

@@ -10,11 +10,7 @@ is therefore banded with half-bandwidth 3 p - 1, and one Newton step costs O(N):
 Cholesky factorisation (LAPACK ``pbtrf`` through :func:`scipy.linalg.cholesky_banded`). This is
 what a general sparse solver (IPOPT with MUMPS) does not exploit well on long horizons.
 
-Problem::
-
-    min  sum_i f_i(z_i)          z_i = (x_{i-1}, x_i, x_{i+1}), i = -1 .. n (the stages centred
-    s.t. c_i(z_i) >= 0           on the two fixed neighbours -1 and n are included: their
-         lb <= x <= ub           conditions depend on the free samples); m_s constraints each
+The problem is :class:`vicopt.designer.nlp.StageNLP` (stage i couples samples i-1, i, i+1).
 
 Method (after Wächter and Biegler, "On the implementation of an interior-point filter
 line-search algorithm", Math. Prog. 106, 2006, simplified): slacks s for c(x) - s = 0, bound
@@ -34,11 +30,12 @@ samples at once (:mod:`vicopt.designer.vectorize`; no Python loop over samples).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+
+from .nlp import SolverResult, StageNLP
 
 #: KKT error accepted when the iterate is feasible and the error has stalled at the final mu.
 ACCEPTABLE_KKT = 1e-4
@@ -53,59 +50,6 @@ STALL_LIMIT = 40
 #: ... and only while the current KKT error is above this (a window whose error creeps at 1e-3
 #: can still end "acceptable", e.g. a V3 step of 2 -> 22 N/m after 235 iterations).
 STALL_KKT = 1e-2
-
-
-@dataclass(frozen=True)
-class StageNLP:
-    """A stage-structured NLP (see module docstring).
-
-    Attributes
-    ----------
-    n, p : int
-        Number of free samples and variables per sample.
-    ms : int
-        Constraints per sample.
-    left, right : ndarray, shape (2 p,)
-        Fixed values of the two samples on each side of the free block (samples -2, -1 and
-        n, n + 1).
-    params : ndarray, shape (npar, n + 2)
-        Per-sample parameters passed to the stage functions.
-    lb, ub : ndarray, shape (n * p,)
-        Variable bounds (may be infinite), sample-major.
-    evaluate : callable
-        ``evaluate(Z, P) -> (f (n + 2,), c (ms, n + 2))`` with Z of shape (3 p, n + 2).
-    derivatives : callable
-        ``derivatives(Z, P, lam) -> (grad (3p, m), jac (ms, 3p, m), hess (3p, 3p, m))``, m = n + 2, where
-        hess is the Hessian of f_i - lam_i^T c_i.
-    stage_function : casadi.Function, optional
-        ``stage(z, P) -> (f, c)`` of one stencil (used by the IPOPT reference solver).
-    """
-
-    n: int
-    p: int
-    ms: int
-    left: np.ndarray
-    right: np.ndarray
-    params: np.ndarray
-    lb: np.ndarray
-    ub: np.ndarray
-    evaluate: Callable
-    derivatives: Callable
-    stage_function: object = None
-
-
-@dataclass
-class IPMResult:
-    """Outcome of :func:`solve`: the last iterate, its multipliers and the solver's status."""
-
-    x: np.ndarray
-    z: np.ndarray
-    f: float
-    success: bool
-    status: str
-    iterations: int
-    primal_infeasibility: float
-    kkt_error: float
 
 
 class _Layout:
@@ -167,7 +111,7 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x, s, mu):
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
-          mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None) -> IPMResult:
+          mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -371,5 +315,6 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         zu = np.where(hu, np.clip(zu, mu / (ks * du), ks * mu / du), 0.0)
     f_val, c = _merit_parts(nlp, lay, x, s, mu)
     viol = float(max(0.0, -np.min(c, initial=0.0)))
-    return IPMResult(x=x, z=z, f=f_val, success=success, status=status, iterations=it,
-                     primal_infeasibility=viol, kkt_error=float(kkt))
+    return SolverResult(x=x, z=z, f=f_val, success=success, status=status, iterations=it,
+                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm",
+                        acceptable=success and status != "converged")

@@ -11,11 +11,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .ipm import IPMResult, StageNLP
+from .nlp import SolverResult, StageNLP
 
 
-def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> IPMResult:
-    """Solve ``nlp`` with IPOPT from ``x0``; same result type as :func:`vicopt.designer.ipm.solve`."""
+def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
+    """Solve ``nlp`` with IPOPT from ``x0``; a :class:`~vicopt.designer.nlp.SolverResult`."""
     n, p = nlp.n, nlp.p
     X = ca.SX.sym("x", n * p)
     full = ca.reshape(ca.vertcat(ca.DM(nlp.left), X, ca.DM(nlp.right)), p, n + 4)
@@ -33,6 +33,13 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
     x = np.asarray(sol["x"]).ravel()
     g = np.asarray(sol["g"]).ravel()
     ok = bool(st.get("success", False))
-    return IPMResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok,
-                     status=str(st.get("return_status", "unknown")), iterations=int(st.get("iter_count", 0)),
-                     primal_infeasibility=float(max(0.0, -np.min(g, initial=0.0))), kkt_error=float("nan"))
+    status = str(st.get("return_status", "unknown"))
+    hist = st.get("iterations") or {}
+    try:
+        kkt = max(float(hist["inf_pr"][-1]), float(hist["inf_du"][-1]))
+    except (KeyError, IndexError, TypeError):
+        kkt = float("nan")
+    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok, status=status,
+                        iterations=int(st.get("iter_count", 0)),
+                        primal_infeasibility=float(max(0.0, -np.min(g, initial=0.0))), kkt_error=kkt,
+                        solver="ipopt", acceptable=status == "Solved_To_Acceptable_Level")

@@ -23,7 +23,7 @@ from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .options import MIN_TIME_TOL
-from .result import DesignResult
+from .result import DesignResult, SolveStatus
 from .windows import switch_samples
 
 
@@ -110,6 +110,7 @@ def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Ca
     total = time.perf_counter() - t_start
     return DesignResult(profile=prof, storage=storage, objective="min-time", solver=opts.solver,
                         objective_value=max(arrivals), ise=ise(prof, problem.desired_profile()), certificate=cert,
-                        success=cert.holds, status="converged" if cert.holds else "certificate fails",
+                        success=cert.holds, status=SolveStatus.CONVERGED if cert.holds else SolveStatus.FAILED,
                         iterations=iters, build_s=0.0, solve_s=total, axes=reports,
-                        alpha=alpha if storage == "v2" else None, options=opts.model_dump())
+                        alpha=alpha if storage == "v2" else None, options=opts.model_dump(),
+                        detail="" if cert.holds else "certificate fails")

@@ -20,7 +20,10 @@ gammaddot the three-point second difference [1/s^2]; rho [s^4] is the ``regulari
 The two samples on each side of the window are fixed at the desired levels; the conditions are
 constraints at every free sample and at the two fixed neighbours (whose central differences
 involve free samples), so the checker's conditions at all interior samples of the grid are
-either constraints here or hold trivially (constant profile).
+either constraints here or hold trivially (constant profile). A window may end at the last
+sample N (free end): the stages centred on N and N + 1 are then switched off by the ``active``
+parameter (the checker has no condition there), and the "fixed neighbours" beyond N are
+placeholders that enter no active stage. Likewise a window may start at sample 1.
 
 Constraints per free sample: each condition of the storage strategy as
 (expr - margin * scale) / norm >= 0, margin = :data:`DESIGN_MARGIN`.
@@ -29,24 +32,19 @@ Constraints per free sample: each condition of the storage strategy as
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import List, Optional, Tuple
 
 import casadi as ca
 import numpy as np
 
-from . import storage_v2, storage_v3, storage_v4
-from .ipm import StageNLP
-from .stencil import Stencil
+from .nlp import StageNLP
+from .storages import STRATEGIES, Stencil
 from .vectorize import VectorFunction
 
 #: Relative safety margin of every designed condition: expr >= DESIGN_MARGIN * scale, with the
 #: checker's scale. The checker accepts expr >= -1e-6 * scale, so the designed profile passes
 #: even with a solver residual of up to DESIGN_MARGIN + 1e-6 relative.
 DESIGN_MARGIN = 1e-6
-
-STRATEGIES: Dict[str, Callable] = {"v2": storage_v2.conditions, "v3": storage_v3.conditions,
-                                   "v4": storage_v4.conditions}
-
 
 @dataclass(frozen=True)
 class DampingRule:
@@ -109,11 +107,14 @@ class WindowModel:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
         ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``, and the condition names.
 
-        P = (gammabar, w, ebar, wd): desired normalised stiffness and damping and the weights.
+        P = (gammabar, w, ebar, wd, active): desired normalised stiffness and damping, the
+        weights, and 1 where the stage's centre is an interior sample of the grid (0 on the
+        fictitious stages beyond a free end or before the first sample: no condition, no
+        curvature term there).
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
-        P = ca.SX.sym("P", 4)
+        P = ca.SX.sym("P", 5)
         cols = [[z[j * p + i] for j in range(3)] for i in range(p)]  # cols[var][stencil pos]
         g3 = cols[0]
         k3 = tuple(self.k_lo + self.dk * g for g in g3)
@@ -125,8 +126,9 @@ class WindowModel:
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
                      d_max=self.d_max, free_damping=self.damping.free)
         conds = STRATEGIES[self.storage](st)
-        c = ca.vertcat(*[(cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale) / cd.norm
-                         for cd in conds])
+        on = P[4]
+        c = ca.vertcat(*[on * (cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale) / cd.norm
+                         + (1 - on) for cd in conds])
         dt = self.dt
 
         def acc(x3):
@@ -134,12 +136,12 @@ class WindowModel:
 
         # the solver minimises the objective divided by dt (per-sample terms of order 1, so that
         # the barrier's bias at a bound that is also the target, e.g. gamma = 1, is ~sqrt(mu))
-        f = P[1] * ((P[0] - g3[1]) ** 2 + self.rho * acc(g3) ** 2)
+        f = P[1] * ((P[0] - g3[1]) ** 2 + on * self.rho * acc(g3) ** 2)
         if self.damping.free:
             e3 = cols[1]
-            f += P[3] * self.w_d * (P[2] - e3[1]) ** 2 + P[3] * self.rho * acc(e3) ** 2
+            f += P[3] * self.w_d * (P[2] - e3[1]) ** 2 + on * P[3] * self.rho * acc(e3) ** 2
         if self.storage == "v3":
-            f += self.rho * acc(cols[-1]) ** 2
+            f += on * self.rho * acc(cols[-1]) ** 2
         lam = ca.SX.sym("lam", c.shape[0])
         lag = f - ca.dot(lam, c)
         grad = ca.gradient(f, z)
@@ -153,7 +155,7 @@ class WindowModel:
 
 def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: np.ndarray,
               lb: np.ndarray, ub: np.ndarray) -> StageNLP:
-    """The :class:`~vicopt.designer.ipm.StageNLP` of a window with ``n = params.shape[1] - 2``
+    """The :class:`~vicopt.designer.nlp.StageNLP` of a window with ``n = params.shape[1] - 2``
     free samples (params cover the free samples and their two fixed neighbours)."""
     stage, deriv, names = model.stage_functions()
     n, p = params.shape[1] - 2, model.p

@@ -8,6 +8,11 @@ time in the online smooth V4 (or V2) filter, before the switch (non-causal desig
 (x 1.5 plus 0.2 s); windows that overlap are merged. After the solve, a window whose solution
 has not settled onto the fixed level near an edge is grown and solved again
 (:func:`grow`), so the window never binds.
+
+The first sample is the desired value (the profile starts there), so a window starts at
+sample 1 at the earliest. The end of the horizon is free: a window that would come within two
+samples of the last sample N runs to N, and no sample is pinned to the desired level there
+(a passive profile need not reach a level that changes just before the end).
 """
 
 from __future__ import annotations
@@ -26,7 +31,7 @@ EDGE_TOL = 1e-4
 
 @dataclass(frozen=True)
 class Window:
-    """Free samples lo .. hi (inclusive), 2 <= lo <= hi <= N - 2, and the switches inside."""
+    """Free samples lo .. hi (inclusive), 1 <= lo <= hi <= N, and the switches inside."""
 
     lo: int
     hi: int
@@ -65,18 +70,26 @@ def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, ra
         T = settle_samples(k_filter, kbar, int(s), stop)
         lo = int(s) if causal else int(s) - T - pad
         hi = int(s) + int(math.ceil(1.5 * T)) + pad
-        out.append(Window(max(2, lo), min(N - 2, hi), (int(s),)))
+        out.append(_clamped(lo, hi, N, (int(s),)))
     return merge(out, causal)
+
+
+def _clamped(lo: int, hi: int, N: int, switches: tuple) -> Window:
+    """Window lo .. hi kept inside [1, N]; within two samples of N it runs to N (free end)."""
+    hi = N if hi >= N - 2 else hi
+    return Window(max(1, min(lo, hi)), min(N, hi), switches)
 
 
 def merge(windows: List[Window], causal: bool = False) -> List[Window]:
     """Merge windows that overlap or touch (their fixed neighbours would conflict)."""
-    out: List[Window] = []
+    groups: List[list] = []  # [lo, hi, switch lists]: linear in the number of windows
     for w in sorted(windows, key=lambda w: w.lo):
-        if out and w.lo <= out[-1].hi + 2:
-            prev = out.pop()
-            w = Window(prev.lo, max(prev.hi, w.hi), prev.switches + w.switches)
-        out.append(w)
+        if groups and w.lo <= groups[-1][1] + 2:
+            groups[-1][1] = max(groups[-1][1], w.hi)
+            groups[-1][2].append(w.switches)
+        else:
+            groups.append([w.lo, w.hi, [w.switches]])
+    out = [Window(lo, hi, tuple(s for sw in parts for s in sw)) for lo, hi, parts in groups]
     if causal:  # a causal window may not start before its first switch
         out = [Window(max(w.lo, w.switches[0]), w.hi, w.switches) for w in out]
     return out
@@ -95,4 +108,4 @@ def grow(w: Window, left: bool, right: bool, N: int, causal: bool) -> Window:
     ext = max(w.n // 2, 10)
     lo = w.lo - ext if (left and not causal) else w.lo
     hi = w.hi + ext if right else w.hi
-    return Window(max(2, lo), min(N - 2, hi), w.switches)
+    return _clamped(lo, hi, N, w.switches)

@@ -3,7 +3,8 @@
 Between an anchor (k0, d0) and a target (k1, d1) the profile is k = k0 + gamma dk,
 d = d0 + gamma dd, gamma in [0, 1] (paper (15), (16)), dk = k1 - k0, dd = d1 - d0.
 
-Coefficients (scalar, per axis):
+Coefficients (scalar, per axis; computed by :func:`vicopt.formulas.v4_coefficients` and
+:func:`vicopt.formulas.v2_coefficients`):
 
 - V2 (17)-(18): gammadot (alpha dd + dk) <= 2 alpha (k0 + gamma dk), i.e. for
   alpha dd + dk > 0, gammadot <= a gamma + b with a = 2 alpha dk / (alpha dd + dk),
@@ -23,6 +24,8 @@ from __future__ import annotations
 
 import math
 
+from ..formulas import v2_coefficients, v4_coefficients
+
 INF = math.inf
 
 
@@ -37,16 +40,8 @@ class Segment:
         dk = self.dk = k1 - k0
         dd = self.dd = d1 - d0
         self.moving = dk != 0.0 or dd != 0.0
-        two_m = 2.0 / m
-        self.a1 = dd
-        self.a2 = dk + two_m * d0 * dd
-        self.a3 = two_m * dd * dd
-        self.a4 = two_m * (d0 * dk + k0 * dd)
-        self.a5 = two_m * dk * dd
-        self.a6 = two_m * k0 * d0
-        den = self.v2den = alpha * dd + dk
-        self.v2a = 2.0 * alpha * dk / den if den > 0 else INF
-        self.v2b = 2.0 * alpha * k0 / den if den > 0 else INF
+        self.a1, self.a2, self.a3, self.a4, self.a5, self.a6 = v4_coefficients(k0, d0, dk, dd, m)
+        self.v2den, self.v2a, self.v2b = v2_coefficients(k0, dk, dd, alpha)
 
     # -------------------------------------------------------- first-order bounds
     def h2(self, g: float) -> float:

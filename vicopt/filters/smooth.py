@@ -53,6 +53,8 @@ from __future__ import annotations
 import math
 from typing import Tuple
 
+from ..formulas import v4_coefficients
+
 _EPS = 2.220446049250313e-16
 
 
@@ -100,9 +102,7 @@ class SmoothV4Filter:
     def _u_brake(self, k: float, d: float, ek: float, ed: float) -> float:
         """Largest rate [1/s, in units of the line from (k, d) to the target] from which
         (31)-limited braking stops at the target (ed > 0)."""
-        tm = 2.0 / self.m
-        a2, a3 = ek + tm * d * ed, tm * ed * ed
-        a4, a5, a6 = tm * (d * ek + k * ed), tm * ek * ed, tm * k * d
+        _, a2, a3, a4, a5, a6 = v4_coefficients(k, d, ek, ed, self.m)
         if a2 > 0.0:
             h3 = a6 / a2
             den = a2 + 0.5 * a3

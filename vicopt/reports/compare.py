@@ -198,9 +198,9 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
         res = design(problem, resolve(problem, {"storage": storage, "objective": "track"}))
         label = f"offline {storage.upper()}"
         if not res.success:
-            if not (res.certificate.holds and res.status.startswith("not converged")):
-                raise SolveError(f"offline {storage} design: {res.status}; nothing written")
-            label += " (not converged)"  # certified iterate, not proven optimal
+            raise SolveError(f"offline {storage} design: {res.summary}; nothing written")
+        if res.status.value == "filter":
+            label += " (filter output)"  # the optimiser did not beat the online filter
         profiles[label] = res.profile
         times[label] = time.perf_counter() - t0
         offline[storage] = res.profile

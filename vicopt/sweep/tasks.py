@@ -39,11 +39,15 @@ def _filter(problem: Problem, method: str) -> Dict[str, object]:
 
 
 def _solve(problem: Problem, method: str) -> Dict[str, object]:
-    from ..designer import solve_problem  # lazy: casadi only when solving
+    import time
 
-    result = solve_problem(problem, storage=method)
+    from ..designer import design, resolve  # lazy: casadi only when solving
+
+    t0 = time.perf_counter()
+    result = design(problem, resolve(problem, {"storage": method}))
     row = profile_metrics(result.profile, problem.desired_profile())
-    row.update({"success": result.success, "solve_time_s": result.solve_time})
+    row.update({"success": result.success, "status": result.status.value, "kkt_error": result.kkt_error,
+                "solve_time_s": time.perf_counter() - t0})
     return row
 
 

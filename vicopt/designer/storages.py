@@ -1,0 +1,103 @@
+"""The designer's constraints of each storage function on one three-sample stencil.
+
+The condition formulas are :mod:`vicopt.formulas` (shared with the checker and the filters),
+evaluated on CasADi SX values of the stencil with the checker's differences: central first
+difference (x_{n+1} - x_{n-1}) / (2 dt), three-point second difference
+(x_{n+1} - 2 x_n + x_{n-1}) / dt^2, at the centre sample.
+
+- V4: (29), (30).
+- V2: (13). (12) d - alpha m >= 0 is not a constraint but a consequence of the bounds: coupled,
+  d is monotone in k between two levels whose dampings are >= alpha m (definition of alpha);
+  free, d >= d_min >= alpha m is a bound (it holds with equality at the lowest level, where a
+  constraint with a safety margin would be infeasible). With free damping the designer adds
+  2 k - ddot >= 0 ("alpha-monotone"), which makes (13) hold for every alpha' >= alpha, so the
+  result also passes the checker's V2 with the profile's own alpha (min d / max m >= alpha).
+- V3: (25), (26), (27) with b(t) a decision trajectory, b >= b_min > 0 a bound. (26) is linear
+  and imposed without the safety margin (the solver's residual, about 1e-8 of d, is all the
+  checker sees; b = d, the V4 embedding, sits on it); (27) with half the V4 margin (at b = d it
+  is half of (30), and half of a V4 optimum's (30) margin keeps the V4 optimum, the V3 start,
+  strictly feasible).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
+
+import casadi as ca
+
+from .. import formulas
+
+Triple = Tuple[ca.SX, ca.SX, ca.SX]
+
+#: V3's (27) margin is half of this (see module docstring).
+V4_MARGIN = 1e-6
+
+
+class Condition(NamedTuple):
+    """One condition ``expr >= 0``: its name (paper numbering), expression, the checker's scale
+    (as an expression, same unit), a constant normaliser of the same unit for conditioning, and
+    optionally its own relative safety margin (default: the designer's DESIGN_MARGIN)."""
+
+    name: str
+    expr: ca.SX
+    scale: ca.SX
+    norm: float
+    margin: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class Stencil:
+    """Physical series on one stencil and the axis constants.
+
+    k, d, b: triples (n-1, n, n+1) of stiffness [N/m], damping and V3's b [N s/m] (b None outside
+    V3); mass m [kg]; dt [s]; alpha of V2 [1/s]; k_max, d_max: largest stiffness and damping of
+    the window (normalisers); free_damping: d is a decision trajectory.
+    """
+
+    k: Triple
+    d: Triple
+    b: Optional[Triple]
+    mass: float
+    dt: float
+    alpha: float
+    k_max: float
+    d_max: float
+    free_damping: bool
+
+    def first(self, x: Triple) -> ca.SX:
+        """Central first difference at the centre sample."""
+        return (x[2] - x[0]) / (2.0 * self.dt)
+
+    def second(self, x: Triple) -> ca.SX:
+        """Three-point second difference at the centre sample."""
+        return (x[2] - 2.0 * x[1] + x[0]) / (self.dt * self.dt)
+
+
+def v4(st: Stencil) -> List[Condition]:
+    """(29) k - ddot >= 0 [N/m]; (30) 2 (d/m)(k - ddot) - kdot + dddot >= 0 [N/(m s)]."""
+    t = formulas.v4(st.k[1], st.d[1], st.first(st.k), st.first(st.d), st.second(st.d), st.mass)
+    return [Condition("(29)", *t["(29)"], st.k_max),
+            Condition("(30)", *t["(30)"], 2 * st.d_max * st.k_max / st.mass)]
+
+
+def v2(st: Stencil) -> List[Condition]:
+    """(13) 2 alpha k - kdot - alpha ddot >= 0 [N/(m s)] (and alpha-monotone with free damping)."""
+    k, dd = st.k[1], st.first(st.d)
+    t = formulas.v2(k, st.d[1], st.first(st.k), dd, st.mass, st.alpha)
+    out = [Condition("(13)", *t["(13)"], 2 * st.alpha * st.k_max)]
+    if st.free_damping:
+        out.append(Condition("alpha-monotone", 2 * k - dd, 2 * k, 2 * st.k_max))
+    return out
+
+
+def v3(st: Stencil) -> List[Condition]:
+    """(25) c >= 0 [N/m]; (26) d - b >= 0 [N s/m]; (27) (b/m)(k - bdot) - cdot/2 >= 0 [N/(m s)]."""
+    t = formulas.v3(st.k[1], st.d[1], st.b[1], st.first(st.k), st.first(st.d), st.first(st.b), st.second(st.b),
+                    st.mass)
+    return [Condition("(25)", *t["(25)"], st.k_max),
+            Condition("(26)", *t["(26)"], st.d_max, margin=0.0),
+            Condition("(27)", *t["(27)"], st.d_max * st.k_max / st.mass, margin=0.5 * V4_MARGIN)]
+
+
+STRATEGIES: Dict[str, Callable[[Stencil], List[Condition]]] = {"v2": v2, "v3": v3, "v4": v4}
