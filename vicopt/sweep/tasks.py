@@ -39,8 +39,6 @@ def _filter(problem: Problem, method: str) -> Dict[str, object]:
 
 
 def _solve(problem: Problem, method: str) -> Dict[str, object]:
-    import time
-
     from ..designer import design, resolve  # lazy: casadi only when solving
 
     t0 = time.perf_counter()
