@@ -125,7 +125,8 @@ print(sim.compiled(3).backend, repr(float(r.X[-1, 2])))
 
 def test_compile_cache_is_safe_under_concurrent_processes(tmp_path):
     """Two processes compiling the same step into an empty cache at once: both load a working
-    library, one file remains, no temporary file is left behind, and a third process reuses it."""
+    library, one library and its build record remain, no temporary file is left behind, and a
+    third process reuses it."""
     env = {**os.environ, "VICOPT_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(ROOT)}
     procs = [subprocess.Popen([sys.executable, "-c", _BUILD], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for _ in range(2)]
@@ -134,7 +135,8 @@ def test_compile_cache_is_safe_under_concurrent_processes(tmp_path):
     lines = {o[0].strip() for o in outs}
     assert len(lines) == 1 and next(iter(lines)).startswith("c ")
     files = sorted(p.name for p in (tmp_path / "cache").iterdir())
-    assert len(files) == 1 and files[0].startswith("vic_sim_") and files[0].endswith(".so"), files
+    assert len(files) == 2 and files[1].startswith("vic_sim_") and files[1].endswith(".so"), files
+    assert files[0] == files[1][:-3] + ".sha256", files  # the build record it is verified against
     third = subprocess.run([sys.executable, "-c", _BUILD], env=env, capture_output=True, text=True, timeout=300)
     assert third.stdout.strip() in lines
     assert sorted(p.name for p in (tmp_path / "cache").iterdir()) == files

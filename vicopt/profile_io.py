@@ -5,52 +5,25 @@ Format: a header row; first column ``t`` [s]; then for each axis A of the proble
 Values are written with 17 significant digits, so that reading a written profile gives back the
 same floats.
 
-Every output file of vicopt is written to a temporary file beside its destination and renamed,
-so that a failed command leaves no partial output.
+Output is atomic (:mod:`vicopt.atomic`): a temporary beside the destination, renamed last.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
-import os
-import tempfile
 from pathlib import Path
-from typing import Dict, Iterator
+from typing import Dict
 
 import numpy as np
 
+from .atomic import atomic_path, write_text_atomic  # noqa: F401 (re-exported)
 from .errors import InputError
 from .problem import Problem
 from .profile import AxisProfile, Profile
 
 #: A time-grid sample may differ from n / rate_hz by this many sample periods.
 GRID_RTOL = 1e-6
-
-
-@contextlib.contextmanager
-def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` when the block succeeds."""
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{dest.name}.", suffix=".tmp", dir=dest.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    try:
-        yield Path(tmp)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual mode
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-
-
-def write_text_atomic(path: str | Path, text: str) -> None:
-    with atomic_path(path) as tmp:
-        tmp.write_text(text)
 
 
 def profile_columns(profile: Profile) -> Dict[str, np.ndarray]:

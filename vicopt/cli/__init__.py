@@ -15,18 +15,48 @@ traceback, and no output file is left behind.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import pkgutil
+import signal
 import sys
 from typing import List, Optional
 
 from .. import __version__
 from ..errors import InputError, SolveError
 
+#: Longest error line printed [characters]; a longer message is cut with a note of its length.
+MAX_ERROR_LINE = 500
+
+
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP received: unwinds like KeyboardInterrupt, so staged outputs are removed."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _on_signal(signum, frame):  # noqa: ARG001
+    raise Terminated(signum)
+
+
+def one_line(text: str, limit: int = MAX_ERROR_LINE) -> str:
+    """``text`` on one line (newlines and control characters escaped), at most ``limit`` characters."""
+    flat = "".join(ch if ch.isprintable() else repr(ch)[1:-1] for ch in str(text))
+    if len(flat) > limit:
+        flat = flat[: limit - 40] + f"... [{len(flat)} characters in all]"
+    return flat
+
+
+def _error(command: str, kind: str, text: str) -> None:
+    print(one_line(f"vicopt {command}: {kind}: {text}"), file=sys.stderr)
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, one_line(f"{self.prog}: error: {message}") + "\n")
 
 
 def _commands():
@@ -49,24 +79,83 @@ def build_parser() -> argparse.ArgumentParser:
     for mod in _commands():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        p.set_defaults(_run=mod.run, _writes=getattr(mod, "WRITES", None))
     return parser
+
+
+#: argparse destinations that name outputs; every other string argument naming an existing
+#: file is an input. A command module may define ``WRITES = {dest: [names]}`` for an output
+#: directory and the names it writes there (``name*``: any name with that prefix).
+OUTPUT_DESTS = ("output", "outdir", "json", "bag")
+
+
+def refuse_input_as_output(args, writes=None) -> None:
+    """Exit 2 (:class:`~vicopt.atomic.OutputError`) when an output of ``args`` is one of its inputs.
+
+    The one check every command runs before it computes anything (same path, symbolic link or
+    hard link: :func:`vicopt.atomic.refuse_overwriting_inputs`).
+    """
+    from ..atomic import refuse_overwriting_inputs
+
+    writes = writes or {}
+    inputs, files, dirs = [], [], []
+    for dest, value in vars(args).items():
+        if dest.startswith("_") or not isinstance(value, str) or not value:
+            continue
+        opt = "-o" if dest in ("output", "outdir") else f"--{dest.replace('_', '-')}"
+        if dest in OUTPUT_DESTS:
+            if dest in writes:
+                dirs.append((opt, value, list(writes[dest](args) if callable(writes[dest]) else writes[dest])))
+            else:
+                files.append((opt, value))
+        elif os.path.isfile(value):
+            inputs.append(value)
+    refuse_overwriting_inputs(inputs, files, dirs)
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    old = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            old[sig] = signal.signal(sig, _on_signal)
+        except (ValueError, OSError):  # not the main thread
+            pass
     try:
+        refuse_input_as_output(args, getattr(args, "_writes", None))
         return int(args._run(args) or 0)
     except InputError as exc:
-        print(f"vicopt {args.command}: error: {exc}", file=sys.stderr)
+        _error(args.command, "error", str(exc))
         return 2
     except SolveError as exc:
-        print(f"vicopt {args.command}: failed: {exc}", file=sys.stderr)
+        _error(args.command, "failed", str(exc))
         return 1
     except KeyboardInterrupt:
-        print(f"vicopt {args.command}: interrupted", file=sys.stderr)
+        _error(args.command, "interrupted", "nothing written")
         return 130
+    except Terminated as exc:
+        _error(args.command, "terminated", f"signal {signal.Signals(exc.signum).name}; nothing written")
+        return 128 + exc.signum
+    except MemoryError:
+        _error(args.command, "error", "out of memory (a smaller problem, or a lower limit, see the README's limit table)")
+        return 2
+    except RecursionError:
+        _error(args.command, "error", "input nested too deeply")
+        return 2
+    except OSError as exc:
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        _error(args.command, "error", f"{exc.strerror or exc}{where}")
+        return 2
+    except Exception as exc:  # noqa: BLE001 - never a traceback; VICOPT_DEBUG=1 shows it
+        if os.environ.get("VICOPT_DEBUG"):
+            raise
+        _error(args.command, "failed", f"internal error {type(exc).__name__}: {exc} (VICOPT_DEBUG=1 shows the traceback)")
+        return 1
+    finally:
+        for sig, handler in old.items():
+            with contextlib.suppress(ValueError, OSError, TypeError):
+                signal.signal(sig, handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

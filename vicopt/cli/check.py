@@ -47,5 +47,5 @@ def run(args) -> int:
     if args.json:
         write_text_atomic(args.json, json.dumps({"storage": cert.storage, "holds": cert.holds,
                                                  "rtol": cert.rtol, "alpha": cert.alpha,
-                                                 "margins": cert.rows()}, indent=2))
+                                                 "margins": cert.rows()}, indent=2), "--json")
     return 0 if cert.holds else 1

@@ -8,14 +8,13 @@ Written to OUTDIR: ``compare.md``, ``compare.csv``, ``stiffness.png`` (k(t), d(t
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 NAME = "compare"
 HELP = "compare the desired profile, the online filters and the offline designs (table and plots)"
 ORDER = 35
+WRITES = {"output": ["compare.md", "compare.csv", "offline_v4.csv", "offline_v3.csv", "stiffness.png",
+                     "margins.png"]}
 
 
 def add_arguments(p) -> None:
@@ -28,6 +27,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ..atomic import OutputError, OutputSet
     from ..baselines.tank import TankParams
     from ..problem import load_problem
     from ..profile_io import profile_to_csv_text
@@ -40,19 +40,15 @@ def run(args) -> int:
     desired = result.profiles["desired (raw)"]
     shown = {k: v for k, v in result.profiles.items() if k != "desired (raw)"}
     out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".compare.", dir=out))
-    try:
-        (tmp / "compare.md").write_text(result.markdown)
-        (tmp / "compare.csv").write_text(csv_text(result.rows))
+    if out.exists() and not out.is_dir():
+        raise OutputError("-o", str(out), "exists and is not a directory")
+    with OutputSet(inputs=[args.problem]) as staged:  # every file or none
+        staged.write_text(out / "compare.md", result.markdown)
+        staged.write_text(out / "compare.csv", csv_text(result.rows))
         for storage, prof in result.offline.items():
-            (tmp / f"offline_{storage}.csv").write_text(profile_to_csv_text(prof))
-        plot_stiffness(shown, desired, tmp / "stiffness.png")
-        plot_margins(shown, tmp / "margins.png")
-        for f in tmp.iterdir():
-            os.replace(f, out / f.name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+            staged.write_text(out / f"offline_{storage}.csv", profile_to_csv_text(prof))
+        plot_stiffness(shown, desired, staged.file(out / "stiffness.png"))
+        plot_margins(shown, staged.file(out / "margins.png"))
     print(result.markdown, end="")
     print(f"wrote {out}/compare.md, compare.csv, stiffness.png, margins.png, "
           + ", ".join(f"offline_{s}.csv" for s in result.offline))

@@ -18,6 +18,17 @@ HELP = "export a profile as CSV, JSON, a ROS 2 bag for cartesian_vic_controller,
 ORDER = 40
 
 
+def _writes(args):
+    """Names written inside ``-o`` (the C export's files), for the input == output check."""
+    if args.format == "c":
+        from ..export.ccode import SOURCES
+        return [*SOURCES, "vic_problem.h"]
+    return []
+
+
+WRITES = {"output": _writes}
+
+
 def add_arguments(p) -> None:
     p.add_argument("profile", help="profile CSV (t, k_A, d_A, ...) on the problem's grid")
     p.add_argument("--problem", required=True, help="problem file the profile belongs to")

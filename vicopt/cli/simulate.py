@@ -9,14 +9,13 @@ written through a temporary directory, so a failed run leaves no partial output.
 
 from __future__ import annotations
 
-import os
 import shutil
-import tempfile
 from pathlib import Path
 
 NAME = "simulate"
 HELP = "run a profile in closed loop on the simulated KUKA iiwa 14 (500 Hz task-space impedance)"
 ORDER = 40
+WRITES = {"output": ["report.json", "depth.png", "force.png", "stiffness.png", "storage_balance.png"]}
 
 _METHODS = ("raw", "v2", "v4", "v4-smooth", "tank", "offline", "all")
 
@@ -38,6 +37,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ..atomic import OutputError, OutputSet
     from ..errors import InputError
     from ..problem import load_problem
     from ..profile_io import read_profile_csv
@@ -53,16 +53,14 @@ def run(args) -> int:
                                substeps=args.substeps, profile=profile)
 
     out = Path(args.output)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    try:
+    if out.exists() and not out.is_dir():
+        raise OutputError("-o", str(out), "exists and is not a directory (simulate writes a directory)")
+    with OutputSet(inputs=[args.problem, args.profile]) as staged:
+        tmp = staged.scratch(out)
         files = plot_runs(outcome.runs, outcome.scenario, outcome.storage, tmp)
-        (tmp / "report.json").write_text(to_json(outcome.report))
-        out.mkdir(parents=True, exist_ok=True)
-        for name in files + ["report.json"]:
-            os.replace(tmp / name, out / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        for name in files:
+            shutil.move(str(tmp / name), str(staged.file(out / name)))
+        staged.write_text(out / "report.json", to_json(outcome.report))
     print(table(outcome.rows))
     for label, why in outcome.skipped.items():
         print(f"{label}: skipped ({why})")

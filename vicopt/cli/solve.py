@@ -112,7 +112,8 @@ class _Progress:
 def run(args) -> int:
     from ..designer import design, resolve
     from ..problem import load_problem
-    from ..profile_io import atomic_path, profile_to_csv_text
+    from ..atomic import OutputSet, refuse_overwriting_inputs
+    from ..profile_io import profile_to_csv_text
 
     problem = load_problem(args.problem)
     for flag in ("d_min", "damping_weight", "regularisation"):
@@ -127,6 +128,7 @@ def run(args) -> int:
     js = Path(args.json) if args.json else out.with_suffix(".json")
     if js.resolve() == out.resolve():
         raise InputError("--json", str(js), "must differ from the profile output")
+    refuse_overwriting_inputs([args.problem], [("-o", out), ("--json", js)])
     t0 = time.perf_counter()
     res = design(problem, opts, progress=_Progress(not args.quiet))
     wall = time.perf_counter() - t0
@@ -134,9 +136,9 @@ def run(args) -> int:
         raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
     rep = json.dumps(report_dict(res, problem.name, wall), indent=2, default=float)
-    with atomic_path(out) as tmp_csv, atomic_path(js) as tmp_js:
-        tmp_csv.write_text(text)
-        tmp_js.write_text(rep)
+    with OutputSet(inputs=[args.problem]) as staged:  # both files or neither
+        staged.write_text(out, text, "-o")
+        staged.write_text(js, rep, "--json")
     cert = res.certificate.min_relative()
     leads = ", ".join(f"{n}: " + "/".join(f"{v:.3g}" for v in a.lead_s) for n, a in res.axes.items())
     print(f"wrote {out} and {js}: storage {res.storage}, objective {res.objective} = {res.objective_value:.6g}, "

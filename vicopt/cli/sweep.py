@@ -7,6 +7,13 @@ HELP = "run a grid or random sweep over problem parameters (filter, solve or sim
 ORDER = 80
 
 
+def _writes(args):
+    return ["sweep.json", "cases/", args.table]
+
+
+WRITES = {"outdir": _writes}
+
+
 def add_arguments(p) -> None:
     p.add_argument("sweep", help="sweep file (YAML)")
     p.add_argument("-o", "--outdir", required=True, help="output directory (rerun to resume)")

@@ -87,7 +87,7 @@ def export(fmt: str, out: str | Path, profile: Profile, problem: Problem, proble
         if method not in LAWS:
             raise InputError("--method", method, f"must be one of {', '.join(LAWS)}")
         files = c_files(problem, method, sha256_file(problem_path))
-        write_c_dir(out, files)
+        write_c_dir(out, files, inputs=[problem_path, profile_path])
         n_axes = len(problem.axes)
         return (f"wrote {out}/: {', '.join(sorted(files))} (filter {method}, {n_axes} "
                 f"{'axis' if n_axes == 1 else 'axes'})")

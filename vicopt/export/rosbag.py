@@ -25,8 +25,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Mapping, Optional, Tuple
@@ -293,9 +291,10 @@ def write_bag(out: str | Path, profile: Profile, problem: Problem, *, topic: str
     build = _Builder(store)
     serialize = store.serialize_cdr
 
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
-    try:
+    from ..atomic import OutputSet
+
+    with OutputSet() as staged:
+        tmp = staged.scratch(dest)
         bag = tmp / dest.name
         writer = Writer(bag, version=version, storage_plugin=BAG_STORAGES[storage])
         writer.open()
@@ -310,6 +309,4 @@ def write_bag(out: str | Path, profile: Profile, problem: Problem, *, topic: str
         finally:
             writer.close()
         os.rename(bag, dest)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return len(stamps)
