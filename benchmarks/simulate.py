@@ -73,10 +73,12 @@ def main() -> int:
     rows = []
     if sc.depth_triggered_possible:
         for m in ("v4-smooth", "v4", "v2", "raw"):
-            rows.append((f"{m}, depth-triggered (filter in the loop)", best(lambda m=m: sim.run_depth_triggered(m), args.repeat)))
+            rows.append((f"{m}, depth-triggered (filter in the loop)",
+                         best(lambda m=m: sim.run_depth_triggered(m), args.repeat)))
     for m in ("v4-smooth", "raw"):
         prof = pb.desired_profile() if m == "raw" else filter_problem(pb, m)
-        rows.append((f"{m}, time-scheduled (compiled chunks)", best(lambda m=m, prof=prof: sim.run_profile(prof, m), args.repeat)))
+        rows.append((f"{m}, time-scheduled (compiled chunks)",
+                     best(lambda m=m, prof=prof: sim.run_profile(prof, m), args.repeat)))
     n = len(sc.t)
     print(f"{'run':48s} {'wall [s]':>9s} {'RTF':>7s} {'us/period':>10s}")
     for label, r in rows:

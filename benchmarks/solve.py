@@ -51,7 +51,8 @@ def full_grid_solve(problem) -> float:
     k_lo, k_hi = float(ax.k.min()), float(ax.k.max())
     rule = DampingRule(free=False, c=2 * spec.damping_ratio * np.sqrt(spec.mass))
     model = WindowModel(storage="v4", mass=spec.mass, dt=problem.dt, alpha=0.0, k_lo=k_lo, dk=k_hi - k_lo,
-                        damping=rule, d_lo=0.0, dd=1.0, b_ref=1.0, k_max=k_hi, d_max=float(rule.of(np.array([k_hi]))[0]),
+                        damping=rule, d_lo=0.0, dd=1.0, b_ref=1.0, k_max=k_hi,
+                        d_max=float(rule.of(np.array([k_hi]))[0]),
                         rho=1e-6, w_d=0.0)
     N = len(ax.k) - 1
     lo, hi = 2, N - 2

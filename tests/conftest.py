@@ -59,14 +59,14 @@ def random_problems(draw, max_axes=3, explicit_damping=True, damping_follows_sti
         if len(set(ts)) != len(ts):
             ts = [0.0] + [duration * (i + 1) / (n + 1) for i in range(n - 1)]
         ax = {"mass": float(np.round(draw(st.floats(0.5, 50.0)), 3)),
-              "stiffness": [[t, k] for t, k in zip(ts, ks)]}
+              "stiffness": [[t, k] for t, k in zip(ts, ks, strict=True)]}
         if explicit_damping and draw(st.booleans()):
             if damping_follows_stiffness:
                 c, pw = draw(st.floats(0.05, 5.0)), draw(st.floats(0.2, 1.0))
                 ds = [float(np.round(c * kk**pw, 4)) for kk in ks]
             else:
                 ds = levels(draw, n, 0.5, 500.0)
-            ax["damping"] = [[t, d] for t, d in zip(ts, ds)]
+            ax["damping"] = [[t, d] for t, d in zip(ts, ds, strict=True)]
         else:
             ax["damping_ratio"] = float(np.round(draw(st.floats(0.05, 2.0)), 3))
         axes[name] = ax

@@ -52,7 +52,8 @@ def _write(tmp_path, name, text):
     return p
 
 
-GOOD = "name: p\nrate_hz: 100\nduration_s: 1\nbeta: 10\naxes:\n  x:\n    mass: 2\n    stiffness: [[0, 5], [0.5, 50]]\n    damping_ratio: 0.5\n"
+GOOD = ("name: p\nrate_hz: 100\nduration_s: 1\nbeta: 10\naxes:\n  x:\n    mass: 2\n"
+        "    stiffness: [[0, 5], [0.5, 50]]\n    damping_ratio: 0.5\n")
 
 BAD_PROBLEMS = {
     "not yaml": ("name: [unclosed\n", "not valid YAML"),

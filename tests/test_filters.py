@@ -149,7 +149,7 @@ def test_streaming_equals_batch_exactly(method):
         des = problem.desired_axis(name)
         st = make_stepper(problem, name, method)
         ks, ds = [], []
-        for kb, db in zip(des.k, des.d):  # numpy scalars, one at a time, like a controller loop
+        for kb, db in zip(des.k, des.d, strict=True):  # numpy scalars, one at a time, like a controller loop
             k, d = st.step(float(kb), float(db))
             ks.append(k)
             ds.append(d)

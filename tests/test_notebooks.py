@@ -1,5 +1,6 @@
 """Execute every notebook in notebooks/ with nbclient; any cell error (including the notebooks'
-own asserts on the paper's claims) fails the test.
+own asserts on the paper's claims) fails the test. The stored notebooks carry no outputs (the
+figures are made when a notebook runs, here or by a reader), which a test also checks.
 
 The kernel is this interpreter (``sys.executable``): a kernelspec written to a temporary
 directory that is put first on JUPYTER_PATH, under a name no user or system kernelspec can
@@ -14,11 +15,9 @@ import os
 import sys
 from pathlib import Path
 
+import nbclient
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat")
-nbclient = pytest.importorskip("nbclient")
-pytest.importorskip("ipykernel")
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
@@ -49,6 +48,14 @@ def monkeypatch_module():
 
 def test_there_are_notebooks():
     assert NOTEBOOKS, "no notebook found in notebooks/"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_is_stored_without_outputs(path):
+    nb = nbformat.read(path, as_version=4)
+    with_outputs = [i for i, c in enumerate(nb.cells)
+                    if c.cell_type == "code" and (c.get("outputs") or c.get("execution_count") is not None)]
+    assert not with_outputs, f"{path.name}: cells {with_outputs} carry outputs; clear them before committing"
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])

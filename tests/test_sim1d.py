@@ -62,7 +62,7 @@ def test_forced_state_dependent_matches_solve_ivp():
     # the kink of max(.) limits RK4's order locally; still far below any physical scale
     np.testing.assert_allclose(r.e, sol.y[0], atol=1e-7)
     np.testing.assert_allclose(r.edot, sol.y[1], atol=1e-6)
-    f = np.array([force(ti, pi, ref.velocity(ti) - vi) for ti, pi, vi in zip(r.t, r.p, r.edot)])
+    f = np.array([force(ti, pi, ref.velocity(ti) - vi) for ti, pi, vi in zip(r.t, r.p, r.edot, strict=True)])
     np.testing.assert_allclose(r.f_ext, f, atol=1e-12)
 
 

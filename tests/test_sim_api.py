@@ -16,12 +16,12 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("casadi")
 
-from vicopt.errors import InputError  # noqa: E402
-from vicopt.problem import load_problem, problem_from_dict  # noqa: E402
-from vicopt.sim import simulate_problem  # noqa: E402
-from vicopt.sim.report import summarize  # noqa: E402
-from vicopt.sim.run import Simulator  # noqa: E402
-from vicopt.sim.scenario import build_scenario  # noqa: E402
+from vicopt.errors import InputError
+from vicopt.problem import load_problem, problem_from_dict
+from vicopt.sim import simulate_problem
+from vicopt.sim.report import summarize
+from vicopt.sim.run import Simulator
+from vicopt.sim.scenario import build_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 INJECTION = ROOT / "problems" / "energy_injection.yaml"

@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("casadi")
 
-from vicopt.cli import main  # noqa: E402
+from vicopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 NEEDLE = str(ROOT / "problems" / "needle_insertion.yaml")

@@ -6,16 +6,16 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("casadi")
 
-from scipy.integrate import solve_ivp  # noqa: E402
+from scipy.integrate import solve_ivp
 
-from vicopt.filters import filter_problem  # noqa: E402
-from vicopt.problem import load_problem, problem_from_dict  # noqa: E402
-from vicopt.sim.report import storage_series, summarize  # noqa: E402
-from vicopt.sim.robot import PARAM  # noqa: E402
-from vicopt.sim.run import Simulator  # noqa: E402
-from vicopt.sim.scenario import build_scenario, scheduled_breakpoints  # noqa: E402
+from vicopt.filters import filter_problem
+from vicopt.problem import load_problem, problem_from_dict
+from vicopt.sim.report import storage_series, summarize
+from vicopt.sim.robot import PARAM
+from vicopt.sim.run import Simulator
+from vicopt.sim.scenario import build_scenario, scheduled_breakpoints
 
-from pathlib import Path  # noqa: E402
+from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -171,7 +171,8 @@ def test_needle_elastic_then_puncture_then_cutting(needle_fn):
     # pushing the skin: elastic k (s - 0), no friction (nothing inserted)
     F, st = _ev(needle_fn, 0.001, 0.005, [0, 0, 0])
     assert F == pytest.approx(2.5) and st.tolist() == [0, 0, 0]
-    # past the threshold (2500 N/m x 1.21 mm > 3 N): punctured, the force drops to cutting (+ friction of the 1.2 mm inserted)
+    # past the threshold (2500 N/m x 1.21 mm > 3 N): punctured, the force drops to cutting
+    # (+ friction of the 1.2 mm inserted)
     F, st = _ev(needle_fn, 0.00121, 0.005, [0, 0, 0])
     assert st.tolist() == pytest.approx([0.00121, 1, 0])
     fric = 30.0 * 0.00121 * 0.005 / np.hypot(0.005, 1e-3)

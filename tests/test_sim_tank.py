@@ -12,13 +12,13 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("casadi")
 
-from vicopt.cli import main  # noqa: E402
-from vicopt.problem import load_problem, problem_from_dict  # noqa: E402
-from vicopt.sim.report import summarize, tank_storage_series  # noqa: E402
-from vicopt.sim.run import Simulator  # noqa: E402
-from vicopt.sim.scenario import build_scenario  # noqa: E402
-from vicopt.sim.loop1d import simulate_1d  # noqa: E402
-from vicopt.baselines.tank import TankParams, make_tank  # noqa: E402
+from vicopt.cli import main
+from vicopt.problem import load_problem, problem_from_dict
+from vicopt.sim.report import summarize, tank_storage_series
+from vicopt.sim.run import Simulator
+from vicopt.sim.scenario import build_scenario
+from vicopt.sim.loop1d import simulate_1d
+from vicopt.baselines.tank import TankParams, make_tank
 
 ROOT = Path(__file__).resolve().parents[1]
 INJECTION = ROOT / "problems" / "energy_injection.yaml"

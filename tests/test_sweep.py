@@ -80,13 +80,15 @@ def test_sweep_table_matches_direct_runs(tmp_path):
     with open(res.table) as f:
         table = list(csv.DictReader(f))
     assert len(table) == 12
-    row = next(r for r in table if r["method"] == "v4-smooth" and r["beta"] == "10" and r["axes.x.stiffness.1.1"] == "80")
+    row = next(r for r in table
+               if r["method"] == "v4-smooth" and r["beta"] == "10" and r["axes.x.stiffness.1.1"] == "80")
     import yaml
 
     data = yaml.safe_load((tmp_path / "base.yaml").read_text())
     data["beta"], data["axes"]["x"]["stiffness"][1][1] = 10, 80
     prob = problem_from_dict(data)
-    assert float(row["ise_s"]) == pytest.approx(ise(filter_problem(prob, "v4-smooth"), prob.desired_profile()), rel=1e-12)
+    expected = ise(filter_problem(prob, "v4-smooth"), prob.desired_profile())
+    assert float(row["ise_s"]) == pytest.approx(expected, rel=1e-12)
     assert row["v4_holds"] == "True"
 
 

@@ -108,7 +108,7 @@ def is_positive_real(num, den, tol: float = 1e-12) -> bool:
     probes = [0.0]
     if real.size:
         probes += [real[0] - 1.0, real[-1] + 1.0]
-        probes += [0.5 * (a + c) for a, c in zip(real[:-1], real[1:])]
+        probes += [0.5 * (a + c) for a, c in zip(real[:-1], real[1:], strict=True)]
     else:
         probes += [1.0, 1e6]
     return all(nonneg(w) for w in probes)

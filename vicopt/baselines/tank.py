@@ -31,7 +31,8 @@ Discrete time (what this module adds, as a 500 Hz controller runs it)
 w and d held over the period, the spring exchange is exact, int w e e' dt = w (e_n^2 - e_{n-1}^2)/2;
 the dissipation int d e'^2 dt is estimated as d (e'_{n-1}^2 + e'_{n-1} e'_n + e'_n^2) dt / 3,
 exact when e' is linear over the period (error O(dt^4) per period for smooth motion; the
-trapezoidal rule would over-credit the tank when e' crosses zero inside a period). It then decides the next period: active iff
+trapezoidal rule would over-credit the tank when e' crosses zero inside a period). It then
+decides the next period: active iff
 T_n - drain >= epsilon, where drain = max(0, -k' (e_n e'_n dt + e'_n^2 dt^2 / 2)) is the predicted
 energy the variable spring takes from the tank over the coming period (Ferraguti's rule is
 T >= epsilon; the one-period prediction keeps T from overshooting below epsilon by a whole

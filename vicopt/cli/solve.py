@@ -49,7 +49,8 @@ def add_arguments(p) -> None:
     p.add_argument("--d-min", type=float, default=None, help="free damping: lower bound on d [N s/m]")
     p.add_argument("--damping-weight", type=float, default=None, help="free damping: weight of the d tracking term")
     p.add_argument("--regularisation", type=float, default=None, help="rho [s^4] of the curvature term")
-    p.add_argument("--solver", choices=list(SOLVER_NAMES), default=None, help="ipm (default, banded) or ipopt (reference)")
+    p.add_argument("--solver", choices=list(SOLVER_NAMES), default=None,
+                   help="ipm (default, banded), ipopt or fatrop (references)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 

@@ -150,8 +150,8 @@ def reference_motion(problem: Problem, t: np.ndarray, pose: Optional[Tuple[float
     (:func:`vicopt.sim.reference.reference_path`: ``p_ref``, ``v_ref``, ``a_ref`` along the
     environment direction, and the constant tool orientation of
     :func:`vicopt.sim.scenario.reference_rotation`, in the robot model's base frame; angular
-    rates zero). Only that orientation loads the robot model (one forward-kinematics call). Without one: the constant ``pose`` (identity by default), zero
-    twist and acceleration.
+    rates zero). Only that orientation loads the robot model (one forward-kinematics call).
+    Without one: the constant ``pose`` (identity by default), zero twist and acceleration.
     """
     n = len(t)
     traj = getattr(problem, "trajectory", None)

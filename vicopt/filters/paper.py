@@ -142,7 +142,7 @@ class MultiLevelFilter:
 def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Batch form: apply a multi-level stepper over whole desired arrays; returns (k, d)."""
     step = stepper.step
-    out = [step(kb, db) for kb, db in zip(k_des.tolist(), d_des.tolist())]
+    out = [step(kb, db) for kb, db in zip(k_des.tolist(), d_des.tolist(), strict=True)]
     kd = np.array(out, dtype=float).reshape(-1, 2)
     return kd[:, 0].copy(), kd[:, 1].copy()
 

@@ -8,10 +8,10 @@ from typing import Mapping
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from ..profile import Profile  # noqa: E402
-from ..profile_io import atomic_path  # noqa: E402
+from ..profile import Profile
+from ..profile_io import atomic_path
 
 
 def save_figure(fig, path: str | Path) -> None:

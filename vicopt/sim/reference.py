@@ -28,7 +28,7 @@ def min_jerk(waypoints, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarr
     sd = np.zeros_like(t)
     sdd = np.zeros_like(t)
     s[t < waypoints[0][0]] = waypoints[0][1]
-    for (t0, s0), (t1, s1) in zip(waypoints[:-1], waypoints[1:]):
+    for (t0, s0), (t1, s1) in zip(waypoints[:-1], waypoints[1:], strict=True):
         m = (t >= t0) & (t < t1)
         T = t1 - t0
         tau = (t[m] - t0) / T
@@ -41,7 +41,7 @@ def min_jerk(waypoints, t: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarr
 
 def extraction_start(waypoints) -> Optional[float]:
     """Start time [s] of the first segment along which the depth decreases (None if none)."""
-    for (t0, s0), (_, s1) in zip(waypoints[:-1], waypoints[1:]):
+    for (t0, s0), (_, s1) in zip(waypoints[:-1], waypoints[1:], strict=True):
         if s1 < s0:
             return float(t0)
     return None

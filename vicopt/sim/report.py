@@ -165,7 +165,8 @@ def table(rows: List[Mapping[str, object]]) -> str:
         cols[-1] = (f"{str(rows[0]['storage']).upper()} cert", "profile_certificate_holds", "{}")
     if any("tank_blocked_fraction" in r for r in rows):
         cols += [("tank blocked", "tank_blocked_fraction", "{:.3f}"), ("blocks", "tank_block_events", "{}"),
-                 ("T_min [J]", "tank_energy_min_j", "{:.2e}"), ("H+T bal_min [J]", "tank_storage_balance_min", "{:.2e}")]
+                 ("T_min [J]", "tank_energy_min_j", "{:.2e}"),
+                 ("H+T bal_min [J]", "tank_storage_balance_min", "{:.2e}")]
     cells = [[c[0] for c in cols]]
     for r in rows:
         line = []

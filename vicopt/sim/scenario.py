@@ -158,8 +158,8 @@ def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario
     x0 = np.zeros(STATE.size)
     x0[STATE["q"]] = q0
     masses = np.array([problem.axes[a].mass for a in TRANSLATION])
-    layers = [LayerParams(l.name, l.thickness_m, l.stiffness_n_per_m, l.puncture_force_n, l.cutting_force_n,
-                          l.friction_n_per_m) for l in env.layers]
+    layers = [LayerParams(lay.name, lay.thickness_m, lay.stiffness_n_per_m, lay.puncture_force_n, lay.cutting_force_n,
+                          lay.friction_n_per_m) for lay in env.layers]
     P = np.zeros(PARAM.size)
     P[PARAM["gravity"]] = robot.model.gravity.linear
     P[PARAM["m"]] = masses
@@ -188,7 +188,7 @@ def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario
     P[PARAM["top"]], P[PARAM["bot"]] = top, bot
     for key, attr in (("kt", "stiffness"), ("fp", "puncture_force"), ("fc", "cutting_force"), ("c", "friction")):
         vals = np.zeros(MAX_LAYERS)
-        vals[:len(layers)] = [getattr(l, attr) for l in layers]
+        vals[:len(layers)] = [getattr(lay, attr) for lay in layers]
         P[PARAM[key]] = vals
     if substeps is not None:
         sim = sim.model_copy(update={"substeps": int(substeps)})

@@ -36,7 +36,7 @@ def set_path(data: dict, path: str, value: object) -> None:
         if isinstance(node, list):
             try:
                 idx = int(key)
-                node[idx]  # noqa: B018 (index check)
+                node[idx]
             except (ValueError, IndexError):
                 raise InputError(f"parameters.{path}", key, "not an index of the list there") from None
             if last:
@@ -71,7 +71,7 @@ def expand(spec: SweepSpec, base: dict) -> List[Case]:
     """All cases of a sweep; each problem is validated here, so a bad value fails before any run."""
     keys = list(spec.parameters)
     if spec.mode == "grid":
-        combos = [dict(zip(keys, vals)) for vals in itertools.product(*(spec.parameters[k] for k in keys))]
+        combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*(spec.parameters[k] for k in keys))]
     else:
         rng = np.random.default_rng(spec.seed)
         combos = [{k: _draw(rng, spec.parameters[k]) for k in keys} for _ in range(spec.samples)]

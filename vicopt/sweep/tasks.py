@@ -84,7 +84,7 @@ def run_case(task: str, methods: List[str], problem_data: dict) -> List[Dict[str
         try:
             row = TASKS[task](problem, method)
             row["error"] = ""
-        except Exception as exc:  # noqa: BLE001 - one failing case must not stop a sweep
+        except Exception as exc:
             row = {"error": f"{type(exc).__name__}: {exc}".splitlines()[0]}
         row["method"] = method
         row["wall_s"] = time.perf_counter() - t0
