@@ -1,0 +1,38 @@
+"""Speed of the sampled-data (zero-order-hold) check (issue 13 target: a 30,001-sample profile
+checked in <= 20 ms per axis, vectorised).
+
+Run: .venv/bin/python benchmarks/sampled.py   (prints the best and the median of 20 runs; the
+best is the figure without interference from other processes on the machine)
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+
+from vicopt.filters import filter_problem
+from vicopt.problem import load_problem
+from vicopt.sampled import check_sampled
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main(repeats: int = 20) -> None:
+    problem = load_problem(ROOT / "problems" / "paper_1d.yaml")
+    for method in ("v4-smooth", "v2"):
+        profile = filter_problem(problem, method)
+        storage = "v4" if method.startswith("v4") else "v2"
+        check_sampled(profile, storage)  # warm-up
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            cert = check_sampled(profile, storage)
+            times.append((time.perf_counter() - t0) * 1e3 / len(profile.axes))
+        print(f"{method:<10} --storage {storage} --sampled: {profile.n_samples} samples, best "
+              f"{min(times):5.1f} ms, median {statistics.median(times):5.1f} ms per axis (target <= 20); "
+              f"verdict {'holds' if cert.holds else 'fails'}, worst period {cert.min_margin:.3g}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,448 @@
+"""The sampled-data (zero-order-hold) certificate: passivity of the profile the controller applies.
+
+A controller holds (k_n, d_n) over each period [t_n, t_{n+1}), so per axis the loop of paper (2),
+m e'' + d e' + k e = f, is linear time-invariant inside every period. With x = (e, e') [m, m/s]:
+
+    x' = A_n x + B f,   A_n = [[0, 1], [-k_n/m, -d_n/m]],   B = [0, 1/m]^T.
+
+Storages at the samples are V_n(x) = 1/2 x^T P_n x [J] with P_n = [[p_n, b_n], [b_n, m]], the
+storage family of paper (23) (V3); its port variable over period n is r = e' + (b_n/m) e [m/s]
+(paper (20)):
+
+- ``v4`` (28): b_n = d_n, p_n = k_n + d_n^2/m - ddot_n, ddot_n the central difference of d
+  (held constant outside the run: :func:`vicopt.conditions.held_rate`), the storage that
+  :mod:`vicopt.sim1d` records along its trajectories;
+- ``v2`` (10): b_n = alpha m, p_n = k_n + alpha d_n.
+
+Condition of period n (the force f held over the period, like the impedance):
+
+    V_{n+1}(x_{n+1}) - V_n(x_n) <= int_{t_n}^{t_{n+1}} r f dt   for every x_n and f_n.
+
+Both sides are exact quadratic forms in z = (e_n, e'_n, f_n); their difference is
+z^T M_n z >= 0 with M_n = D_n - J_n (3 x 3), where
+
+- D_n = 1/2 int_0^dt g(s)^T Q_n g(s) ds is the dissipation of V_n inside the period, with
+  x(t_n + s) = g(s) z, g(s) = [exp(A_n s) | int_0^s exp(A_n u) du B], and
+  Q_n = -(A_n^T P_n + P_n A_n) = [[2 b k/m, k + b d/m - p], [., 2 (d - b)]] (held values);
+  because P_n B equals the port's row (b/m, 1), V_n changes inside the period by exactly
+  int r f - 1/2 int x^T Q_n x, with no force term left over;
+- J_n = 1/2 g(dt)^T (P_{n+1} - P_n) g(dt) is the change of storage at the sample.
+
+Evaluating D_n and J_n separately (instead of subtracting storages of order m e'^2) keeps the
+quadratic form accurate to rounding where it is of order dt^3 (the velocity direction) or
+dt^5 (the force direction). exp(A_n s) and its integral are power series in A_n reduced to
+span{I, A_n} by Cayley-Hamilton (A^2 = -(d/m) A - (k/m) I), summed to rounding (no scipy), and
+the integral of D_n is an 8-node Gauss-Legendre rule (exact for the polynomial part up to degree
+15; the remainder is below 1e-20 relative for |lambda| dt <= 1).
+
+Reported margin of period n: the smallest value of z^T M_n z / N_n(z) [-], with the scale
+N_n(z) = 1/2 k_n e^2 + 1/2 m e'^2 + dt^2 f^2 / (2 m), i.e. the mechanical energy of the held loop
+plus the kinetic energy of the velocity step dt f/m that the held force gives the mass in one
+period (k_n floored at 1e-6 of its largest value). So the margin is the worst fraction of the
+storage's scale that one period gains (< 0) or loses (> 0). A period holds when its margin is
+>= -rtol * dt * max(d)/m: dt d/m is the order of the fraction a damped loop dissipates per
+period. The storage itself must be positive semi-definite: P_n >= 0 is V4's (29), k - ddot >= 0,
+and V2's c = k + alpha d - alpha^2 m >= 0 (implied by (12)); its margin is the smallest
+eigenvalue of P_n relative to diag(k_n, m), with the tolerance rtol.
+
+Limit dt -> 0 (docs/sampled.md): M_n / dt -> 1/2 Q_n(0) evaluated with the sample's rates, which
+for V4 is 1/2 diag((30), 0) in x and for V2 is diag((13)/2, (12)) -- the sample certificate --
+and the force row vanishes. Where V4 has no dissipation (the e' direction: d - b = 0) the sign is
+decided by the next order, -dt (d_{n+1} - d_n)/2: V4 gains energy over every period in which
+the damping rises. That is a property of V4 under a zero-order hold, measured in closed loop by
+:mod:`vicopt.sim1d`, not an artefact of the check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+import math
+from typing import Dict, List, Optional
+
+import numpy as np
+
+from .conditions import DEFAULT_RTOL, held_rate, profile_alpha
+from .errors import InputError
+from .profile import Profile
+
+SAMPLED_STORAGES = ("v2", "v4")
+
+
+
+# ----------------------------------------------------------------- exponentials
+def _exp_and_integral(kappa: np.ndarray, delta: np.ndarray, s: np.ndarray, rho_s: float):
+    """Coefficients of exp(A s) = c0 I + c1 A and int_0^s exp(A u) du = q0 I + q1 A.
+
+    A = [[0, 1], [-kappa, -delta]] (kappa = k/m [1/s^2], delta = d/m [1/s], arrays of shape
+    (N,)), at the times s (shape (S,)); results have shape (S, N). A^j = a_j I + b_j A with
+    a_{j+1} = -kappa b_j, b_{j+1} = a_j - delta b_j (Cayley-Hamilton), so each series is a
+    polynomial in s with per-sample coefficients: one small matrix product per series. The
+    series is truncated where (rho s)^j / j! < 1e-18, rho >= |lambda(A)| (``rho_s`` = rho max s).
+    """
+    n_terms = 2
+    while rho_s ** n_terms / math.factorial(n_terms) >= 1e-18 and n_terms < 200:
+        n_terms += 1
+    n_terms += 1
+    a = np.empty((n_terms, kappa.size))
+    b = np.empty_like(a)
+    a[0], b[0] = 1.0, 0.0
+    for j in range(n_terms - 1):
+        a[j + 1] = -kappa * b[j]
+        b[j + 1] = a[j] - delta * b[j]
+    fact = np.array([math.factorial(j) for j in range(n_terms + 1)], float)
+    powers = s[:, None] ** np.arange(n_terms + 1)[None, :] / fact[None, :]   # s^j / j!
+    c0, c1 = powers[:, :-1] @ a, powers[:, :-1] @ b
+    q0, q1 = powers[:, 1:] @ a, powers[:, 1:] @ b
+    return c0, c1, q0, q1
+
+
+def _g_rows(kappa, delta, m, s, rho_s):
+    """Rows of g(s) = [exp(A s) | int_0^s exp(A u) du B] (2 x 3): e-row and e'-row, each 3 arrays."""
+    c0, c1, q0, q1 = _exp_and_integral(kappa, delta, s, rho_s)
+    ge = (c0, c1, q1 / m)
+    gv = (-kappa * c1, c0 - delta * c1, (q0 - delta * q1) / m)
+    return ge, gv
+
+
+def _outer_sym(u, v):
+    """Symmetrised outer product (u v^T + v u^T)/2 of two 3-vectors of arrays, as a (..., 3, 3) array."""
+    out = np.empty(np.shape(u[0]) + (3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            out[..., i, j] = out[..., j, i] = 0.5 * (u[i] * v[j] + v[i] * u[j])
+    return out
+
+
+def _gauss_nodes(rho_dt: float) -> int:
+    """Gauss-Legendre nodes for the dissipation integral of one period.
+
+    The integrand is a polynomial of degree <= 4 in s (the force row of e(s) starts as
+    s^2/(2m)) times a power series in rho s; with these node counts every entry of D_n agrees
+    with a 12-node rule to <= 1e-12 relative (tests/test_sampled.py measures it).
+    """
+    if rho_dt <= 0.01:
+        return 4
+    if rho_dt <= 0.2:
+        return 6
+    return 8
+
+
+def _form_entries(k, d, m, dt, P, port=None):
+    """Entries (i, j), i <= j, of the per-period forms M_n (see :func:`period_forms`): arrays (N,)."""
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    kn, dn = k[:-1], d[:-1]
+    kappa, delta = kn / m, dn / m
+    rho = float(np.sqrt(np.max(np.abs(kappa))) + np.max(np.abs(delta))) if kn.size else 0.0
+    if not np.isfinite(rho) or rho * dt > 50.0:
+        raise InputError("rate_hz", 1.0 / dt,
+                         f"too slow for the stiffest axis (|lambda| dt = {rho * dt:.3g} > 50)")
+    pn, bn = P[:-1, 0, 0], P[:-1, 0, 1]
+    Q11 = 2.0 * bn * kn / m
+    Q12 = kn + bn * dn / m - pn
+    Q22 = 2.0 * (dn - bn)
+    if rho * dt <= 1.0:
+        q = _gauss_nodes(rho * dt)
+        x, w = np.polynomial.legendre.leggauss(q)
+        s = np.concatenate((0.5 * dt * (1.0 + x), [dt]))       # nodes, then the period end
+        ge, gv = _g_rows(kappa, delta, m, s, rho * dt)
+        wq = 0.5 * dt * w
+        he = tuple(g[-1] for g in ge)
+        hv = tuple(g[-1] for g in gv)
+        # D = 1/2 [Q11 int e e + 2 Q12 int e e' + Q22 int e' e'], with int e e' = [e^2]/2 exact
+        D = {}
+        for i in range(3):
+            for j in range(i, 3):
+                v = Q11 * (wq @ (ge[i][:-1] * ge[j][:-1]))
+                if np.any(Q22 != 0):
+                    v = v + Q22 * (wq @ (gv[i][:-1] * gv[j][:-1]))
+                if np.any(Q12 != 0):
+                    v = v + Q12 * (he[i] * he[j] - (1.0 if i == j == 0 else 0.0))
+                D[i, j] = 0.5 * v
+        Ie = [wq @ g[:-1] for g in ge]                    # int_0^dt e ds, as a row in z
+    else:
+        Dm, he, hv, Ie = _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, int(np.ceil(rho * dt)), rho)
+        D = {(i, j): Dm[:, i, j] for i in range(3) for j in range(i, 3)}
+    if port is not None:
+        # port r = e' + (port_n/m) e over period n instead of P_n's b_n: the supply differs from
+        # x^T P_n B f by ((port_n - b_n)/m) e f, integrated exactly (f held)
+        c = (np.asarray(port, float) - bn) / m
+        if np.any(c != 0):
+            D[0, 2] = D[0, 2] + 0.5 * c * Ie[0]
+            D[1, 2] = D[1, 2] + 0.5 * c * Ie[1]
+            D[2, 2] = D[2, 2] + c * Ie[2]
+    dp11, dp12, dp22 = P[1:, 0, 0] - P[:-1, 0, 0], P[1:, 0, 1] - P[:-1, 0, 1], P[1:, 1, 1] - P[:-1, 1, 1]
+    out = {}
+    for i in range(3):
+        for j in range(i, 3):
+            jump = dp11 * (he[i] * he[j]) + dp12 * (he[i] * hv[j] + hv[i] * he[j])
+            if np.any(dp22 != 0):
+                jump = jump + dp22 * (hv[i] * hv[j])
+            out[i, j] = D[i, j] - 0.5 * jump
+    return out
+
+
+def period_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
+                 port: Optional[np.ndarray] = None) -> np.ndarray:
+    """The exact per-period quadratic forms M_n (n = 0 .. N-1), shape (N, 3, 3).
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    P : ndarray, shape (N + 1, 2, 2)
+        Storage matrices at the samples in the (e, e') basis; P[:, 1, 1] must be m and the port
+        parameter of period n is b_n = P[n, 0, 1] (see module docstring).
+
+    Returns
+    -------
+    ndarray
+        z^T M_n z = int r f dt - (V_{n+1}(x_{n+1}) - V_n(x_n)) [J] for z = (e_n, e'_n, f_n)
+        in [m, m/s, N].
+    """
+    E = _form_entries(k, d, m, dt, P, port)
+    M = np.empty(E[0, 0].shape + (3, 3))
+    for (i, j), v in E.items():
+        M[:, i, j] = M[:, j, i] = v
+    return M
+
+
+def _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, parts, rho):
+    """D_n and g(dt) for periods split into ``parts`` equal pieces (stiff axes)."""
+    h = dt / parts
+    _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)
+    nodes = 0.5 * h * (1.0 + _GL_X)[:, None]
+    weights = 0.5 * h * _GL_W[:, None, None, None]
+
+    def mat(ge, gv):
+        G = np.empty(np.shape(ge[0]) + (2, 3))
+        for i in range(3):
+            G[..., 0, i], G[..., 1, i] = ge[i], gv[i]
+        return G
+
+    Gq = mat(*_g_rows(kappa, delta, m, nodes[:, 0], rho * h))                       # (8, N, 2, 3)
+    Gh = mat(*_g_rows(kappa, delta, m, np.full(1, h), rho * h))[0]   # (N, 2, 3)
+    Q = np.empty(kappa.shape + (2, 2))
+    Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 0], Q[:, 1, 1] = Q11, Q12, Q12, Q22
+    G0 = np.zeros(kappa.shape + (3, 3))
+    G0[:, 0, 0] = G0[:, 1, 1] = G0[:, 2, 2] = 1.0        # z -> (x, f) at the start of a piece
+    D = np.zeros(kappa.shape + (3, 3))
+    Ie = np.zeros(kappa.shape + (3,))
+    for _ in range(parts):
+        Gz = np.einsum("qnij,njk->qnik", Gq, G0)             # x(t) over the piece, as rows in z
+        QG = np.einsum("nij,qnjk->qnik", Q, Gz)
+        D += 0.5 * np.sum(weights * np.einsum("qnji,qnjk->qnik", Gz, QG), axis=0)
+        Ie += np.sum(weights[..., 0] * Gz[:, :, 0, :], axis=0)
+        x_end = np.einsum("nij,njk->nik", Gh, G0)
+        G0 = np.concatenate([x_end, G0[:, 2:3, :]], axis=1)
+    he = tuple(G0[:, 0, i] for i in range(3))
+    hv = tuple(G0[:, 1, i] for i in range(3))
+    return D, he, hv, tuple(Ie[:, i] for i in range(3))
+
+
+# ----------------------------------------------------------------- eigenvalues
+def _min_eig_sym3(E) -> np.ndarray:
+    """Smallest eigenvalue of symmetric 3 x 3 matrices given by their entries E[(i, j)], i <= j.
+
+    Closed form (trigonometric) followed by one Newton step on det(M - lam I).
+    """
+    a, b, c = E[0, 0], E[1, 1], E[2, 2]
+    d, e, f = E[0, 1], E[1, 2], E[0, 2]
+    q = (a + b + c) / 3.0
+    aq, bq, cq = a - q, b - q, c - q
+    p1 = d * d + e * e + f * f
+    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * p1) / 6.0)
+    inv = 1.0 / np.maximum(p, 1e-300)
+    detB = (aq * (bq * cq - e * e) - d * (d * cq - e * f) + f * (d * e - bq * f)) * inv ** 3
+    phi = np.arccos(np.clip(0.5 * detB, -1.0, 1.0)) / 3.0
+    lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    x, y, z = a - lam, b - lam, c - lam
+    yz, xz, xy = y * z - e * e, x * z - f * f, x * y - d * d
+    det = x * yz - d * (d * z - e * f) + f * (d * e - y * f)
+    ddet = -(yz + xz + xy)
+    step = det / np.where(ddet != 0, ddet, 1.0)
+    return np.where(np.abs(step) < 1e-3 * (np.abs(lam) + p + 1e-300), lam - step, lam)
+
+
+# ----------------------------------------------------------------- storages
+def storage_matrices(k: np.ndarray, d: np.ndarray, m: float, dt: float, storage: str,
+                     alpha: Optional[float] = None) -> np.ndarray:
+    """P_n of V4 (28) or V2 (10) at every sample, shape (N + 1, 2, 2), basis (e, e')."""
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    P = np.empty(k.shape + (2, 2))
+    P[:, 1, 1] = m
+    if storage == "v4":
+        P[:, 0, 0] = k + d * d / m - held_rate(d, dt)
+        P[:, 0, 1] = P[:, 1, 0] = d
+    elif storage == "v2":
+        if alpha is None:
+            raise InputError("alpha", alpha, "V2 needs alpha")
+        P[:, 0, 0] = k + alpha * d
+        P[:, 0, 1] = P[:, 1, 0] = alpha * m
+    else:
+        raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
+    return P
+
+
+def _energy_scale(k: np.ndarray, m: float) -> np.ndarray:
+    top = float(np.max(np.abs(k))) if k.size else 0.0
+    return np.maximum(k, max(1e-6 * top, 1e-300))
+
+
+def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
+                   port: Optional[np.ndarray] = None) -> np.ndarray:
+    """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring)."""
+    E = _form_entries(k, d, m, dt, P, port)
+    ks = _energy_scale(np.asarray(k, float)[:-1], m)
+    sc = (np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt)
+    return _min_eig_sym3({(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()})
+
+
+def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
+    """Smallest eigenvalue of P_n relative to diag(k_n, m) [-] (P_n >= 0: V4's (29), V2's c >= 0)."""
+    ks = _energy_scale(np.asarray(k, float), m)
+    a = P[:, 0, 0] / ks
+    c = P[:, 1, 1] / m
+    b = P[:, 0, 1] / np.sqrt(ks * m)
+    return 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)
+
+
+# ----------------------------------------------------------------- results
+@dataclass(frozen=True)
+class SampledAxis:
+    """Sampled-data margins of one axis.
+
+    ``margin[n]`` [-] belongs to period [t_n, t_{n+1}) (``t`` are the period starts [s]);
+    ``storage_margin[n]`` [-] to the storage at sample n.
+    """
+
+    axis: str
+    storage: str
+    t: np.ndarray
+    margin: np.ndarray
+    tolerance: float
+    t_samples: np.ndarray
+    storage_margin: np.ndarray
+    rtol: float
+
+    @cached_property
+    def index_min(self) -> int:
+        return int(np.argmin(self.margin))
+
+    @property
+    def min_margin(self) -> float:
+        """Worst per-period margin, a fraction of the storage's scale [-]."""
+        return float(self.margin[self.index_min])
+
+    @property
+    def t_min(self) -> float:
+        """Start of the worst period [s]."""
+        return float(self.t[self.index_min])
+
+    @property
+    def n_violations(self) -> int:
+        """Periods whose margin is below -tolerance."""
+        return int(np.sum(self.margin < -self.tolerance))
+
+    @property
+    def min_storage_margin(self) -> float:
+        return float(np.min(self.storage_margin))
+
+    @property
+    def n_storage_violations(self) -> int:
+        return int(np.sum(self.storage_margin < -self.rtol))
+
+    @property
+    def holds(self) -> bool:
+        return self.n_violations == 0 and self.n_storage_violations == 0
+
+    def row(self) -> Dict[str, object]:
+        i = int(np.argmin(self.storage_margin))
+        return {"axis": self.axis, "min_margin": self.min_margin, "t_min_s": self.t_min,
+                "tolerance": self.tolerance, "violations": self.n_violations,
+                "storage_min_margin": self.min_storage_margin,
+                "storage_t_min_s": float(self.t_samples[i]),
+                "storage_violations": self.n_storage_violations, "holds": self.holds}
+
+
+@dataclass(frozen=True)
+class SampledCertificate:
+    """Verdict of the sampled-data check for one storage (all axes)."""
+
+    storage: str
+    rtol: float
+    alpha: Optional[float]
+    dt: float
+    axes: List[SampledAxis] = field(default_factory=list)
+
+    @property
+    def holds(self) -> bool:
+        return all(a.holds for a in self.axes)
+
+    @property
+    def min_margin(self) -> float:
+        return min(a.min_margin for a in self.axes)
+
+    def rows(self) -> List[Dict[str, object]]:
+        return [a.row() for a in self.axes]
+
+    def to_dict(self) -> Dict[str, object]:
+        return {"storage": self.storage, "sampled": True, "holds": self.holds, "rtol": self.rtol,
+                "alpha": self.alpha, "dt_s": self.dt, "axes": self.rows()}
+
+
+def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
+                  alpha: Optional[float] = None) -> SampledCertificate:
+    """The sampled-data certificate of a profile held over each period (module docstring).
+
+    Parameters
+    ----------
+    profile : Profile
+        Samples on the controller grid (at least 2).
+    storage : {"v4", "v2"}
+        Storage at the samples: V4 (28) with the central-difference damping rate, or V2 (10).
+    rtol : float
+        A period holds when its margin >= -rtol * dt * max(d)/m; the storage when its margin
+        >= -rtol.
+    alpha : float, optional
+        alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
+    """
+    if storage not in SAMPLED_STORAGES:
+        raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
+    if profile.n_samples < 2:
+        raise InputError("profile", profile.n_samples, "needs at least 2 samples (one period)")
+    if not rtol >= 0:
+        raise InputError("rtol", rtol, "must be >= 0")
+    a = profile_alpha(profile) if (alpha is None and storage == "v2") else alpha
+    dt = profile.dt
+    out: List[SampledAxis] = []
+    for name, ax in profile.axes.items():
+        k, d, m = np.asarray(ax.k, float), np.asarray(ax.d, float), float(ax.mass)
+        P = storage_matrices(k, d, m, dt, storage, a)
+        mu = period_margins(k, d, m, dt, P)
+        tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
+        out.append(SampledAxis(name, storage, profile.t[:-1], mu, tol, profile.t,
+                               storage_margins(P, k, m), rtol))
+    return SampledCertificate(storage, rtol, a if storage == "v2" else None, dt, out)
+
+
+def format_sampled(cert: SampledCertificate) -> str:
+    """Text table of a sampled certificate (for the CLI)."""
+    head = (f"storage {cert.storage}, sampled (zero-order hold, dt {cert.dt:g} s): "
+            f"{'HOLDS' if cert.holds else 'FAILS'} (rtol {cert.rtol:g}")
+    head += f", alpha {cert.alpha:.6g} 1/s)" if cert.alpha is not None else ")"
+    lines = [head, f"{'axis':<5} {'worst period':>13} {'at t [s]':>10} {'violations':>10} "
+                   f"{'storage>=0':>11} {'at t [s]':>10} {'violations':>10}  status"]
+    for r in cert.rows():
+        lines.append(f"{r['axis']:<5} {r['min_margin']:>13.4g} {r['t_min_s']:>10.3f} {r['violations']:>10d} "
+                     f"{r['storage_min_margin']:>11.4g} {r['storage_t_min_s']:>10.3f} "
+                     f"{r['storage_violations']:>10d}  {'ok' if r['holds'] else 'FAIL'}")
+    lines.append("worst period: min over states and held forces of the one-period storage gain "
+                 "margin, a fraction of the storage's scale (< 0: the storage rises)")
+    return "\n".join(lines)
