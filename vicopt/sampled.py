@@ -67,6 +67,9 @@ from .errors import InputError
 from .profile import Profile
 
 SAMPLED_STORAGES = ("v2", "v4")
+#: ``held``: the external force is held over each period, like the impedance (the certificate);
+#: ``none``: no external force (the free response, what the 1-D closed loop of compare runs).
+FORCES = ("held", "none")
 
 
 
@@ -296,12 +299,22 @@ def _energy_scale(k: np.ndarray, m: float) -> np.ndarray:
 
 
 def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
-                   port: Optional[np.ndarray] = None) -> np.ndarray:
-    """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring)."""
+                   port: Optional[np.ndarray] = None, force: str = "held") -> np.ndarray:
+    """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring).
+
+    ``force="held"``: over states and held forces (3 x 3); ``force="none"``: over states with
+    no external force (the 2 x 2 state block of M_n, the free response).
+    """
+    if force not in FORCES:
+        raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
     E = _form_entries(k, d, m, dt, P, port)
     ks = _energy_scale(np.asarray(k, float)[:-1], m)
     sc = (np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt)
-    return _min_eig_sym3({(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()})
+    En = {(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()}
+    if force == "none":
+        a, b, c = En[0, 0], En[0, 1], En[1, 1]
+        return 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)
+    return _min_eig_sym3(En)
 
 
 def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
@@ -324,6 +337,7 @@ class SampledAxis:
 
     axis: str
     storage: str
+    force: str
     t: np.ndarray
     margin: np.ndarray
     tolerance: float
@@ -376,6 +390,7 @@ class SampledCertificate:
     """Verdict of the sampled-data check for one storage (all axes)."""
 
     storage: str
+    force: str
     rtol: float
     alpha: Optional[float]
     dt: float
@@ -393,12 +408,13 @@ class SampledCertificate:
         return [a.row() for a in self.axes]
 
     def to_dict(self) -> Dict[str, object]:
-        return {"storage": self.storage, "sampled": True, "holds": self.holds, "rtol": self.rtol,
+        return {"storage": self.storage, "sampled": True, "force": self.force, "holds": self.holds,
+                "rtol": self.rtol,
                 "alpha": self.alpha, "dt_s": self.dt, "axes": self.rows()}
 
 
 def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
-                  alpha: Optional[float] = None) -> SampledCertificate:
+                  alpha: Optional[float] = None, force: str = "held") -> SampledCertificate:
     """The sampled-data certificate of a profile held over each period (module docstring).
 
     Parameters
@@ -412,6 +428,8 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         >= -rtol.
     alpha : float, optional
         alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
+    force : {"held", "none"}
+        Held external force (the certificate) or none (the free response).
     """
     if storage not in SAMPLED_STORAGES:
         raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
@@ -419,22 +437,24 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         raise InputError("profile", profile.n_samples, "needs at least 2 samples (one period)")
     if not rtol >= 0:
         raise InputError("rtol", rtol, "must be >= 0")
+    if force not in FORCES:
+        raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
     a = profile_alpha(profile) if (alpha is None and storage == "v2") else alpha
     dt = profile.dt
     out: List[SampledAxis] = []
     for name, ax in profile.axes.items():
         k, d, m = np.asarray(ax.k, float), np.asarray(ax.d, float), float(ax.mass)
         P = storage_matrices(k, d, m, dt, storage, a)
-        mu = period_margins(k, d, m, dt, P)
+        mu = period_margins(k, d, m, dt, P, force=force)
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
-        out.append(SampledAxis(name, storage, profile.t[:-1], mu, tol, profile.t,
+        out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t,
                                storage_margins(P, k, m), rtol))
-    return SampledCertificate(storage, rtol, a if storage == "v2" else None, dt, out)
+    return SampledCertificate(storage, force, rtol, a if storage == "v2" else None, dt, out)
 
 
 def format_sampled(cert: SampledCertificate) -> str:
     """Text table of a sampled certificate (for the CLI)."""
-    head = (f"storage {cert.storage}, sampled (zero-order hold, dt {cert.dt:g} s): "
+    head = (f"storage {cert.storage}, sampled (zero-order hold, dt {cert.dt:g} s, force {cert.force}): "
             f"{'HOLDS' if cert.holds else 'FAILS'} (rtol {cert.rtol:g}")
     head += f", alpha {cert.alpha:.6g} 1/s)" if cert.alpha is not None else ")"
     lines = [head, f"{'axis':<5} {'worst period':>13} {'at t [s]':>10} {'violations':>10} "
@@ -443,6 +463,7 @@ def format_sampled(cert: SampledCertificate) -> str:
         lines.append(f"{r['axis']:<5} {r['min_margin']:>13.4g} {r['t_min_s']:>10.3f} {r['violations']:>10d} "
                      f"{r['storage_min_margin']:>11.4g} {r['storage_t_min_s']:>10.3f} "
                      f"{r['storage_violations']:>10d}  {'ok' if r['holds'] else 'FAIL'}")
-    lines.append("worst period: min over states and held forces of the one-period storage gain "
-                 "margin, a fraction of the storage's scale (< 0: the storage rises)")
+    over = "states and held forces" if cert.force == "held" else "states (no external force)"
+    lines.append(f"worst period: min over {over} of int r f - (V_(n+1) - V_n), as a fraction of the "
+                 "storage's scale (< 0: the storage gains energy over that period)")
     return "\n".join(lines)

@@ -1,4 +1,9 @@
-"""``vicopt check PROFILE.csv --problem PROBLEM.yaml --storage v1|v2|v3|v4``."""
+"""``vicopt check PROFILE.csv --problem PROBLEM.yaml --storage v1|v2|v3|v4 [--sampled]``.
+
+With ``--sampled`` (V2, V4) the verdict and exit status are those of the sampled-data
+certificate of :mod:`vicopt.sampled` (the profile held over each period, as a controller applies
+it); the sample certificate is printed above it for reference.
+"""
 
 from __future__ import annotations
 
@@ -22,6 +27,11 @@ def add_arguments(p) -> None:
                    help="tolerance relative to each condition's scale (default %(default)g)")
     p.add_argument("--alpha", type=float, default=None, help="alpha of V2 [1/s] (default: min d / max m)")
     p.add_argument("--json", default=None, help="also write the margins to this JSON file")
+    p.add_argument("--sampled", action="store_true",
+                   help="certify the zero-order-hold profile (V2, V4): one exact condition per period "
+                        "(docs/sampled.md); the exit status is this verdict")
+    p.add_argument("--force", default="held", choices=["held", "none"],
+                   help="with --sampled: external force held over each period (default) or none")
 
 
 def format_certificate(cert: Certificate) -> str:
@@ -40,12 +50,22 @@ def format_certificate(cert: Certificate) -> str:
 def run(args) -> int:
     if not args.rtol >= 0:
         raise InputError("--rtol", args.rtol, "must be >= 0")
+    if args.sampled and args.storage not in ("v2", "v4"):
+        raise InputError("--storage", args.storage, "--sampled supports v2 and v4")
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
     cert = check(profile, args.storage, rtol=args.rtol, alpha=args.alpha)
+    sampled = None
+    if args.sampled:
+        from ..sampled import check_sampled, format_sampled
+        sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=args.alpha, force=args.force)
     print(format_certificate(cert))
+    if sampled is not None:
+        print(format_sampled(sampled))
     if args.json:
-        write_text_atomic(args.json, json.dumps({"storage": cert.storage, "holds": cert.holds,
-                                                 "rtol": cert.rtol, "alpha": cert.alpha,
-                                                 "margins": cert.rows()}, indent=2), "--json")
-    return 0 if cert.holds else 1
+        doc = {"storage": cert.storage, "holds": cert.holds, "rtol": cert.rtol, "alpha": cert.alpha,
+               "margins": cert.rows()}
+        if sampled is not None:
+            doc["sampled"] = sampled.to_dict()
+        write_text_atomic(args.json, json.dumps(doc, indent=2), "--json")
+    return (0 if sampled.holds else 1) if sampled is not None else (0 if cert.holds else 1)
