@@ -106,7 +106,8 @@ def test_constant_levels_margin_is_the_exact_one_period_dissipation(storage):
     D = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
-            D[i, j] = 0.5 * quad(lambda s: (g(s).T @ Q @ g(s))[i, j], 0, dt, epsabs=0, epsrel=1e-13)[0]
+            D[i, j] = 0.5 * quad(lambda s, i=i, j=j: (g(s).T @ Q @ g(s))[i, j], 0, dt,
+                                 epsabs=0, epsrel=1e-13)[0]
     M = period_forms(prof.axes["x"].k, prof.axes["x"].d, m, dt,
                      storage_matrices(prof.axes["x"].k, prof.axes["x"].d, m, dt, storage, alpha))[0]
     assert np.allclose(M, D, rtol=1e-9, atol=1e-12 * np.abs(D).max())
