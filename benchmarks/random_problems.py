@@ -112,7 +112,8 @@ def _edge(rng, i: int) -> Tuple[str, Dict]:
             "damping_ratio": 0.4}}}
     # damping changing while the stiffness stays, a damping drop to 0
     return "edge-damping-only", {**base, "rate_hz": 500.0, "duration_s": 4.0, "axes": {"x": {
-        "mass": 2.0 * f, "stiffness": [[0, 40.0], [2.0, 120.0 * f]], "damping": [[0, 5.0], [1.0, 12.0 * f], [3.0, 0.0]]}}}
+        "mass": 2.0 * f, "stiffness": [[0, 40.0], [2.0, 120.0 * f]],
+        "damping": [[0, 5.0], [1.0, 12.0 * f], [3.0, 0.0]]}}}
 
 
 def suite(seed: int = 9, count: int = 200) -> List[Tuple[str, Dict]]:

@@ -38,7 +38,8 @@ def snapshot(root: Path) -> Dict[str, str]:
         for f in filenames:
             p = os.path.join(dirpath, f)
             rel = os.path.relpath(p, root)
-            out[rel] = "link:" + os.readlink(p) if os.path.islink(p) else hashlib.sha256(Path(p).read_bytes()).hexdigest()
+            out[rel] = ("link:" + os.readlink(p) if os.path.islink(p)
+                        else hashlib.sha256(Path(p).read_bytes()).hexdigest())
     return out
 
 
@@ -258,8 +259,8 @@ def test_hostile_problem_name_cannot_reach_the_c_code(tmp_path, name):
     (out / "probe.c").write_text('#include <stdio.h>\n#include "vic_problem.h"\n'
                                  'int main(void) { fwrite(VIC_PROBLEM_NAME, 1, sizeof(VIC_PROBLEM_NAME) - 1, stdout);'
                                  ' return (int)vic_problem_axes[0].n_levels - 2; }\n')
-    r = subprocess.run(["gcc", *CFLAGS, "-Werror", "-o", str(out / "probe"), str(out / "probe.c"), str(out / "vic_filter.c"),
-                        "-lm"], capture_output=True, text=True)
+    r = subprocess.run(["gcc", *CFLAGS, "-Werror", "-o", str(out / "probe"), str(out / "probe.c"),
+                        str(out / "vic_filter.c"), "-lm"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     run = subprocess.run([str(out / "probe")], capture_output=True)
     assert run.returncode == 0

@@ -332,7 +332,7 @@ class OutputSet:
         placed: List[Tuple[Path, Optional[Path], str]] = []
         current = "-o"
         try:
-            for dest, (tmp, kind, current) in items:
+            for dest, (tmp, kind, current) in items:  # noqa: B007 (current names the failing option below)
                 backup = None
                 if kind == "file":
                     if os.path.lexists(dest):

@@ -38,7 +38,7 @@ class Terminated(BaseException):
         self.signum = signum
 
 
-def _on_signal(signum, frame):  # noqa: ARG001
+def _on_signal(signum, frame):
     raise Terminated(signum)
 
 
@@ -138,7 +138,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         _error(args.command, "terminated", f"signal {signal.Signals(exc.signum).name}; nothing written")
         return 128 + exc.signum
     except MemoryError:
-        _error(args.command, "error", "out of memory (a smaller problem, or a lower limit, see the README's limit table)")
+        _error(args.command, "error",
+               "out of memory (a smaller problem, or a lower limit, see the README's limit table)")
         return 2
     except RecursionError:
         _error(args.command, "error", "input nested too deeply")
@@ -147,10 +148,11 @@ def main(argv: Optional[List[str]] = None) -> int:
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
         _error(args.command, "error", f"{exc.strerror or exc}{where}")
         return 2
-    except Exception as exc:  # noqa: BLE001 - never a traceback; VICOPT_DEBUG=1 shows it
+    except Exception as exc:
         if os.environ.get("VICOPT_DEBUG"):
             raise
-        _error(args.command, "failed", f"internal error {type(exc).__name__}: {exc} (VICOPT_DEBUG=1 shows the traceback)")
+        _error(args.command, "failed",
+               f"internal error {type(exc).__name__}: {exc} (VICOPT_DEBUG=1 shows the traceback)")
         return 1
     finally:
         for sig, handler in old.items():

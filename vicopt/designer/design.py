@@ -15,7 +15,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 from ..conditions import check, central_second
-from ..errors import InputError, SolveError
+from ..errors import InputError
 from ..filters import filter_problem
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
