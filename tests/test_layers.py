@@ -30,6 +30,7 @@ LAYER_NAMES = ["foundation", "methods", "closed loops", "outputs", "CLI"]
 #: Allowed imports between rooms of one layer, with the reason.
 SIDEWAYS = {
     ("designer", "filters"): "the designer starts its solver from a filter's output (initial guess)",
+    ("audit", "export"): "the audit reads the messages the exporter defines (msgs.py types, cdr.py bulk decoding)",
 }
 
 

@@ -18,6 +18,12 @@ from __future__ import annotations
 
 import numpy as np
 
+#: Allowance of a storage balance for integration and zero-order-hold error, relative to the
+#: largest storage value: a balance holds when B_min >= -BALANCE_RTOL max V (``vicopt simulate``
+#: and ``vicopt audit``; the shipped problems' certified runs measure -3e-6 of V_max, a constant
+#: impedance against a 10 kN/m wall -5e-5).
+BALANCE_RTOL = 1e-4
+
 
 def v1(e, edot, k, m):
     """V1 (3) [J]."""

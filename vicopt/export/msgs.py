@@ -2,7 +2,7 @@
 
 The field lists (type, name, order) are those of the package ``cartesian_control_msgs`` in
 ICube-Robotics/cartesian_controllers_ros2 (``msg/*.msg``), recorded in
-``shared/interfaces/cartesian-control-msgs.md``. Only these three types are registered from text;
+docs/export.md and docs/audit.md. Only these types are registered from text;
 ``std_msgs``, ``geometry_msgs`` and ``builtin_interfaces`` come from the ``rosbags`` typestore of
 the chosen ROS 2 distribution, so their definitions (and hashes) are the distribution's own.
 A bag written with this typestore stores the full definitions of every type it uses, so that a
@@ -23,8 +23,11 @@ PACKAGE = "cartesian_control_msgs"
 COMPLIANT_FRAME_TRAJECTORY = f"{PACKAGE}/msg/CompliantFrameTrajectory"
 CARTESIAN_TRAJECTORY_POINT = f"{PACKAGE}/msg/CartesianTrajectoryPoint"
 CARTESIAN_COMPLIANCE = f"{PACKAGE}/msg/CartesianCompliance"
+KEY_VALUES = f"{PACKAGE}/msg/KeyValues"
+#: The state the controller publishes on ``~/status`` once per control cycle (read by ``vicopt audit``).
+VIC_CONTROLLER_STATE = f"{PACKAGE}/msg/VicControllerState"
 
-#: .msg text of the three message types (fields in the package's order).
+#: .msg text of the message types (fields in the package's order).
 MSG_TEXT: Dict[str, str] = {
     CARTESIAN_TRAJECTORY_POINT: (
         "std_msgs/Header header\n"
@@ -45,6 +48,35 @@ MSG_TEXT: Dict[str, str] = {
         "std_msgs/Header header\n"
         "cartesian_control_msgs/CartesianTrajectoryPoint[] cartesian_trajectory_points\n"
         "cartesian_control_msgs/CartesianCompliance[] compliance_at_points\n"
+    ),
+    KEY_VALUES: (
+        "std_msgs/Header header\n"
+        "string[] keys\n"
+        "float64[] values\n"
+    ),
+    VIC_CONTROLLER_STATE: (
+        "std_msgs/Header header\n"
+        "std_msgs/String control_mode\n"
+        "geometry_msgs/Pose desired_pose\n"
+        "geometry_msgs/Twist desired_velocity\n"
+        "geometry_msgs/Accel desired_acceleration\n"
+        "std_msgs/Float64MultiArray desired_inertia\n"
+        "std_msgs/Float64MultiArray desired_damping\n"
+        "std_msgs/Float64MultiArray desired_stiffness\n"
+        "geometry_msgs/Pose pose\n"
+        "geometry_msgs/Twist velocity\n"
+        "geometry_msgs/Accel acceleration\n"
+        "geometry_msgs/Wrench wrench\n"
+        "std_msgs/Float64MultiArray rendered_inertia\n"
+        "std_msgs/Float64MultiArray rendered_damping\n"
+        "std_msgs/Float64MultiArray rendered_stiffness\n"
+        "geometry_msgs/Twist robot_command_twist\n"
+        "float64[] joint_command_position\n"
+        "float64[] joint_command_velocity\n"
+        "float64[] joint_command_acceleration\n"
+        "float64[] joint_command_effort\n"
+        "std_msgs/Float64MultiArray natural_inertia\n"
+        "cartesian_control_msgs/KeyValues diagnostic_data\n"
     ),
 }
 

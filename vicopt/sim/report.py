@@ -27,8 +27,8 @@ from .robot import STATE
 from .run import SimResult
 from .scenario import Scenario
 
-#: Integration/zero-order-hold allowance of the balance, relative to storage_max.
-BALANCE_RTOL = 1e-4
+#: Integration/zero-order-hold allowance of the balance, relative to storage_max (shared with audit).
+BALANCE_RTOL = stg.BALANCE_RTOL
 
 
 def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.ndarray]:
