@@ -68,7 +68,7 @@ def write_csv(path: Path, log: Dict[str, np.ndarray], rows: Optional[Iterable[in
             vals += [float(log[q][i, j]) for q in ("e", "edot", "f", "k", "d", "m")]
         cells = [repr(v) for v in vals]
         if cell is not None:
-            cells = [cell(i, nm, c) for nm, c in zip(names, cells)]
+            cells = [cell(i, nm, c) for nm, c in zip(names, cells, strict=True)]
         lines.append(",".join(cells))
     path.write_text("\n".join(lines) + "\n")
     return path

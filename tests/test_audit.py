@@ -102,7 +102,7 @@ def test_streaming_chunk_size_does_not_change_the_result(tmp_path, monkeypatch):
 
 def _brute_intervals(t, B, thr):
     out, peak, pt, cur = [], -np.inf, np.nan, None
-    for ti, b in zip(t, B):
+    for ti, b in zip(t, B, strict=True):
         if b >= peak:
             if cur is not None:
                 cur[1] = ti
@@ -128,12 +128,12 @@ def test_drawdowns_match_brute_force_on_random_chunked_walks(seed):
     thr = 2.0
     dd = Drawdowns()
     cuts = np.sort(rng.choice(np.arange(1, n), size=40, replace=False))
-    for a, b in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [n]))):
+    for a, b in zip(np.concatenate(([0], cuts)), np.concatenate((cuts, [n])), strict=True):
         dd.feed(t[a:b], B[a:b], thr)
     items, count, worst, _ = dd.finish(thr)
     ref = _brute_intervals(t, B, thr)
     assert count == len(ref) == len(items)
-    for it, r in zip(items, ref):
+    for it, r in zip(items, ref, strict=True):
         assert it.t_start_s == r[0] and it.t_end_s == r[1] and it.t_worst_s == r[2]
         assert it.size_j == pytest.approx(r[3], rel=1e-12)
     assert worst == pytest.approx(max(r[3] for r in _brute_intervals(t, B, -1.0)), rel=1e-12)

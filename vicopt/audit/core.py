@@ -336,7 +336,7 @@ class StorageTrack:
         Vt = V.sum(axis=1)
         cols_B = [Bt] + [B[:, a] for a in range(A)]
         cols_V = [Vt] + [V[:, a] for a in range(A)]
-        for s, (bs, vs) in enumerate(zip(cols_B, cols_V)):
+        for s, (bs, vs) in enumerate(zip(cols_B, cols_V, strict=True)):
             self.vmax[s] = max(self.vmax[s], float(vs.max()))
             i = int(np.argmin(bs))
             if bs[i] < self.bmin[s]:

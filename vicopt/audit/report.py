@@ -1,5 +1,5 @@
 """``report.json``, ``report.md``, ``balance.png`` and ``impedance.png`` of an audit, written all
-or nothing: into a temporary directory beside OUTDIR, renamed into place at the end.
+or nothing: into a staged directory beside OUTDIR that replaces it at the end (vicopt.atomic).
 
 OUTDIR may not exist yet, be an empty directory, or hold an earlier audit's output (its
 ``report.json`` says ``"kind": "vicopt-audit"`` and it holds only these files), which is then
@@ -10,9 +10,6 @@ a log directory.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Dict, List
 
@@ -173,7 +170,7 @@ def plot(outcome: AuditOutcome, outdir: Path) -> None:
     gaps = rep["quality"]["gap_list"]
     tracks = au.tracks
     fig, axs = plt.subplots(len(tracks), 1, figsize=(9, 3.2 * len(tracks) + 0.4), squeeze=False)
-    for ax, tr in zip(axs[:, 0], tracks):
+    for ax, tr in zip(axs[:, 0], tracks, strict=True):
         t, lo, hi = tr.env_B.arrays()
         ax.fill_between(t, lo, hi, color="C0", alpha=0.35, lw=0)
         ax.plot(t, 0.5 * (lo + hi), color="C0", lw=1.0, label="total")
@@ -213,27 +210,14 @@ def plot(outcome: AuditOutcome, outdir: Path) -> None:
 
 
 def write_outputs(outcome: AuditOutcome, out: Path, log: Path) -> None:
-    """Write the four files into ``out`` (all or nothing)."""
-    out = Path(out)
-    check_outdir(out, Path(log))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    old = None
-    try:
-        stage = tmp / "out"
-        stage.mkdir()
+    """Write the four files into ``out``, all or nothing (:class:`vicopt.atomic.OutputSet`: a
+    staged directory that replaces ``out`` as a whole)."""
+    from ..atomic import OutputSet
+
+    out, log = Path(out), Path(log)
+    check_outdir(out, log)
+    with OutputSet(inputs=[log] if log.is_file() else []) as staged:
+        stage = staged.directory(out)
         (stage / "report.json").write_text(to_json(outcome.report))
         (stage / "report.md").write_text(markdown(outcome.report))
         plot(outcome, stage)
-        if out.exists():
-            old = tmp / "old"
-            os.rename(out, old)
-        try:
-            os.rename(stage, out)
-        except OSError:
-            if old is not None:
-                os.rename(old, out)
-                old = None
-            raise
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)

@@ -14,6 +14,7 @@ from pathlib import Path
 NAME = "audit"
 HELP = "passivity of a recorded run (CSV log or VicControllerState rosbag2): storage balance per axis"
 ORDER = 45
+WRITES = {"output": ["report.json", "report.md", "balance.png", "impedance.png"]}
 
 
 def add_arguments(p) -> None:
