@@ -16,7 +16,8 @@ from vicopt.profile import AXIS_ORDER
 START_NS = 1_650_000_000 * 1_000_000_000
 
 
-def analytic(n: int = 2001, dt: float = 0.002, axes: Sequence[str] = ("x", "y", "z"), k_step=None, seed: int = 0):
+def analytic(n: int = 2001, dt: float = 0.002, axes: Sequence[str] = ("x", "y", "z"), k_step=None, seed: int = 0,
+             times: Optional[np.ndarray] = None):
     """An exact impedance trajectory per axis: e(t) smooth, f = m edd + d edot + k e (paper (2)).
 
     Returns a dict with t (n,), and per quantity an (n, A) array; ``k_step`` = (t_s, factor)
@@ -25,7 +26,8 @@ def analytic(n: int = 2001, dt: float = 0.002, axes: Sequence[str] = ("x", "y", 
     fine quadrature of the analytic expressions.
     """
     rng = np.random.default_rng(seed)
-    t = np.arange(n) * dt
+    t = np.arange(n) * dt if times is None else np.asarray(times, float)
+    n = len(t)
     A = len(axes)
     amp = rng.uniform(0.002, 0.01, A)
     w1 = rng.uniform(2.0, 6.0, A)
