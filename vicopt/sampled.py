@@ -467,3 +467,26 @@ def format_sampled(cert: SampledCertificate) -> str:
     lines.append(f"worst period: min over {over} of int r f - (V_(n+1) - V_n), as a fraction of the "
                  "storage's scale (< 0: the storage gains energy over that period)")
     return "\n".join(lines)
+
+
+def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = None) -> Optional[Dict[str, object]]:
+    """One-line summary of the held-force sampled check for reports (None for V1/V3).
+
+    Keys: ``holds``, ``min_margin`` [-] (worst period over all axes), ``t_min_s``, ``axis``,
+    ``violations`` (periods failing, all axes), ``storage_violations``.
+    """
+    if storage not in SAMPLED_STORAGES or profile.n_samples < 2:
+        return None
+    cert = check_sampled(profile, storage, alpha=alpha)
+    worst = min(cert.axes, key=lambda a: a.min_margin)
+    return {"holds": cert.holds, "min_margin": worst.min_margin, "t_min_s": worst.t_min, "axis": worst.axis,
+            "violations": sum(a.n_violations for a in cert.axes),
+            "storage_violations": sum(a.n_storage_violations for a in cert.axes)}
+
+
+def summary_text(summary: Optional[Dict[str, object]]) -> str:
+    """``HOLDS``/``FAILS`` with the worst period, for one report line or table cell."""
+    if summary is None:
+        return "n/a"
+    return (f"{'HOLDS' if summary['holds'] else 'FAILS'}, worst period {summary['min_margin']:.3g} "
+            f"at {summary['t_min_s']:.3f} s ({summary['axis']}), {summary['violations']} periods failing")

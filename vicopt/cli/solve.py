@@ -136,7 +136,9 @@ def run(args) -> int:
     if not res.success:
         raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
-    rep = json.dumps(report_dict(res, problem.name, wall), indent=2, default=float)
+    from ..sampled import sampled_summary, summary_text
+    sampled = sampled_summary(res.profile, res.storage, res.certificate.alpha)
+    rep = json.dumps({**report_dict(res, problem.name, wall), "sampled": sampled}, indent=2, default=float)
     with OutputSet(inputs=[args.problem]) as staged:  # both files or neither
         staged.write_text(out, text, "-o")
         staged.write_text(js, rep, "--json")
@@ -146,5 +148,6 @@ def run(args) -> int:
           f"ISE {res.ise:.6g} s, {res.iterations} iterations, {wall:.3f} s ({res.solver}), {res.summary}")
     print(f"  certificate {res.storage}: HOLDS, min relative margins "
           + ", ".join(f"{c} {v:.3g}" for c, v in cert.items()))
+    print(f"  sampled (zero-order hold) {res.storage}: {summary_text(sampled)}")
     print(f"  starts before each switch by [s]: {leads}" + ("" if not opts.causal else " (causal)"))
     return 0

@@ -28,6 +28,7 @@ from typing import Dict, List
 
 from ..baselines.tank import TankParams, make_tank
 from ..conditions import STORAGES, check
+from ..sampled import SAMPLED_STORAGES, sampled_summary
 from ..errors import SolveError
 from ..metrics import ise, step_times
 from ..problem import Problem
@@ -45,12 +46,17 @@ def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Di
         mins = cert.min_relative()
         row[f"min_rel_{st}"] = min(mins.values()) if mins else float("nan")
         row[f"holds_{st}"] = cert.holds
+    for st in SAMPLED_STORAGES:  # the held profile, as the controller applies it (docs/sampled.md)
+        summ = sampled_summary(prof, st)
+        row[f"sampled_min_{st}"] = summ["min_margin"]
+        row[f"sampled_holds_{st}"] = summ["holds"]
     row["compute_s"] = seconds
     return row
 
 
 def markdown(rows: List[Dict[str, object]], title: str) -> str:
     head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
+            + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES]
             + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "tank blocked",
                "1-D tank H+T drawdown [J]"])
     lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -58,6 +64,8 @@ def markdown(rows: List[Dict[str, object]], title: str) -> str:
         cells = [str(r["method"]), f"{r['ise_s']:.4g}", str(r["t90_s"])]
         for s in STORAGES:
             cells.append(f"{r[f'min_rel_{s}']:.3g} {'ok' if r[f'holds_{s}'] else 'FAIL'}")
+        for s in SAMPLED_STORAGES:
+            cells.append(f"{r[f'sampled_min_{s}']:.3g} {'ok' if r[f'sampled_holds_{s}'] else 'FAIL'}")
         cells.append(f"{r['compute_s']:.3f}")
         cells.append(f"{r['cl_v4_balance_min_J']:.3g}")
         cells.append(f"{r['cl_v4_drawdown_J']:.3g}")
@@ -68,6 +76,8 @@ def markdown(rows: List[Dict[str, object]], title: str) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "min rel.: smallest margin / scale of the storage's conditions over all samples and axes "
               "(>= -1e-6 holds; V2 with each profile's own alpha). ISE: int ((kbar - k)/span)^2 dt.",
+              "sampled: the zero-order-hold certificate (vicopt check --sampled, docs/sampled.md), worst "
+              "one-period margin over states and held forces as a fraction of the storage's scale.",
               "1-D columns: each axis replayed in the 1-D impedance simulation (no external force, "
               "p_r = 10 sin(0.1 t) m); balance min = min over t of -(V4(t) - V4(0)) >= 0 when passive, "
               "drawdown = largest rise of V4. The tank row is the stiffness the tank applied in that run "

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import storage as stg
 from ..conditions import check, held_rate
+from ..sampled import sampled_summary
 from .robot import STATE
 from .run import SimResult
 from .scenario import Scenario
@@ -146,6 +147,7 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
         "punctures": punctures(res, sc) if sc.env.type == "needle" else [],
         "profile_certificate_holds": bool(cert.holds),
         "profile_certificate_min_relative": {k: float(v) for k, v in worst.items()},
+        "profile_sampled": sampled_summary(res.profile(), storage, alpha=alpha if storage == "v2" else None),
         "finite": bool(np.all(np.isfinite(res.X)) and np.all(np.isfinite(res.Y))),
         "payload_kg": float(sc.problem.robot.payload_kg) if sc.problem.robot is not None else 0.0,
     }
@@ -160,9 +162,9 @@ def table(rows: List[Mapping[str, object]]) -> str:
             ("balance_min [J]", "storage_balance_min", "{:.3e}"), ("V_max [J]", "storage_max", "{:.3e}"),
             ("max err [mm]", "max_tracking_error_m", "{:.3f}"), ("max |f| [N]", "max_force_n", "{:.2f}"),
             ("sat", "torque_saturation_count", "{}"), ("balance ok", "storage_balance_ok", "{}"),
-            ("certified", "profile_certificate_holds", "{}")]
+            ("certified", "profile_certificate_holds", "{}"), ("sampled", "profile_sampled", "{}")]
     if rows:
-        cols[-1] = (f"{str(rows[0]['storage']).upper()} cert", "profile_certificate_holds", "{}")
+        cols[-2] = (f"{str(rows[0]['storage']).upper()} cert", "profile_certificate_holds", "{}")
     if any("tank_blocked_fraction" in r for r in rows):
         cols += [("tank blocked", "tank_blocked_fraction", "{:.3f}"), ("blocks", "tank_block_events", "{}"),
                  ("T_min [J]", "tank_energy_min_j", "{:.2e}"),
@@ -177,6 +179,8 @@ def table(rows: List[Mapping[str, object]]) -> str:
             v = r[key]
             if key == "max_tracking_error_m":
                 v = 1e3 * v
+            if key == "profile_sampled":  # the zero-order-hold certificate (docs/sampled.md)
+                v = "n/a" if v is None else f"{'ok' if v['holds'] else 'FAIL'} {v['min_margin']:.2g}"
             line.append(fmt.format(v))
         cells.append(line)
     widths = [max(len(row[j]) for row in cells) for j in range(len(cols))]
