@@ -20,9 +20,11 @@ tau = 0.995; Armijo backtracking on an l1 merit function while infeasible, and o
 barrier function once c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone
 barrier update mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
 Termination: scaled KKT error <= tol at mu_min, or "acceptable" when the iterate is feasible at
-mu_min and the predicted merit decrease is below rounding (or the KKT error, <= 1e-4, stalls);
+mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
+<= ACCEPTABLE_KKT, has not halved in 15 iterations);
 "stalled" (not a success) when a KKT error above STALL_KKT has not halved in STALL_LIMIT
-iterations near mu_min.
+iterations near mu_min; "infeasible" (not a success) when the constraint violation has not
+decreased by 1 % in INFEASIBLE_STALL iterations.
 
 Stage values and derivatives come from CasADi functions of one stencil, evaluated for all
 samples at once (:mod:`vicopt.designer.vectorize`; no Python loop over samples).
@@ -39,6 +41,15 @@ from .nlp import SolverResult, StageNLP
 
 #: KKT error accepted when the iterate is feasible and the error has stalled at the final mu.
 ACCEPTABLE_KKT = 1e-4
+
+#: Iterations without a 1 % decrease of the constraint violation max(0, -min c) after which the
+#: problem is declared infeasible (status "infeasible: ...", not a success), when the violation
+#: exceeds INFEASIBLE_THETA.
+INFEASIBLE_STALL = 30
+INFEASIBLE_THETA = 1e-6
+
+#: Largest barrier parameter at which the acceptable test applies.
+ACCEPTABLE_MU = 1e-7
 
 #: Iterations near the final mu (<= 10 mu_min), feasible, without halving the best KKT error,
 #: after which the method gives up (status "stalled", not a success; the designer falls back to
@@ -156,6 +167,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     n_fail = 0
     best_kkt, stall = np.inf, 0
     best_late, stall_late = np.inf, 0
+    best_theta, stall_inf = np.inf, 0
     delta_prev = 0.0
     status, success = "maximum iterations reached", False
     kkt = np.inf
@@ -183,8 +195,10 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         if kkt0 <= tol and mu <= mu_min and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
             status, success = "converged", True
             break
-        # acceptable point: feasible, at the final barrier parameter, KKT error small and stalled
-        if mu <= mu_min and np.all(c > 0):
+        # acceptable point: feasible, barrier parameter small, KKT error small and stalled (the
+        # barrier parameter itself may stall above mu_min when the barrier error cannot reach
+        # 10 mu for rounding reasons, e.g. the 1/dt^2 of (30) at 4 kHz)
+        if mu <= ACCEPTABLE_MU and np.all(c > 0):
             if kkt0 < 0.5 * best_kkt:
                 best_kkt, stall = kkt0, 0
             else:
@@ -200,6 +214,18 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 stall_late += 1
             if stall_late >= STALL_LIMIT and kkt0 > STALL_KKT:
                 status = f"stalled: KKT error {kkt0:.2g} not halved in {STALL_LIMIT} iterations at mu = {mu:.2g}"
+                break
+        # infeasibility: the constraint violation no longer decreases (the l1 merit has found a
+        # point that is stationary for the violation, not a feasible one)
+        theta = float(max(0.0, -np.min(c, initial=0.0)))
+        if theta > 0.0:
+            if theta < 0.99 * best_theta:
+                best_theta, stall_inf = theta, 0
+            else:
+                stall_inf += 1
+            if stall_inf >= INFEASIBLE_STALL and theta > INFEASIBLE_THETA:
+                status = (f"infeasible: the constraint violation stalled at {theta:.3g} (normalised units) "
+                          f"for {INFEASIBLE_STALL} iterations")
                 break
         # barrier error and mu update
         while True:

@@ -18,11 +18,13 @@ from typing import Callable, Dict, Optional
 import numpy as np
 
 from ..conditions import check
+from ..filters import filter_problem
 from ..errors import InputError, SolveError
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .options import MIN_TIME_TOL
+from .axis import design_axis
 from .result import DesignResult, SolveStatus
 from .windows import switch_samples
 
@@ -38,15 +40,13 @@ def _probe(problem: Problem, name: str, storage: str, probe_opts: DesignOptions,
     """Is an arrival at sample n_t feasible? The track problem with k in the band from n_t on,
     solved with IPOPT (it detects infeasibility, which the interior point of ipm.py does not),
     from the best profile so far time-compressed to arrive at n_t."""
-    from .design import _design_axis
-
     t = problem.times()
     arr = _arrival(best.k, k1, step, s)
     n_idx = np.arange(len(best.k), dtype=float)
     src = np.where(n_idx >= s, s + (n_idx - s) * (arr - s) / max(n_t - s, 1), n_idx)
     src = np.minimum(src, len(best.k) - 1)
     init = (np.interp(src, n_idx, best.k), np.interp(src, n_idx, best.d), None)
-    pr = _design_axis(problem, name, storage, probe_opts, alpha, init, progress, arrive=n_t)
+    pr = design_axis(problem, name, storage, probe_opts, alpha, init, progress, arrive=n_t)
     mass = problem.axes[name].mass
     ok = not pr.failures and check(Profile(t=t, axes={name: AxisProfile(k=pr.k, d=pr.d, mass=mass)}), storage,
                                    alpha=alpha if storage == "v2" else None).holds
@@ -56,7 +56,6 @@ def _probe(problem: Problem, name: str, storage: str, probe_opts: DesignOptions,
 def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
     """Min-time design (see module docstring); ``objective_value`` is the largest arrival time
     after the switch over the axes [s]."""
-    from .design import _design_axis, _filter_inits  # shared machinery (import cycle otherwise)
 
     t_start = time.perf_counter()
     storage = opts.storage
@@ -65,7 +64,7 @@ def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Ca
     track = opts.model_copy(update={"causal": True, "objective": "track"})
     probe_opts = track.model_copy(update={"solver": "ipopt"})
     alpha = problem.alpha()
-    inits = _filter_inits(problem, "v2" if storage == "v2" else "v4-smooth", False)
+    inits = {n: (a.k, a.d, None) for n, a in filter_problem(problem, "v2" if storage == "v2" else "v4-smooth").axes.items()}
     axes: Dict[str, AxisProfile] = {}
     reports = {}
     iters = 0
@@ -81,7 +80,7 @@ def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Ca
         k1, step = float(des.k[s]), abs(float(des.k[s] - des.k[s - 1]))
         if step == 0:
             raise InputError("objective", "min-time", f"axis {name}: the stiffness does not change")
-        best = _design_axis(problem, name, storage, track, alpha, inits[name], progress)
+        best = design_axis(problem, name, storage, track, alpha, inits[name], progress)
         iters += best.iterations
         if best.failures:
             raise SolveError("; ".join(best.failures))

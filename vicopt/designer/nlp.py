@@ -13,9 +13,12 @@ interior point), :mod:`.ipopt` or :mod:`.fatrop`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Tuple
 
+import casadi as ca
 import numpy as np
+
+from .vectorize import VectorFunction
 
 
 @dataclass(frozen=True)
@@ -95,3 +98,42 @@ class SolverResult:
     kkt_error: float
     solver: str = "ipm"
     acceptable: bool = False
+
+
+def stage_pair(z: ca.SX, P: ca.SX, f: ca.SX, c: ca.SX) -> Tuple[ca.Function, ca.Function]:
+    """``stage(z, P) -> (f, c)`` and ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``
+    (dense; hess_l the Hessian of f - lam^T c) of one stencil z = (x_{i-1}, x_i, x_{i+1})."""
+    lam = ca.SX.sym("lam", c.shape[0])
+    grad = ca.gradient(f, z)
+    jac = ca.densify(ca.jacobian(c, z))
+    hess = ca.densify(ca.hessian(f - ca.dot(lam, c), z)[0])
+    stage = ca.Function("stage", [z, P], [f, c], ["z", "P"], ["f", "c"])
+    deriv = ca.Function("stage_derivatives", [z, P, lam], [grad, jac, hess],
+                        ["z", "P", "lam"], ["grad_f", "jac_c", "hess_l"])
+    return stage, deriv
+
+
+def from_stage_functions(stage: ca.Function, deriv: ca.Function, left: np.ndarray, right: np.ndarray,
+                         params: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> StageNLP:
+    """A :class:`StageNLP` from the pair of :func:`stage_pair`, evaluated over all stages at once
+    by :class:`~vicopt.designer.vectorize.VectorFunction`; ``n = params.shape[1] - 2`` free
+    samples of ``p = stage.nnz_in(0) // 3`` variables."""
+    p = stage.nnz_in(0) // 3
+    ms = stage.nnz_out(1)
+    n = params.shape[1] - 2
+    fvec, dvec = VectorFunction(stage), VectorFunction(deriv)
+    w = 3 * p
+
+    def evaluate(Z, P):
+        f, c = fvec(Z, P)
+        return f[0], c
+
+    def derivatives(Z, P, lam):
+        g, J, H = dvec(Z, P, lam.reshape(ms, -1))
+        # dense column-major nonzeros: J[k] is (row k % ms, col k // ms); H[k] is (k % w, k // w)
+        m = Z.shape[1]
+        return g, J.reshape(w, ms, m).transpose(1, 0, 2), H.reshape(w, w, m).transpose(1, 0, 2)
+
+    return StageNLP(n=n, p=p, ms=ms, left=np.asarray(left, float), right=np.asarray(right, float),
+                    params=np.asarray(params, float), lb=np.asarray(lb, float), ub=np.asarray(ub, float),
+                    evaluate=evaluate, derivatives=derivatives, stage_function=stage)

@@ -37,9 +37,8 @@ from typing import List, Optional, Tuple
 import casadi as ca
 import numpy as np
 
-from .nlp import StageNLP
+from .nlp import StageNLP, from_stage_functions, stage_pair
 from .storages import STRATEGIES, Stencil
-from .vectorize import VectorFunction
 
 #: Relative safety margin of every designed condition: expr >= DESIGN_MARGIN * scale, with the
 #: checker's scale. The checker accepts expr >= -1e-6 * scale, so the designed profile passes
@@ -142,14 +141,7 @@ class WindowModel:
             f += P[3] * self.w_d * (P[2] - e3[1]) ** 2 + on * P[3] * self.rho * acc(e3) ** 2
         if self.storage == "v3":
             f += on * self.rho * acc(cols[-1]) ** 2
-        lam = ca.SX.sym("lam", c.shape[0])
-        lag = f - ca.dot(lam, c)
-        grad = ca.gradient(f, z)
-        jac = ca.densify(ca.jacobian(c, z))
-        hess = ca.densify(ca.hessian(lag, z)[0])
-        stage = ca.Function("stage", [z, P], [f, c], ["z", "P"], ["f", "c"])
-        deriv = ca.Function("stage_derivatives", [z, P, lam], [grad, jac, hess],
-                            ["z", "P", "lam"], ["grad_f", "jac_c", "hess_l"])
+        stage, deriv = stage_pair(z, P, f, c)
         return stage, deriv, [cd.name for cd in conds]
 
 
@@ -157,22 +149,5 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
               lb: np.ndarray, ub: np.ndarray) -> StageNLP:
     """The :class:`~vicopt.designer.nlp.StageNLP` of a window with ``n = params.shape[1] - 2``
     free samples (params cover the free samples and their two fixed neighbours)."""
-    stage, deriv, names = model.stage_functions()
-    n, p = params.shape[1] - 2, model.p
-    ms = len(names)
-    fvec, dvec = VectorFunction(stage), VectorFunction(deriv)
-    w = 3 * p
-
-    def evaluate(Z, P):
-        f, c = fvec(Z, P)
-        return f[0], c
-
-    def derivatives(Z, P, lam):
-        g, J, H = dvec(Z, P, lam.reshape(ms, -1))
-        # dense column-major nonzeros: J[k] is (row k % ms, col k // ms); H[k] is (k % w, k // w)
-        m = Z.shape[1]
-        return g, J.reshape(w, ms, m).transpose(1, 0, 2), H.reshape(w, w, m).transpose(1, 0, 2)
-
-    return StageNLP(n=n, p=p, ms=ms, left=np.asarray(left, float), right=np.asarray(right, float),
-                    params=params, lb=lb, ub=ub, evaluate=evaluate, derivatives=derivatives,
-                    stage_function=stage)
+    stage, deriv, _ = model.stage_functions()
+    return from_stage_functions(stage, deriv, left, right, params, lb, ub)

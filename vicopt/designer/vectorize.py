@@ -4,7 +4,8 @@ CasADi's own ``map`` evaluates fast, but converting numpy arrays to and from ``D
 100 ns per element, more than the evaluation. :class:`VectorFunction` instead replays the SX
 function's instruction list (``Function.instruction_*``), one numpy ufunc per instruction on
 arrays of length n (all samples), writing into a preallocated work array: no conversion, no
-Python loop over samples.
+Python loop over samples. The replay follows CasADi's semantics: fmin/fmax ignore a NaN operand
+(``np.fmin``/``np.fmax``, not ``np.minimum``/``np.maximum``, which propagate it).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import casadi as ca
 import numpy as np
 
 _BINARY = {ca.OP_ADD: np.add, ca.OP_SUB: np.subtract, ca.OP_MUL: np.multiply, ca.OP_DIV: np.divide,
-           ca.OP_POW: np.power, ca.OP_CONSTPOW: np.power, ca.OP_FMIN: np.minimum, ca.OP_FMAX: np.maximum,
+           ca.OP_POW: np.power, ca.OP_CONSTPOW: np.power, ca.OP_FMIN: np.fmin, ca.OP_FMAX: np.fmax,
            ca.OP_ATAN2: np.arctan2}
 _UNARY = {ca.OP_NEG: np.negative, ca.OP_SQRT: np.sqrt, ca.OP_SQ: np.square, ca.OP_EXP: np.exp,
           ca.OP_LOG: np.log, ca.OP_FABS: np.fabs, ca.OP_SIN: np.sin, ca.OP_COS: np.cos,

@@ -1,29 +1,28 @@
-"""The offline designer: per axis (axes are decoupled given alpha), optimise the windows around
-the desired switches with the chosen storage's conditions as hard constraints.
+"""The per-axis pipeline of the designer: windows -> transcription -> solver.
 
-See ``docs/designer.md`` for the formulation; :mod:`vicopt.designer.transcription` for the
-variables, objective and constraints of one window; :mod:`vicopt.designer.windows` for where the
-windows are.
+:func:`design_axis` takes one axis's desired samples kbar[n], dbar[n] on the grid (step
+schedules and continuous profiles alike) and an initial profile (the online filter's output),
+places windows around the desired changes (:mod:`.windows`), transcribes each window
+(:mod:`.transcription`, with the conditions of :mod:`.storages`), solves it (banded interior
+point, IPOPT as fallback) and grows the windows that bind. The certificate and the filter
+fallback of the axis are :mod:`.certify`; :mod:`.run` strings the axes together.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..conditions import check, central_second
-from ..errors import InputError
-from ..filters import filter_problem
-from ..metrics import ise
+from ..conditions import central_second
 from ..problem import DesignOptions, Problem
-from ..profile import AxisProfile, Profile
+from ..profile import Profile
 from . import fatrop, ipm, ipopt
-from .options import MIN_TIME_TOL, MOVE_TOL
 from .nlp import SolverResult
-from .result import AxisReport, DesignResult, SolveStatus, WindowReport, worst_kkt
+from .options import MIN_TIME_TOL, MOVE_TOL
+from .result import AxisReport, SolveStatus, WindowReport, worst_kkt
 from .transcription import DampingRule, WindowModel, stage_nlp
 from .windows import Window, grow, initial_windows, merge, unsettled_edges
 
@@ -281,7 +280,7 @@ def _no_pre_rise(windows: List[Window], kbar: np.ndarray, opts: DesignOptions) -
     return out
 
 
-def _design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, alpha: float,
+def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, alpha: float,
                  init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                  progress: Optional[Callable], arrive: Optional[int] = None,
                  windows: Optional[List[Window]] = None) -> _AxisOutcome:
@@ -370,185 +369,3 @@ def objective_value(problem: Problem, profile: Profile, opts: DesignOptions) -> 
     return total
 
 
-def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
-         inits: Dict[str, Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]],
-         progress: Optional[Callable], windows: Optional[Dict[str, AxisReport]] = None
-         ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
-    axes, reports = {}, {}
-    iters, build_s, solve_s, failures = 0, 0.0, 0.0, []
-    for name in problem.axis_names:
-        wins = None
-        if windows is not None:  # reuse the windows of an earlier design (V3 from its V4 start)
-            wins = [Window(w.lo, w.hi, w.switches) for w in windows[name].windows]
-        out = _design_axis(problem, name, storage, opts, alpha, inits[name], progress, windows=wins)
-        extra = {"b": out.b} if out.b is not None else {}
-        axes[name] = AxisProfile(k=out.k, d=out.d, mass=problem.axes[name].mass, extra=extra)
-        reports[name] = out.report
-        iters += out.iterations
-        build_s += out.build_s
-        solve_s += out.solve_s
-        failures += out.failures
-    prof = Profile(t=problem.times(), axes=axes, meta={"method": f"offline-{storage}", "problem": problem.name})
-    return prof, reports, iters, build_s, solve_s, failures
-
-
-def _single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
-    return Profile(t=t, axes={name: ax})
-
-
-def _axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, alpha: float):
-    """The checker's verdict on one axis (V2/V3 with the design's alpha, see :func:`design`)."""
-    return check(_single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
-
-
-def _failed_rows(cert) -> str:
-    return ", ".join(f"{r['axis']} {r['condition']} min relative {r['min_relative']:.3g} at t = {r['t_min_s']:.3f} s"
-                     for r in cert.rows() if not r["holds"])
-
-
-def _filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -> str:
-    """Why the filter's output is not a feasible point of the design's options ("" if it is):
-    ``never_above_desired`` (the filter lags behind a fall) and a ``d_min`` above its damping."""
-    if opts.never_above_desired and np.any(fax.k > kbar):
-        return "the filter's output exceeds the desired stiffness (never_above_desired)"
-    if opts.damping == "free" and opts.d_min is not None and float(np.min(fax.d)) < opts.d_min:
-        return "the filter's damping is below d_min"
-    return ""
-
-
-def _never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
-                 reports: Dict[str, AxisReport], filt: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
-    """Per axis: keep the designed samples when they hold the certificate and their ISE is at
-    most the filter's; otherwise take the filter's output (a feasible point of the design) and
-    say so in the axis's status. Options the filter does not satisfy (``never_above_desired``,
-    a ``d_min`` above its damping) exclude this fallback and the comparison."""
-    t = problem.times()
-    desired = problem.desired_profile()
-    axes, out = dict(prof.axes), dict(reports)
-    for name, ax in prof.axes.items():
-        rep = reports[name]
-        des = _single(t, name, desired.axes[name])
-        fax = filt.axes[name]
-        not_admissible = _filter_admissible(opts, fax, desired.axes[name].k)
-        reason = ""
-        if rep.status is SolveStatus.FAILED:
-            reason = rep.detail
-        else:
-            cert = _axis_certificate(t, name, ax, storage, alpha)
-            if not cert.holds:
-                reason = "certificate fails: " + _failed_rows(cert)
-            else:
-                e_ax, e_f = ise(_single(t, name, ax), des), ise(_single(t, name, fax), des)
-                if e_ax > e_f and not not_admissible:
-                    reason = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s"
-        if not reason:
-            continue
-        fcert = _axis_certificate(t, name, fax, storage, alpha)
-        if not_admissible:
-            out[name] = replace(rep, status=SolveStatus.FAILED, detail=f"{reason}; no fallback: {not_admissible}")
-        elif fcert.holds:
-            axes[name] = fax
-            out[name] = replace(rep, status=SolveStatus.FILTER, detail=reason)
-        else:
-            out[name] = replace(rep, status=SolveStatus.FAILED,
-                                detail=f"{reason}; the filter's output fails too: {_failed_rows(fcert)}")
-    return Profile(t=prof.t, axes=axes, meta=prof.meta), out
-
-
-def _filter_profile(problem: Problem, storage: str) -> Profile:
-    """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3 with
-    b = d, free damping), filter (19) (V2)."""
-    filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
-    if storage == "v3":
-        filt = Profile(t=filt.t, axes={n: replace(a, extra={"b": a.d.copy()}) for n, a in filt.axes.items()},
-                       meta=filt.meta)
-    return filt
-
-
-def _filter_inits(problem: Problem, method: str, with_b: bool):
-    filt = filter_problem(problem, method)
-    return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
-
-
-def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
-                   progress: Optional[Callable]) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
-    """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
-    optimum and the V3 optimum started from the V4 one (b free), among those that hold V3."""
-    t = problem.times()
-    cands: Dict[str, list] = {n: [] for n in problem.axis_names}
-
-    def add(prof, reps, label, b_of):
-        for n, a in prof.axes.items():
-            if reps[n].status is SolveStatus.FAILED:
-                continue
-            ax = replace(a, extra={"b": b_of(a)})
-            if not _axis_certificate(t, n, ax, "v3", alpha).holds:
-                continue
-            value = objective_value(problem, _single(t, n, ax), opts)
-            cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
-
-    add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
-    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress)
-    add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
-    start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
-    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, windows=rep4)
-    add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
-    axes, reps = {}, {}
-    for n in problem.axis_names:
-        if cands[n]:
-            _, axes[n], reps[n] = min(cands[n], key=lambda c: c[0])
-        else:  # nothing certified: left to _never_worse (the filter's output)
-            axes[n] = replace(v4.axes[n], extra={"b": v4.axes[n].d.copy()})
-            reps[n] = replace(rep3[n], status=SolveStatus.FAILED,
-                              detail="no V3 candidate holds its certificate: " + (rep3[n].detail or "V3 solve"))
-    prof = Profile(t=t, axes=axes, meta={**v4.meta, "method": "offline-v3"})
-    return prof, reps, iters + it3, b_s + b3, s_s + s3
-
-
-def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
-    """Design the profile of ``problem`` for ``opts.storage`` (see module docstring).
-
-    Every axis ends with a certified profile whose ISE is at most the online filter's: the
-    optimum when the solver finds one, else the filter's output (status ``filter``).
-    ``success`` is False only when not even that holds the certificate (status ``failed``);
-    the caller decides (``vicopt solve`` raises SolveError).
-    """
-    if opts.objective == "min-time":
-        from .mintime import design_min_time
-        return design_min_time(problem, opts, progress)
-    t_start = time.perf_counter()
-    storage = opts.storage
-    alpha = problem.alpha()
-    if storage == "v3" and alpha <= 0:
-        raise InputError("storage", "v3", "needs every desired damping > 0 (V3's b must satisfy "
-                         "0 < b_min <= b <= d); a desired damping is 0")
-    filt = _filter_profile(problem, storage)
-    inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
-    prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
-                                             progress)
-    if storage == "v3":
-        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress)
-        iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
-    prof, reports = _never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt)
-    cert = check(prof, storage)
-    if not cert.holds:  # the axes hold with the design's alpha but not with the profile's own
-        reason = "certificate fails: " + _failed_rows(cert)
-        if check(filt, storage).holds and not any(_filter_admissible(opts, a, problem.desired_axis(n).k)
-                                                  for n, a in filt.axes.items()):
-            prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
-            reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
-        else:
-            reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
-        cert = check(prof, storage)
-    status = SolveStatus.worst([r.status for r in reports.values()])
-    detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
-    kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])
-    ok = cert.holds and status is not SolveStatus.FAILED
-    value = objective_value(problem, prof, opts)
-    total = time.perf_counter() - t_start
-    return DesignResult(profile=prof.with_meta(storage=storage, objective=opts.objective), storage=storage,
-                        objective=opts.objective, solver=opts.solver, objective_value=value,
-                        ise=ise(prof, problem.desired_profile()), certificate=cert, success=ok, status=status,
-                        iterations=iters, build_s=b_s, solve_s=total - b_s, axes=reports,
-                        alpha=alpha if storage in ("v2", "v3") else None, options=opts.model_dump(),
-                        kkt_error=kkt, detail=detail)

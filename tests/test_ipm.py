@@ -1,0 +1,154 @@
+"""The banded interior point on its own: small NLPs with known solutions, degenerate cases, an
+infeasible problem, and the numpy replay of CasADi functions against CasADi's evaluator."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from vicopt.designer import ipm, ipopt
+from vicopt.designer.nlp import from_stage_functions, stage_pair
+from vicopt.designer.vectorize import VectorFunction
+
+
+def _nlp(f_of, c_of, params, lb, ub, left=(0.0, 0.0), right=(0.0, 0.0), n_par=None):
+    """A p = 1 stage NLP: f_of(z, P), c_of(z, P) on the stencil z = (x_{i-1}, x_i, x_{i+1})."""
+    z = ca.SX.sym("z", 3)
+    P = ca.SX.sym("P", params.shape[0])
+    stage, deriv = stage_pair(z, P, f_of(z, P), ca.vertcat(*c_of(z, P)))
+    return from_stage_functions(stage, deriv, np.array(left), np.array(right), params, lb, ub)
+
+
+def _track_with_floor(a, floor, n_bounds=(-10.0, 10.0)):
+    """min sum (x_i - a_i)^2 s.t. x_i - floor_i >= 0: x_i = max(a_i, floor_i)."""
+    n = len(a)
+    params = np.vstack([np.r_[0.0, a, 0.0], np.r_[-1e3, floor, -1e3], np.r_[0.0, np.ones(n), 0.0]])
+
+    def f(z, P):
+        return P[2] * (z[1] - P[0]) ** 2
+
+    def c(z, P):
+        return [P[2] * (z[1] - P[1]) + (1 - P[2])]  # stages on the fixed neighbours switched off
+
+    return _nlp(f, c, params, np.full(n, n_bounds[0]), np.full(n, n_bounds[1]))
+
+
+def test_known_solution_with_a_strongly_active_constraint_over_thousands_of_samples():
+    n = 5000
+    t = np.linspace(0.0, 1.0, n)
+    a = np.sin(6 * np.pi * t)
+    floor = np.full(n, 0.3)  # active (multiplier > 0) wherever sin < 0.3: ~2,985 samples
+    res = ipm.solve(_track_with_floor(a, floor), np.full(n, 1.0))
+    assert res.success and res.status == "converged", res.status
+    assert np.sum(a < 0.3) > 2900
+    assert np.max(np.abs(res.x - np.maximum(a, 0.3))) < 1e-4
+    assert res.kkt_error <= 1e-8
+
+
+def test_degenerate_weakly_active_constraint():
+    # the target sits exactly on the constraint over 4,000 samples (zero multiplier, degenerate)
+    n = 4000
+    a = np.full(n, 0.5)
+    res = ipm.solve(_track_with_floor(a, a.copy()), np.full(n, 2.0))
+    assert res.success, res.status
+    assert np.max(np.abs(res.x - 0.5)) < 1e-4
+    assert np.all(res.x >= 0.5 - 1e-12)
+
+
+def test_coupled_stages_agree_with_ipopt_and_with_the_analytic_rate_limit():
+    # track a unit step with |x_{i+1} - x_{i-1}| <= 2 r (central-difference rate limit), x fixed
+    # at 0 on the left and at 1 on the right: the optimum ramps through the step at the limit,
+    # x_{i+1} - x_{i-1} = 2 r (the even and odd samples are two chains of that slope), over
+    # 1 / r samples; IPOPT and the banded IPM must both find it
+    n, r = 400, 0.01
+    a = np.r_[np.zeros(n // 2), np.ones(n - n // 2)]
+    params = np.vstack([np.r_[0.0, a, 1.0], np.r_[0.0, np.ones(n), 0.0]])
+
+    def f(z, P):
+        return (z[1] - P[0]) ** 2
+
+    def c(z, P):
+        return [2 * r - (z[2] - z[0]), 2 * r + (z[2] - z[0])]
+
+    nlp = _nlp(f, c, params, np.full(n, -1.0), np.full(n, 2.0), left=(0.0, 0.0), right=(1.0, 1.0))
+    x0 = np.clip(np.linspace(-0.5, 1.5, n), 0, 1)  # a feasible ramp of slope 1/(n/2) < r
+    res = ipm.solve(nlp, x0)
+    ref = ipopt.solve(nlp, x0)
+    assert res.success and ref.success
+    assert np.max(np.abs(res.x - ref.x)) < 1e-5
+    ramp = np.flatnonzero((res.x > 1e-3) & (res.x < 1 - 1e-3))
+    assert abs(len(ramp) - 1 / r) <= 2  # 100 samples of slope r through the step
+    inner = ramp[2:-2]
+    assert np.allclose(res.x[inner + 1] - res.x[inner - 1], 2 * r, atol=1e-5)
+
+
+def test_infeasible_problem_is_detected_and_said():
+    # x_i >= 2 but x_i <= 1
+    n = 200
+    res = ipm.solve(_track_with_floor(np.zeros(n), np.full(n, 2.0), n_bounds=(0.0, 1.0)), np.full(n, 0.5))
+    assert not res.success
+    assert res.status.startswith("infeasible"), res.status
+    assert res.primal_infeasibility > 0.9
+    assert res.iterations < 150
+
+
+# ------------------------------------------------------------------ vectorize vs CasADi
+def _casadi_columns(fun, *args):
+    """CasADi's own evaluator, column by column."""
+    n = args[0].shape[1]
+    outs = [[] for _ in range(fun.n_out())]
+    for j in range(n):
+        res = fun(*[ca.DM(a[:, j]) for a in args])
+        res = res if isinstance(res, (list, tuple)) else [res]
+        for i, r in enumerate(res):
+            outs[i].append(np.asarray(ca.densify(r)).ravel(order="F"))
+    return [np.array(o).T for o in outs]
+
+
+def test_vectorize_matches_casadi_including_nan_operands():
+    x = ca.SX.sym("x", 3)
+    exprs = [ca.fmin(x[0], x[1]), ca.fmax(x[0], x[1]), ca.fmin(x[1], x[0]), ca.fmax(x[2], x[0]),
+             ca.sqrt(ca.fabs(x[0])) + x[1] ** 2, x[0] / (1 + x[2] ** 2), ca.exp(-x[2]) * ca.sin(x[1]),
+             ca.tanh(x[0]) - ca.log(1 + x[2] ** 2), x[0] * 2, ca.atan2(x[0], x[1]), -x[1], 1 / (1 + x[0] ** 2),
+             x[0] ** 3]
+    fun = ca.Function("f", [x], [ca.vertcat(*exprs)])
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(3, 50))
+    X[0, :8] = np.nan  # NaN in one operand of fmin/fmax
+    X[1, 8:12] = np.nan
+    got = VectorFunction(fun)(X)[0]
+    want = _casadi_columns(fun, X)[0]
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    ok = ~np.isnan(want)
+    np.testing.assert_allclose(got[ok], want[ok], rtol=1e-14, atol=1e-15)
+    # fmin/fmax ignore the NaN operand, as CasADi does
+    assert np.all(np.isfinite(got[0, :12])) and np.all(np.isfinite(got[1, :12]))
+
+
+def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
+    from vicopt.designer.transcription import DampingRule, WindowModel
+
+    for storage, free in (("v4", False), ("v2", True), ("v3", False)):
+        model = WindowModel(storage=storage, mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
+                            damping=DampingRule(free=free, c=0.0 if free else 1.3), d_lo=1.0, dd=20.0,
+                            b_ref=20.0, k_max=100.0, d_max=21.0, rho=1e-6, w_d=0.1)
+        stage, deriv, names = model.stage_functions()
+        rng = np.random.default_rng(4)
+        m = 20
+        Z = rng.uniform(0.0, 1.0, size=(3 * model.p, m))
+        P = np.vstack([rng.uniform(0, 1, m), np.ones(m), rng.uniform(0, 1, m), np.ones(m), np.ones(m)])
+        lam = rng.uniform(0, 1, size=(len(names), m))
+        for fn, args in ((stage, (Z, P)), (deriv, (Z, P, lam))):
+            got = VectorFunction(fn)(*args)
+            want = _casadi_columns(fn, *args)
+            for g, w in zip(got, want, strict=True):
+                np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-9 * max(1.0, float(np.max(np.abs(w)))))
+
+
+@pytest.mark.parametrize("mu_min", [1e-9, 1e-8])
+def test_converged_result_types_and_kkt(mu_min):
+    n = 50
+    res = ipm.solve(_track_with_floor(np.linspace(-1, 1, n), np.zeros(n)), np.full(n, 0.5), mu_min=mu_min)
+    assert res.solver == "ipm" and res.success and np.isfinite(res.kkt_error)
+    assert res.acceptable == (res.status != "converged")

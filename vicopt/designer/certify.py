@@ -1,0 +1,96 @@
+"""The last step of the per-axis pipeline: the certificate, and the online filter as the floor.
+
+The online filter's output is a feasible point of the design (smooth V4 filter: V4, V3 with
+b = d, free damping; filter (19): V2). So every axis ends with either the designed samples,
+when they hold the checker's certificate and track at least as well as the filter (ISE), or
+the filter's output (status ``filter``), unless a design option excludes it
+(:func:`filter_admissible`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from typing import Dict, Tuple
+
+import numpy as np
+
+from ..conditions import check
+from ..filters import filter_problem
+from ..metrics import ise
+from ..problem import DesignOptions, Problem
+from ..profile import AxisProfile, Profile
+from .result import AxisReport, SolveStatus
+
+def single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
+    return Profile(t=t, axes={name: ax})
+
+
+def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, alpha: float):
+    """The checker's verdict on one axis (V2/V3 with the design's alpha, see :func:`design`)."""
+    return check(single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
+
+
+def failed_rows(cert) -> str:
+    return ", ".join(f"{r['axis']} {r['condition']} min relative {r['min_relative']:.3g} at t = {r['t_min_s']:.3f} s"
+                     for r in cert.rows() if not r["holds"])
+
+
+def filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -> str:
+    """Why the filter's output is not a feasible point of the design's options ("" if it is):
+    ``never_above_desired`` (the filter lags behind a fall) and a ``d_min`` above its damping."""
+    if opts.never_above_desired and np.any(fax.k > kbar):
+        return "the filter's output exceeds the desired stiffness (never_above_desired)"
+    if opts.damping == "free" and opts.d_min is not None and float(np.min(fax.d)) < opts.d_min:
+        return "the filter's damping is below d_min"
+    return ""
+
+
+def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
+                 reports: Dict[str, AxisReport], filt: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
+    """Per axis: keep the designed samples when they hold the certificate and their ISE is at
+    most the filter's; otherwise take the filter's output (a feasible point of the design) and
+    say so in the axis's status. Options the filter does not satisfy (``never_above_desired``,
+    a ``d_min`` above its damping) exclude this fallback and the comparison."""
+    t = problem.times()
+    desired = problem.desired_profile()
+    axes, out = dict(prof.axes), dict(reports)
+    for name, ax in prof.axes.items():
+        rep = reports[name]
+        des = single(t, name, desired.axes[name])
+        fax = filt.axes[name]
+        not_admissible = filter_admissible(opts, fax, desired.axes[name].k)
+        reason = ""
+        if rep.status is SolveStatus.FAILED:
+            reason = rep.detail
+        else:
+            cert = axis_certificate(t, name, ax, storage, alpha)
+            if not cert.holds:
+                reason = "certificate fails: " + failed_rows(cert)
+            else:
+                e_ax, e_f = ise(single(t, name, ax), des), ise(single(t, name, fax), des)
+                if e_ax > e_f and not not_admissible:
+                    reason = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s"
+        if not reason:
+            continue
+        fcert = axis_certificate(t, name, fax, storage, alpha)
+        if not_admissible:
+            out[name] = replace(rep, status=SolveStatus.FAILED, detail=f"{reason}; no fallback: {not_admissible}")
+        elif fcert.holds:
+            axes[name] = fax
+            out[name] = replace(rep, status=SolveStatus.FILTER, detail=reason)
+        else:
+            out[name] = replace(rep, status=SolveStatus.FAILED,
+                                detail=f"{reason}; the filter's output fails too: {failed_rows(fcert)}")
+    return Profile(t=prof.t, axes=axes, meta=prof.meta), out
+
+
+def filter_profile(problem: Problem, storage: str) -> Profile:
+    """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3 with
+    b = d, free damping), filter (19) (V2)."""
+    filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
+    if storage == "v3":
+        filt = Profile(t=filt.t, axes={n: replace(a, extra={"b": a.d.copy()}) for n, a in filt.axes.items()},
+                       meta=filt.meta)
+    return filt
+
+

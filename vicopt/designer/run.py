@@ -1,0 +1,136 @@
+"""The designer's entry point :func:`design`: every axis through the per-axis pipeline.
+
+Per axis (axes are decoupled given V2's alpha): :func:`.axis.design_axis` from the online
+filter's output, then :func:`.certify.never_worse`; for V3 the best of the V4, V2 and V3
+candidates per axis; finally the checker's certificate of the whole profile. See
+``docs/designer.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from typing import Callable, Dict, List, Optional, Tuple
+
+import numpy as np
+
+from ..conditions import check
+from ..errors import InputError
+from ..filters import filter_problem
+from ..metrics import ise
+from ..problem import DesignOptions, Problem
+from ..profile import AxisProfile, Profile
+from .axis import V3_B_OUTSIDE, design_axis, objective_value
+from .mintime import design_min_time
+from .certify import axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single
+from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
+from .windows import Window
+
+def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
+         inits: Dict[str, Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]],
+         progress: Optional[Callable], windows: Optional[Dict[str, AxisReport]] = None
+         ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
+    axes, reports = {}, {}
+    iters, build_s, solve_s, failures = 0, 0.0, 0.0, []
+    for name in problem.axis_names:
+        wins = None
+        if windows is not None:  # reuse the windows of an earlier design (V3 from its V4 start)
+            wins = [Window(w.lo, w.hi, w.switches) for w in windows[name].windows]
+        out = design_axis(problem, name, storage, opts, alpha, inits[name], progress, windows=wins)
+        extra = {"b": out.b} if out.b is not None else {}
+        axes[name] = AxisProfile(k=out.k, d=out.d, mass=problem.axes[name].mass, extra=extra)
+        reports[name] = out.report
+        iters += out.iterations
+        build_s += out.build_s
+        solve_s += out.solve_s
+        failures += out.failures
+    prof = Profile(t=problem.times(), axes=axes, meta={"method": f"offline-{storage}", "problem": problem.name})
+    return prof, reports, iters, build_s, solve_s, failures
+
+
+def _filter_inits(problem: Problem, method: str, with_b: bool):
+    filt = filter_problem(problem, method)
+    return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
+
+
+def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
+                   progress: Optional[Callable]) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+    """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
+    optimum and the V3 optimum started from the V4 one (b free), among those that hold V3."""
+    t = problem.times()
+    cands: Dict[str, list] = {n: [] for n in problem.axis_names}
+
+    def add(prof, reps, label, b_of):
+        for n, a in prof.axes.items():
+            if reps[n].status is SolveStatus.FAILED:
+                continue
+            ax = replace(a, extra={"b": b_of(a)})
+            if not axis_certificate(t, n, ax, "v3", alpha).holds:
+                continue
+            value = objective_value(problem, single(t, n, ax), opts)
+            cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
+
+    add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
+    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress)
+    add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
+    start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
+    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, windows=rep4)
+    add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
+    axes, reps = {}, {}
+    for n in problem.axis_names:
+        if cands[n]:
+            _, axes[n], reps[n] = min(cands[n], key=lambda c: c[0])
+        else:  # nothing certified: left to never_worse (the filter's output)
+            axes[n] = replace(v4.axes[n], extra={"b": v4.axes[n].d.copy()})
+            reps[n] = replace(rep3[n], status=SolveStatus.FAILED,
+                              detail="no V3 candidate holds its certificate: " + (rep3[n].detail or "V3 solve"))
+    prof = Profile(t=t, axes=axes, meta={**v4.meta, "method": "offline-v3"})
+    return prof, reps, iters + it3, b_s + b3, s_s + s3
+
+
+def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
+    """Design the profile of ``problem`` for ``opts.storage`` (see module docstring).
+
+    Every axis ends with a certified profile whose ISE is at most the online filter's: the
+    optimum when the solver finds one, else the filter's output (status ``filter``).
+    ``success`` is False only when not even that holds the certificate (status ``failed``);
+    the caller decides (``vicopt solve`` raises SolveError).
+    """
+    if opts.objective == "min-time":
+        return design_min_time(problem, opts, progress)
+    t_start = time.perf_counter()
+    storage = opts.storage
+    alpha = problem.alpha()
+    if storage == "v3" and alpha <= 0:
+        raise InputError("storage", "v3", "needs every desired damping > 0 (V3's b must satisfy "
+                         "0 < b_min <= b <= d); a desired damping is 0")
+    filt = filter_profile(problem, storage)
+    inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
+    prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
+                                             progress)
+    if storage == "v3":
+        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress)
+        iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
+    prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt)
+    cert = check(prof, storage)
+    if not cert.holds:  # the axes hold with the design's alpha but not with the profile's own
+        reason = "certificate fails: " + failed_rows(cert)
+        if check(filt, storage).holds and not any(filter_admissible(opts, a, problem.desired_axis(n).k)
+                                                  for n, a in filt.axes.items()):
+            prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
+            reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
+        else:
+            reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
+        cert = check(prof, storage)
+    status = SolveStatus.worst([r.status for r in reports.values()])
+    detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
+    kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])
+    ok = cert.holds and status is not SolveStatus.FAILED
+    value = objective_value(problem, prof, opts)
+    total = time.perf_counter() - t_start
+    return DesignResult(profile=prof.with_meta(storage=storage, objective=opts.objective), storage=storage,
+                        objective=opts.objective, solver=opts.solver, objective_value=value,
+                        ise=ise(prof, problem.desired_profile()), certificate=cert, success=ok, status=status,
+                        iterations=iters, build_s=b_s, solve_s=total - b_s, axes=reports,
+                        alpha=alpha if storage in ("v2", "v3") else None, options=opts.model_dump(),
+                        kkt_error=kkt, detail=detail)
