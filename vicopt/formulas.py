@@ -14,9 +14,9 @@ tolerance refers to.
 
 from __future__ import annotations
 
-from typing import Dict, NamedTuple, Tuple, TypeVar
+from typing import Any, Dict, NamedTuple, Tuple
 
-X = TypeVar("X")  # float, numpy array or casadi.SX
+X = Any  # float, numpy array or casadi.SX: only + - * / are used
 
 #: Paper formula of each condition (for reports), keyed by its equation number.
 FORMULAS = {
