@@ -293,9 +293,12 @@ class BagSource:
         self.info.topic = chosen[0].topic
         self.info.msgtype = self.msgtype
         self.info.ignored_topics = [f"{c.topic} [{c.msgtype}]" for c in conns if c not in chosen]
-        try:
-            self.info.storage = self.reader.readers[0].metadata.get("storage_identifier")
-        except Exception:  # pragma: no cover - metadata layout of other rosbags versions
+        try:  # the reader has validated metadata.yaml already; only the storage name is wanted
+            import yaml
+
+            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())
+            self.info.storage = str(meta["rosbag2_bagfile_information"]["storage_identifier"])
+        except Exception:  # informative field only
             self.info.storage = None
         store = self.reader.typestore
         missing = [p for p in REQUIRED if not has_field(store, self.msgtype, p)]

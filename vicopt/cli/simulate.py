@@ -3,7 +3,9 @@
 The runs are :func:`vicopt.sim.session.simulate_problem`; this module parses the options and
 writes ``OUTDIR/report.json`` (figures of :func:`vicopt.sim.report.summarize`; with
 ``--method all`` one entry per method and a comparison table) and the plots ``depth.png``,
-``force.png``, ``stiffness.png``, ``storage_balance.png``. Everything is computed first and
+``force.png``, ``stiffness.png``, ``storage_balance.png``; with ``--bag`` also ``bags/<method>/``,
+each run as the controller's VicControllerState log (:mod:`vicopt.export.vicstate`, the input of
+``vicopt audit``). Everything is computed first and
 written through a temporary directory, so a failed run leaves no partial output.
 """
 
@@ -15,7 +17,7 @@ from pathlib import Path
 NAME = "simulate"
 HELP = "run a profile in closed loop on the simulated KUKA iiwa 14 (500 Hz task-space impedance)"
 ORDER = 40
-WRITES = {"output": ["report.json", "depth.png", "force.png", "stiffness.png", "storage_balance.png"]}
+WRITES = {"output": ["report.json", "depth.png", "force.png", "stiffness.png", "storage_balance.png", "bags"]}
 
 _METHODS = ("raw", "v2", "v4", "v4-smooth", "tank", "offline", "all")
 
@@ -33,6 +35,10 @@ def add_arguments(p) -> None:
                         "(time); default: simulation.trigger for needle problems, else time")
     p.add_argument("--storage", choices=("v1", "v2", "v4"), help="storage of the balance (default v4)")
     p.add_argument("--substeps", type=int, help="integration sub-steps per control period (default 2)")
+    p.add_argument("--bag", action="store_true",
+                   help="also write each run as OUTDIR/bags/<method>/, a rosbag2 of VicControllerState at the "
+                        "control rate, as cartesian_vic_controller publishes it (input of vicopt audit)")
+    p.add_argument("--bag-storage", choices=("sqlite3", "mcap"), default="sqlite3", help="storage of --bag")
     p.add_argument("-o", "--output", required=True, help="output directory")
 
 
@@ -61,6 +67,12 @@ def run(args) -> int:
         for name in files:
             shutil.move(str(tmp / name), str(staged.file(out / name)))
         staged.write_text(out / "report.json", to_json(outcome.report))
+        if args.bag:  # the runs as the controller's ~/status log (vicopt.export.vicstate)
+            from ..export.vicstate import write_sim_bag
+
+            bags = staged.directory(out / "bags")
+            for label, res in outcome.runs.items():
+                write_sim_bag(bags / label, res, outcome.scenario, storage=args.bag_storage)
     print(table(outcome.rows))
     for label, why in outcome.skipped.items():
         print(f"{label}: skipped ({why})")
