@@ -31,6 +31,7 @@ lint: $(STAMP)
 	$(BIN)/python -m ruff check .
 
 bench: $(STAMP)
+	$(BIN)/python benchmarks/problem_load.py
 	$(BIN)/python benchmarks/filters.py
 	$(BIN)/python benchmarks/sampled.py
 	$(BIN)/python benchmarks/solve.py

@@ -10,11 +10,26 @@ Schema version 1 (later capabilities add optional sections)::
       x:                # axis names among x, y, z, rx, ry, rz
         mass: 10        # m [kg] (kg m^2 for rotations), constant
         stiffness: [[0, 2], [5.001, 22], [40.001, 2]]  # desired k(t): (t [s], k [N/m]) breakpoints
-        damping_ratio: 0.1  # d = 2 zeta sqrt(k m) at each level; or damping: [[t, d [N s/m]], ...]
+        damping_ratio: 0.1  # d = 2 zeta sqrt(k m) at each sample; or damping: (same forms as stiffness)
 
-Breakpoints are piecewise constant and right-continuous: the value of breakpoint (t_b, v_b) holds
-from the first sample t_n >= t_b until the next breakpoint. The first breakpoint must be at t = 0,
-so that the profile starts at the desired values, k(0) = kbar(0) and d(0) = dbar(0).
+Desired stiffness and damping (``stiffness``, ``damping``) take one of four forms; see
+:mod:`vicopt.desired` for the resampling onto the grid:
+
+- a list ``[[t, v], ...]``: breakpoints, piecewise constant and right-continuous (the value of
+  breakpoint (t_b, v_b) holds from the first sample t_n >= t_b until the next breakpoint);
+- ``{breakpoints: [[t, v], ...], interpolation: previous | linear}``: ``previous`` is the list
+  form, ``linear`` joins the breakpoints by straight lines (the last value held after the last);
+- ``{csv: FILE, column: NAME, interpolation: previous | linear}``: FILE relative to the problem
+  file, a header row, a time column ``t`` [s] strictly increasing and covering [0, duration_s],
+  values in column NAME; resampled onto the controller grid;
+- ``{samples: [v_0, ..., v_N]}``: the values on the grid itself (what :meth:`Problem.from_arrays`
+  builds from numpy arrays).
+
+Breakpoint lists start at t = 0, so that the profile starts at the desired values,
+k(0) = kbar(0) and d(0) = dbar(0). With ``damping_ratio`` the desired damping is
+dbar[n] = 2 zeta sqrt(kbar[n] m) at every sample, whatever the form of the stiffness (for a
+continuous stiffness the damping is continuous too, and on a step schedule it is the classical
+per-level rule).
 
 Every field is checked here and nowhere deeper; a bad value raises :class:`InputError` naming the
 field and the value.
@@ -22,60 +37,102 @@ field and the value.
 
 from __future__ import annotations
 
-import math
+import copy
 from pathlib import Path
-from typing import Dict, List, Literal, Optional, Tuple
+from typing import Any, Dict, List, Literal, Mapping, Optional, Tuple, Union
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PlainSerializer, PlainValidator, PrivateAttr,
+                      Tag, ValidationError, ValidationInfo, field_validator, model_validator)
+from typing_extensions import Annotated
 
+from . import desired as _desired
+from .desired import Signal, SignalError
 from .errors import InputError
 from .profile import AXIS_ORDER, AxisProfile, Profile
 from .simspec import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
 
 Breakpoints = List[Tuple[float, float]]
+Interpolation = Literal["previous", "linear"]
 
-#: Tolerance [in samples] when deciding on which sample a breakpoint time falls.
-_GRID_EPS = 1e-9
+#: Marker of the union members in pydantic's error locations (dropped from field names).
+_FORM = "form:"
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
-def _check_breakpoints(value: Breakpoints, what: str) -> Breakpoints:
-    if len(value) == 0:
-        raise ValueError(f"needs at least one (time, {what}) breakpoint")
-    times = [t for t, _ in value]
-    if times[0] != 0.0:
-        raise ValueError(f"first breakpoint time must be 0 s (got {times[0]!r})")
-    for i in range(1, len(times)):
-        if not times[i] > times[i - 1]:
-            raise ValueError(f"breakpoint times must increase strictly (got {times[i - 1]!r} then {times[i]!r})")
-    for t, v in value:
-        if v < 0:
-            raise ValueError(f"{what} must be >= 0 (got {v!r} at t = {t!r})")
-    return value
+class BreakpointSignal(_Strict):
+    """``{breakpoints: [[t, v], ...], interpolation: previous | linear}``."""
+
+    breakpoints: Breakpoints = Field(description="(t [s], value) pairs, the first at t = 0")
+    interpolation: Interpolation = Field(description="previous: piecewise constant, right-continuous; "
+                                         "linear: straight lines between breakpoints")
+
+
+class CsvSignal(_Strict):
+    """``{csv: FILE, column: NAME, interpolation: previous | linear}``."""
+
+    csv: str = Field(min_length=1, description="CSV file, relative to the problem file")
+    column: str = Field(min_length=1, description="column holding the values")
+    interpolation: Interpolation = Field(description="previous | linear, between the CSV's times")
+
+
+def _grid_array(value: Any) -> np.ndarray:
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError("must be a list or array of numbers") from None
+    if arr.ndim != 1:
+        raise ValueError(f"must be one-dimensional (got shape {arr.shape})")
+    arr.setflags(write=False)
+    return arr
+
+
+GridArray = Annotated[Any, PlainValidator(_grid_array), PlainSerializer(lambda a: a.tolist(), return_type=list)]
+
+
+class GridSignal(_Strict):
+    """``{samples: [v_0, ..., v_N]}``: one value per grid sample."""
+
+    samples: GridArray = Field(description="values at t_n = n / rate_hz, n = 0 .. N")
+
+
+def _signal_form(value: Any) -> Optional[str]:
+    if isinstance(value, (list, tuple)):
+        return _FORM + "list"
+    if isinstance(value, BreakpointSignal):
+        return _FORM + "breakpoints"
+    if isinstance(value, CsvSignal):
+        return _FORM + "csv"
+    if isinstance(value, GridSignal):
+        return _FORM + "samples"
+    if isinstance(value, dict):
+        for key in ("breakpoints", "csv", "samples"):
+            if key in value:
+                return _FORM + key
+    return None
+
+
+DesiredSignal = Annotated[
+    Union[Annotated[Breakpoints, Tag(_FORM + "list")],
+          Annotated[BreakpointSignal, Tag(_FORM + "breakpoints")],
+          Annotated[CsvSignal, Tag(_FORM + "csv")],
+          Annotated[GridSignal, Tag(_FORM + "samples")]],
+    Discriminator(_signal_form, custom_error_type="signal_form",
+                  custom_error_message="must be a list of [t, value] breakpoints or a mapping with "
+                  "'breakpoints', 'csv' or 'samples'")]
 
 
 class AxisSpec(_Strict):
-    """One impedance axis: constant mass and desired stiffness/damping levels."""
+    """One impedance axis: constant mass and desired stiffness/damping."""
 
     mass: float = Field(gt=0, description="m [kg], or [kg m^2] for rotations; constant")
-    stiffness: Breakpoints = Field(description="desired kbar(t): (t [s], k [N/m]) breakpoints")
+    stiffness: DesiredSignal = Field(description="desired kbar(t) [N/m]")
     damping_ratio: Optional[float] = Field(default=None, ge=0, description="zeta [-]: d = 2 zeta sqrt(k m)")
-    damping: Optional[Breakpoints] = Field(default=None, description="desired dbar(t): (t [s], d [N s/m])")
-
-    @field_validator("stiffness")
-    @classmethod
-    def _stiffness(cls, v: Breakpoints) -> Breakpoints:
-        return _check_breakpoints(v, "stiffness")
-
-    @field_validator("damping")
-    @classmethod
-    def _damping(cls, v: Optional[Breakpoints]) -> Optional[Breakpoints]:
-        return None if v is None else _check_breakpoints(v, "damping")
+    damping: Optional[DesiredSignal] = Field(default=None, description="desired dbar(t) [N s/m]")
 
     @model_validator(mode="after")
     def _one_damping_rule(self) -> "AxisSpec":
@@ -136,19 +193,45 @@ class Problem(_Strict):
                 raise ValueError(f"unknown axis {name!r}; axes are {', '.join(AXIS_ORDER)}")
         return {name: v[name] for name in AXIS_ORDER if name in v}
 
+    #: Desired signals, one per (axis, "stiffness" | "damping"), read and checked on validation.
+    _signals: Dict[Tuple[str, str], Signal] = PrivateAttr(default_factory=dict)
+    #: Desired (kbar, dbar) on the grid per axis, keyed with the grid they were sampled on.
+    _grid_cache: Dict[str, Tuple[float, int, np.ndarray, np.ndarray]] = PrivateAttr(default_factory=dict)
+
     @model_validator(mode="after")
-    def _times_inside(self) -> "Problem":
+    def _times_inside(self, info: ValidationInfo) -> "Problem":
         if self.beta / self.rate_hz > 1.0:
             raise ValueError(f"beta * dt = {self.beta / self.rate_hz:g} > 1: forward Euler at rate_hz "
                              "would overshoot; lower beta or raise rate_hz")
+        ctx = info.context if isinstance(info.context, dict) else {}
+        base = Path(ctx.get("base_dir") or ".")
+        cache: Dict[Tuple[str, str], Tuple[np.ndarray, np.ndarray]] = {}
+        signals: Dict[Tuple[str, str], Signal] = {}
         for name, ax in self.axes.items():
             for key in ("stiffness", "damping"):
-                bps = getattr(ax, key)
-                for t, _ in bps or []:
-                    if t > self.duration_s:
-                        raise ValueError(f"axes.{name}.{key}: breakpoint time {t!r} is after duration_s "
-                                         f"= {self.duration_s!r}")
+                spec = getattr(ax, key)
+                if spec is None:
+                    continue
+                field = f"axes.{name}.{key}"
+                try:
+                    signals[(name, key)] = self._signal(spec, base, cache)
+                except SignalError as exc:
+                    sub = "" if isinstance(spec, list) else f".{exc.where}"
+                    raise _FieldError(field + sub, exc.value, exc.reason) from None
+        self._signals = signals
         return self
+
+    def _signal(self, spec: Any, base: Path, cache: dict) -> Signal:
+        if isinstance(spec, list):
+            return _desired.from_breakpoints(spec, "previous", self.duration_s)
+        if isinstance(spec, BreakpointSignal):
+            return _desired.from_breakpoints(spec.breakpoints, spec.interpolation, self.duration_s)
+        if isinstance(spec, CsvSignal):
+            path = Path(spec.csv)
+            if not path.is_absolute():
+                path = base / path
+            return _desired.from_csv(path, spec.column, spec.interpolation, self.duration_s, self.dt, cache)
+        return _desired.from_grid(spec.samples, self.n_intervals)
 
     # ---------------------------------------------------------------- grid
     @property
@@ -171,48 +254,133 @@ class Problem(_Strict):
 
     # ---------------------------------------------------------- desired profile
     def sample_breakpoints(self, bps: Breakpoints) -> np.ndarray:
-        """Piecewise-constant, right-continuous samples of breakpoints on the grid."""
-        out = np.empty(self.n_intervals + 1)
-        starts = [int(math.ceil(t * self.rate_hz - _GRID_EPS)) for t, _ in bps]
-        for i, (_, v) in enumerate(bps):
-            stop = starts[i + 1] if i + 1 < len(bps) else len(out)
-            out[starts[i]:stop] = v
-        return out
+        """Piecewise-constant, right-continuous samples of a breakpoint list on the grid."""
+        sig = _desired.from_breakpoints(bps, "previous", self.duration_s)
+        return _desired.resample(sig, self.rate_hz, self.n_intervals)
 
-    def desired_axis(self, name: str) -> AxisProfile:
-        """Desired kbar [N/m], dbar [N s/m] of one axis on the grid."""
+    def _desired_arrays(self, name: str) -> Tuple[np.ndarray, np.ndarray]:
+        hit = self._grid_cache.get(name)
+        if hit is not None and hit[0] == self.rate_hz and hit[1] == self.n_intervals:
+            return hit[2], hit[3]
         ax = self.axes[name]
-        k = self.sample_breakpoints(ax.stiffness)
+        k = _desired.resample(self._signals[(name, "stiffness")], self.rate_hz, self.n_intervals)
         if ax.damping_ratio is not None:
             d = 2.0 * ax.damping_ratio * np.sqrt(k * ax.mass)
         else:
-            d = self.sample_breakpoints(ax.damping)
-        return AxisProfile(k=k, d=d, mass=ax.mass)
+            d = _desired.resample(self._signals[(name, "damping")], self.rate_hz, self.n_intervals)
+        k.setflags(write=False)
+        d.setflags(write=False)
+        self._grid_cache[name] = (self.rate_hz, self.n_intervals, k, d)
+        return k, d
+
+    def desired_axis(self, name: str) -> AxisProfile:
+        """Desired kbar [N/m], dbar [N s/m] of one axis on the grid (fresh, writable arrays).
+
+        With ``damping_ratio``, dbar[n] = 2 zeta sqrt(kbar[n] m) at every sample."""
+        k, d = self._desired_arrays(name)
+        return AxisProfile(k=k.copy(), d=d.copy(), mass=self.axes[name].mass)
 
     def desired_profile(self) -> Profile:
         """The raw desired profile (kbar, dbar) on the controller grid."""
         return Profile(t=self.times(), axes={n: self.desired_axis(n) for n in self.axes},
                        meta={"method": "raw", "problem": self.name})
 
+    def desired_switches(self, name: str) -> np.ndarray:
+        """Samples n >= 1 where the desired level (kbar, dbar) of an axis differs from sample n - 1
+        (exact comparison: a held value is the same float). A step schedule has a few; a
+        continuous profile has about one per sample."""
+        k, d = self._desired_arrays(name)
+        return np.flatnonzero((k[1:] != k[:-1]) | (d[1:] != d[:-1])) + 1
+
+    def desired_is_steps(self, name: str) -> bool:
+        """True when every desired signal of the axis is piecewise constant by its form (the list
+        form, or ``previous`` interpolation of breakpoints or CSV): between two entries of
+        :meth:`desired_switches` the level is constant. False for ``linear`` and ``samples``."""
+        keys = ("stiffness",) if self.axes[name].damping_ratio is not None else ("stiffness", "damping")
+        return all(self._signals[(name, key)].piecewise_constant for key in keys)
+
     def alpha(self) -> float:
         """The scalar alpha of V2 [1/s]: min over axes and time of dbar / max over axes of m
         (Kronander and Billard's worst case, paper Section III-A)."""
-        dmin = min(float(np.min(self.desired_axis(n).d)) for n in self.axes)
+        dmin = min(float(np.min(self._desired_arrays(n)[1])) for n in self.axes)
         mmax = max(ax.mass for ax in self.axes.values())
         return dmin / mmax
+
+    # ---------------------------------------------------------- from Python
+    @classmethod
+    def from_arrays(cls, name: str, rate_hz: float, beta: float, axes: Mapping[str, Mapping[str, Any]],
+                    **sections: Any) -> "Problem":
+        """A problem whose desired profiles are numpy arrays on the grid, no files.
+
+        ``axes`` maps an axis name to ``{"mass": m, "stiffness": k, "damping": d}`` (or
+        ``"damping_ratio": zeta`` instead of ``"damping"``); ``k`` and ``d`` are arrays of N + 1
+        samples at t_n = n / rate_hz, and duration_s = N / rate_hz. Any other form of a desired
+        signal (a breakpoint list, a mapping) is accepted too. ``sections`` are further top-level
+        fields (``design``, ``simulation``, ...). Bad values raise :class:`InputError`.
+        """
+        data: Dict[str, Any] = {"name": name, "rate_hz": rate_hz, "beta": beta, "axes": {}, **sections}
+        n_samples = None
+        for axis, spec in axes.items():
+            if not isinstance(spec, Mapping):
+                raise InputError(f"axes.{axis}", type(spec).__name__, "must be a mapping")
+            entry = dict(spec)
+            for key in ("stiffness", "damping"):
+                val = entry.get(key)
+                if isinstance(val, np.ndarray):
+                    if val.ndim != 1 or val.size < 2:
+                        raise InputError(f"axes.{axis}.{key}", f"shape {val.shape}",
+                                         "must be a one-dimensional array of at least 2 samples")
+                    if n_samples is None:
+                        n_samples = val.size
+                    elif val.size != n_samples:
+                        raise InputError(f"axes.{axis}.{key}", f"{val.size} samples",
+                                         f"every array must have the same length ({n_samples})")
+                    entry[key] = {"samples": val}
+            data["axes"][axis] = entry
+        if "duration_s" not in data:
+            if n_samples is None:
+                raise InputError("duration_s", None, "needed when no desired signal is an array")
+            data["duration_s"] = (n_samples - 1) / float(rate_hz) if float(rate_hz) > 0 else 0.0
+        return problem_from_dict(data, source=name)
+
+
+class _FieldError(Exception):
+    """Raised inside validation for errors found after pydantic's own checks (file contents);
+    not a ValueError, so pydantic passes it through; :func:`problem_from_dict` reports it."""
+
+    def __init__(self, field: str, value: object, reason: str):
+        super().__init__(reason)
+        self.field, self.value, self.reason = field, value, reason
 
 
 # ------------------------------------------------------------------ loading
 def _field_name(loc: tuple) -> str:
-    return ".".join(str(p) for p in loc) if loc else "problem"
+    parts = [str(p) for p in loc if not str(p).startswith(_FORM)]
+    return ".".join(parts) if parts else "problem"
 
 
-def problem_from_dict(data: object, source: str = "problem") -> Problem:
-    """Validate a mapping into a :class:`Problem`; raise :class:`InputError` on the first bad field."""
+def _short_value(value: object) -> object:
+    """The offending value as it goes into a one-line message (long sequences summarised)."""
+    if isinstance(value, dict):
+        return "{...}"
+    if isinstance(value, np.ndarray):
+        return f"array of shape {value.shape}"
+    if isinstance(value, (list, tuple)) and len(repr(value)) > 120:
+        return f"a sequence of {len(value)} items"
+    return value
+
+
+def problem_from_dict(data: object, source: str = "problem", base_dir: str | Path | None = None) -> Problem:
+    """Validate a mapping into a :class:`Problem`; raise :class:`InputError` on the first bad field.
+
+    ``base_dir`` is the directory CSV files of desired signals are relative to (default: the
+    working directory; :func:`load_problem` passes the problem file's directory)."""
     if not isinstance(data, dict):
         raise InputError(source, type(data).__name__, "a problem file must be a YAML mapping")
     try:
-        return Problem.model_validate(data)
+        return Problem.model_validate(data, context={"base_dir": str(base_dir) if base_dir else None})
+    except _FieldError as exc:
+        raise InputError(exc.field, _short_value(exc.value), exc.reason) from None
     except ValidationError as exc:
         err = exc.errors()[0]
         msg = err["msg"]
@@ -223,9 +391,26 @@ def problem_from_dict(data: object, source: str = "problem") -> Problem:
         value = err.get("input")
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
-        if isinstance(value, dict):
-            value = "{...}"
-        raise InputError(_field_name(loc), value, msg) from None
+        raise InputError(_field_name(loc), _short_value(value), msg) from None
+
+
+def absolute_csv_paths(data: dict, base_dir: str | Path) -> dict:
+    """A deep copy of a problem mapping whose ``csv`` paths of desired signals are absolute
+    (relative ones taken from ``base_dir``): for code that validates the mapping elsewhere, such
+    as the sweep's worker processes."""
+    out = copy.deepcopy(data)
+    axes = out.get("axes") if isinstance(out, dict) else None
+    if isinstance(axes, dict):
+        for ax in axes.values():
+            if not isinstance(ax, dict):
+                continue
+            for key in ("stiffness", "damping"):
+                sig = ax.get(key)
+                if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
+                    path = Path(sig["csv"])
+                    if not path.is_absolute():
+                        sig["csv"] = str((Path(base_dir) / path).resolve())
+    return out
 
 
 def load_problem(path: str | Path) -> Problem:
@@ -241,4 +426,4 @@ def load_problem(path: str | Path) -> Problem:
         where = getattr(exc, "problem_mark", None)
         line = f" at line {where.line + 1}" if where is not None else ""
         raise InputError("problem file", str(p), f"is not valid YAML{line}") from None
-    return problem_from_dict(data, source=str(p))
+    return problem_from_dict(data, source=str(p), base_dir=p.resolve().parent)

@@ -123,9 +123,20 @@ class MultiLevelFilter:
         self.seg = Segment(float(k_init), float(d_init), float(k_init), float(d_init), self.m, self.alpha)
         self.gamma = 0.0
         self.n = 0
+        self.r_prev = 0.0  # V2: kdot + alpha ddot of the previous forward step [N/(m s)]
+        self.guarded = 0   # V2: samples where the central-difference guard below slowed the step
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
-        """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
+        """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n]).
+
+        Law ``v2`` adds a guard for desired levels that move every sample (continuous profiles):
+        (19) bounds the forward rate kdot + alpha ddot by 2 alpha k at the anchor, while the
+        checker evaluates (13) with central differences, the mean of two forward rates. Where the
+        line to the target has the damping move against the stiffness (a target that reverses
+        while d lags behind k), the mean may exceed 2 alpha k[n] by O(dt); the guard caps the new
+        forward rate r[n] at 4 alpha k[n] - r[n-1], so (13) holds at sample n on the checker's
+        stencil. On the paper's transitions (one level change, damping moving with stiffness)
+        the cap is above (19)'s own bound and never binds."""
         seg, g = self.seg, self.gamma
         k = seg.k0 + g * seg.dk
         d = seg.d0 + g * seg.dd
@@ -133,7 +144,17 @@ class MultiLevelFilter:
             seg = self.seg = Segment(k, d, float(k_des), float(d_des), self.m, self.alpha)
             g = 0.0
         if seg.moving:
-            g = _clip01(g + self.dt * _rate(self.law, seg, g, 1.0, self.beta))
+            g_new = _clip01(g + self.dt * _rate(self.law, seg, g, 1.0, self.beta))
+            if self.law == "v2":
+                comb = seg.v2den  # alpha dd + dk: r = gammadot (dk + alpha dd)
+                cap = 4.0 * self.alpha * k - self.r_prev
+                if comb > 0.0 and (g_new - g) * comb > cap * self.dt:
+                    g_new = g + max(cap, 0.0) * self.dt / comb * (1.0 - 1e-12)
+                    self.guarded += 1
+                self.r_prev = (g_new - g) * comb / self.dt
+            g = g_new
+        elif self.law == "v2":
+            self.r_prev = 0.0
         self.gamma = g
         self.n += 1
         return k, d
