@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import PROBLEMS, ROOT
+from conftest import PROBLEMS, ROOT, make_problem, random_problems
 from vicopt.conditions import check
 from vicopt.errors import InputError
 from vicopt.filters import filter_problem
@@ -280,3 +280,13 @@ def test_sine_example_filters_pass_vicopt_check(tmp_path):
                               "--storage", storage], capture_output=True, text=True, cwd=ROOT)
         assert res.returncode == 0, res.stdout + res.stderr
         assert "HOLDS" in res.stdout
+
+
+@given(random_problems())
+def test_v2_filter_passes_v2_also_when_damping_moves_against_stiffness(data):
+    """Step schedules with any explicit damping (outside the paper's setting too): the guard of
+    filter (19) keeps (13) on the checker's central differences (before it, a stiffness decrease
+    with a damping increase failed by O(dt))."""
+    problem = make_problem(data)
+    cert = check(filter_problem(problem, "v2"), "v2", alpha=problem.alpha())
+    assert cert.holds, [r for r in cert.rows() if not r["holds"]]

@@ -194,9 +194,8 @@ def test_section4_fact_v4_check_fails_on_filter36_and_passes_on_smooth(paper_pro
 # ------------------------------------------------------------- property tests
 @given(random_problems(damping_follows_stiffness=True))
 def test_v2_filter_output_passes_v2_check(data):
-    """In the paper's setting (damping does not move against stiffness). Outside it, a stiffness
-    decrease with a damping increase, the bound of (19) falls along the motion and forward Euler
-    violates (13) on the grid by O(dt) (about -5e-4 of 2 alpha k in a measured case)."""
+    """In the paper's setting (damping does not move against stiffness); outside it see
+    test_desired_profiles.py (the stepper's central-difference guard)."""
     problem = make_problem(data)
     prof = filter_problem(problem, "v2")
     cert = check(prof, "v2", alpha=problem.alpha())

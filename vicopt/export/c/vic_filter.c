@@ -91,8 +91,21 @@ static void vic_paper_step(vic_filter *f, double k_des, double d_des, double *k_
         vic_segment_set(s, k, d, k_des, d_des, f->m, f->alpha);
         g = 0.0;
     }
-    if (s->moving)
-        g = vic_clip01(g + f->dt * vic_rate(f->law, s, g, f->beta));
+    if (s->moving) {
+        double g_new = vic_clip01(g + f->dt * vic_rate(f->law, s, g, f->beta));
+        if (f->law == VIC_LAW_V2) {
+            /* guard: (13) on the checker's central differences, r[n] <= 4 alpha k[n] - r[n-1] */
+            double comb = s->v2den, cap = 4.0 * f->alpha * k - f->r_prev;
+            if (comb > 0.0 && (g_new - g) * comb > cap * f->dt) {
+                g_new = g + (cap > 0.0 ? cap : 0.0) * f->dt / comb * (1.0 - 1e-12);
+                f->guarded += 1;
+            }
+            f->r_prev = (g_new - g) * comb / f->dt;
+        }
+        g = g_new;
+    } else if (f->law == VIC_LAW_V2) {
+        f->r_prev = 0.0;
+    }
     f->gamma = g;
     f->n += 1;
     *k_out = k;
@@ -231,6 +244,8 @@ int vic_filter_init(vic_filter *f, int law, double mass, double beta, double dt,
     f->kdot = 0.0;
     f->ddot = 0.0;
     f->tol = 0.0;
+    f->r_prev = 0.0;
+    f->guarded = 0;
     f->n = 0;
     f->conflicts = 0;
     if (law == VIC_LAW_V4_SMOOTH)

@@ -57,6 +57,8 @@ typedef struct {
     double k1, d1;           /**< current target level (smooth law only) */
     double kdot, ddot;       /**< (k[n] - k[n-1]) / dt, (d[n] - d[n-1]) / dt (smooth law only) */
     double tol;              /**< rounding margin kept on (30) [N/(m s)] (smooth law only) */
+    double r_prev;           /**< kdot + alpha ddot of the previous forward step (law V2 only) */
+    long guarded;            /**< samples where the V2 central-difference guard slowed the step */
     long n;                  /**< steps taken */
     long conflicts;          /**< samples where (29)-(30) left no admissible rate (smooth) */
 } vic_filter;
