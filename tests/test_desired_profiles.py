@@ -290,3 +290,65 @@ def test_v2_filter_passes_v2_also_when_damping_moves_against_stiffness(data):
     problem = make_problem(data)
     cert = check(filter_problem(problem, "v2"), "v2", alpha=problem.alpha())
     assert cert.holds, [r for r in cert.rows() if not r["holds"]]
+
+
+# ------------------------------------------------------------------------------ reports
+def test_summaries_of_per_switch_figures():
+    from vicopt.metrics import MAX_LISTED, per_switch_text, summarise
+
+    vals = [0.5, float("nan"), 2.0, 1.0]
+    s = summarise(vals, [1.0, 2.0, 3.0, 4.0])
+    assert s == {"count": 4, "worst": 2.0, "median": 1.0, "not_reached": 1, "worst_at_s": 3.0}
+    assert summarise([float("nan")])["worst"] is None
+    assert per_switch_text(vals, [1, 2, 3, 4], "x") == "x@1s: 0.500; x@2s: n/a; x@3s: 2.000; x@4s: 1.000"
+    many = list(np.linspace(0, 1, MAX_LISTED + 1))
+    assert per_switch_text(many, list(range(MAX_LISTED + 1)), "y") == (
+        f"y: {MAX_LISTED + 1} switches, worst 1.000 (@{MAX_LISTED}s), median 0.500")
+
+
+def _small_sine(tmp_path, rate=500.0, duration=3.0):
+    t = np.arange(int(round(duration * 100)) + 1) / 100.0
+    k = 105 - 95 * np.cos(2 * np.pi * t / 1.0)
+    _write_csv(tmp_path / "sine.csv", {"t": t, "k": k, "d": 8 + 0.18 * k}, fmt="%.12g")
+    prob = tmp_path / "sine.yaml"
+    prob.write_text(f"name: small-sine\nrate_hz: {rate}\nduration_s: {duration}\nbeta: 100\naxes:\n  x:\n    mass: 5\n"
+                    "    stiffness: {csv: sine.csv, column: k, interpolation: linear}\n"
+                    "    damping: {csv: sine.csv, column: d, interpolation: linear}\n")
+    return prob
+
+
+def test_compare_and_solve_reports_stay_small_with_many_switches(tmp_path, capsys):
+    import csv
+    import json
+
+    from vicopt.cli import main
+
+    prob = _small_sine(tmp_path)
+    n_switch = len(load_problem(prob).desired_switches("x"))
+    assert n_switch > 1000
+    out = tmp_path / "cmp"
+    assert main(["compare", str(prob), "-o", str(out), "--no-v3"]) == 0
+    capsys.readouterr()
+    assert (out / "compare.csv").stat().st_size < 10_000
+    with (out / "compare.csv").open(newline="") as fh:
+        rows = {r["method"]: r for r in csv.DictReader(fh)}  # default field size limit
+    smooth = rows["smooth V4 filter"]
+    assert int(smooth["t90_count"]) == n_switch and smooth["t90_s"].startswith(f"x: {n_switch} switches")
+    assert smooth["holds_v4"] == "True" and rows["filter (19) V2"]["holds_v2"] == "True"
+    sol = tmp_path / "sol.csv"
+    assert main(["solve", str(prob), "--storage", "v4", "-o", str(sol), "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert len(printed) < 2000 and printed.count("\n") <= 4, printed
+    rep = json.loads((tmp_path / "sol.json").read_text())
+    assert (tmp_path / "sol.json").stat().st_size < 20_000
+    ax = rep["axes"]["x"]
+    assert ax["switches"]["count"] == n_switch and ax["switches"]["listed"] is False
+    assert ax["lead_s"] is None and ax["switch_times_s"] is None
+    assert set(ax["switches"]["arrival_s"]) == {"count", "worst", "median", "not_reached", "worst_at_s"}
+
+
+def test_step_schedules_still_list_each_switch(paper_problem):
+    from vicopt.metrics import step_time_summary, step_times
+
+    s = step_time_summary(step_times(filter_problem(paper_problem, "v4"), paper_problem.desired_profile()))
+    assert s["text"].startswith("x@5.002s: 8.80") and "; x@40.002s: " in s["text"] and s["t90_count"] == 2

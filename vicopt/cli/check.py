@@ -25,7 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--storage", required=True, choices=list(STORAGES))
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                    help="tolerance relative to each condition's scale (default %(default)g)")
-    p.add_argument("--alpha", type=float, default=None, help="alpha of V2 [1/s] (default: min d / max m)")
+    p.add_argument("--alpha", type=float, default=None, help="alpha of V2 [1/s] (default: the profile's min d / max m, "
+                   "or the problem's min desired d / max m where that one holds)")
     p.add_argument("--json", default=None, help="also write the margins to this JSON file")
     p.add_argument("--sampled", action="store_true",
                    help="certify the zero-order-hold profile (V2, V4): one exact condition per period "
@@ -55,10 +56,19 @@ def run(args) -> int:
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
     cert = check(profile, args.storage, rtol=args.rtol, alpha=args.alpha)
+    if args.storage == "v2" and args.alpha is None and not cert.holds:
+        # V2 holds when some alpha satisfies (12) and (13); besides the profile's own alpha, try the
+        # problem's (min desired d / max m), the one filter (19) and the designer run with
+        other = check(profile, "v2", rtol=args.rtol, alpha=problem.alpha())
+        if other.holds:
+            cert = other
+            print(f"V2 fails with the profile's alpha (min d / max m) and holds with the problem's alpha "
+                  f"{problem.alpha():.6g} 1/s (min of the desired d / max m):")
     sampled = None
     if args.sampled:
         from ..sampled import check_sampled, format_sampled
-        sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=args.alpha, force=args.force)
+        alpha = cert.alpha if args.storage == "v2" else args.alpha  # V2: the alpha that was tried last
+        sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
     print(format_certificate(cert))
     if sampled is not None:
         print(format_sampled(sampled))

@@ -81,16 +81,35 @@ def report_dict(res: DesignResult, problem_name: str, wall_s: float) -> dict:
         "certificate": {"storage": res.certificate.storage, "holds": res.certificate.holds,
                         "rtol": res.certificate.rtol, "alpha": res.certificate.alpha,
                         "min_relative": res.certificate.min_relative(), "margins": res.certificate.rows()},
-        "axes": {name: {"status": a.status.value, "kkt_error": _finite(a.kkt_error), "status_detail": a.detail,
-                        "damping": a.damping, "switch_times_s": a.switch_times,
-                        "lead_s": [_finite(v) for v in a.lead_s], "arrival_s": [_finite(v) for v in a.arrival_s],
-                        "note": a.note,
-                        "windows": [{"t_lo_s": w.t_lo, "t_hi_s": w.t_hi, "samples": w.hi - w.lo + 1,
-                                     "iterations": w.iterations, "status": w.status.value,
-                                     "solver": w.solver, "kkt_error": _finite(w.kkt_error),
-                                     "detail": w.detail} for w in a.windows]}
-                 for name, a in res.axes.items()},
+        "axes": {name: _axis_dict(a) for name, a in res.axes.items()},
     }
+
+
+def _axis_dict(a) -> dict:
+    """One axis of the report. Per-switch lists (switch times, lead, arrival) and the window list
+    are given in full up to MAX_LISTED entries and are null beyond; the summaries (count, worst,
+    median, not reached) are always there, so a continuous profile's report stays small."""
+    from ..metrics import MAX_LISTED, summarise
+
+    listed = len(a.switch_times) <= MAX_LISTED
+    wins = [{"t_lo_s": w.t_lo, "t_hi_s": w.t_hi, "samples": w.hi - w.lo + 1, "iterations": w.iterations,
+             "status": w.status.value, "solver": w.solver, "kkt_error": _finite(w.kkt_error), "detail": w.detail}
+            for w in a.windows]
+    statuses: dict = {}
+    for w in wins:
+        statuses[w["status"]] = statuses.get(w["status"], 0) + 1
+    return {"status": a.status.value, "kkt_error": _finite(a.kkt_error), "status_detail": a.detail,
+            "damping": a.damping, "note": a.note,
+            "switches": {"count": len(a.switch_times), "listed": listed,
+                         "lead_s": summarise(a.lead_s, a.switch_times),
+                         "arrival_s": summarise(a.arrival_s, a.switch_times)},
+            "switch_times_s": a.switch_times if listed else None,
+            "lead_s": [_finite(v) for v in a.lead_s] if listed else None,
+            "arrival_s": [_finite(v) for v in a.arrival_s] if listed else None,
+            "windows_summary": {"count": len(wins), "samples": sum(w["samples"] for w in wins),
+                                "iterations_max": max((w["iterations"] for w in wins), default=0),
+                                "statuses": statuses},
+            "windows": wins if len(wins) <= MAX_LISTED else None}
 
 
 class _Progress:
@@ -112,6 +131,7 @@ class _Progress:
 
 def run(args) -> int:
     from ..designer import design, resolve
+    from ..metrics import per_switch_text
     from ..problem import load_problem
     from ..atomic import OutputSet, refuse_overwriting_inputs
     from ..profile_io import profile_to_csv_text
@@ -143,7 +163,7 @@ def run(args) -> int:
         staged.write_text(out, text, "-o")
         staged.write_text(js, rep, "--json")
     cert = res.certificate.min_relative()
-    leads = ", ".join(f"{n}: " + "/".join(f"{v:.3g}" for v in a.lead_s) for n, a in res.axes.items())
+    leads = "; ".join(per_switch_text(a.lead_s, a.switch_times, n, fmt=".3g") for n, a in res.axes.items())
     print(f"wrote {out} and {js}: storage {res.storage}, objective {res.objective} = {res.objective_value:.6g}, "
           f"ISE {res.ise:.6g} s, {res.iterations} iterations, {wall:.3f} s ({res.solver}), {res.summary}")
     print(f"  certificate {res.storage}: HOLDS, min relative margins "

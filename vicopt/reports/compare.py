@@ -20,29 +20,43 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List
 
 from ..baselines.tank import TankParams, make_tank
-from ..conditions import STORAGES, check
+from ..conditions import STORAGES, check, profile_alpha
 from ..sampled import SAMPLED_STORAGES, sampled_summary
 from ..errors import SolveError
-from ..metrics import ise, step_times
+from ..metrics import MAX_LISTED, ise, step_time_summary, step_times
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
 from ..sim.loop1d import paper_reference, simulate_1d
 
 
+def v2_certificate(prof: Profile, desired: Profile):
+    """V2 with the profile's own alpha (min d / max m); if that fails, with the problem's alpha
+    (min of the desired damping / max m, the alpha filter (19) and the designer run with): V2 holds
+    when some alpha satisfies (12) and (13). Returns the certificate that holds, else the first."""
+    cert = check(prof, "v2")
+    if not cert.holds:
+        other = check(prof, "v2", alpha=profile_alpha(desired))
+        if other.holds:
+            return other
+    return cert
+
+
 def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Dict[str, object]:
     row: Dict[str, object] = {"method": label, "ise_s": ise(prof, desired)}
-    steps = step_times(prof, desired)
-    row["t90_s"] = "; ".join(f"{s.axis}@{s.t_switch:g}s: " + ("n/a" if math.isnan(s.time) else f"{s.time:.3f}")
-                             for s in steps)
+    steps = step_time_summary(step_times(prof, desired))
+    row["t90_s"] = steps.pop("text")  # one entry per switch up to MAX_LISTED per axis, a summary beyond
+    row["t90_count"] = steps["t90_count"]
+    row["t90_worst_s"] = _num(steps["t90_worst"])
+    row["t90_median_s"] = _num(steps["t90_median"])
+    row["t90_not_reached"] = steps["t90_not_reached"]
     for st in STORAGES:
-        cert = check(prof, st)
+        cert = v2_certificate(prof, desired) if st == "v2" else check(prof, st)
         mins = cert.min_relative()
         row[f"min_rel_{st}"] = min(mins.values()) if mins else float("nan")
         row[f"holds_{st}"] = cert.holds
@@ -52,6 +66,10 @@ def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Di
         row[f"sampled_holds_{st}"] = summ["holds"]
     row["compute_s"] = seconds
     return row
+
+
+def _num(v):
+    return float("nan") if v is None else v
 
 
 def markdown(rows: List[Dict[str, object]], title: str) -> str:
@@ -75,7 +93,10 @@ def markdown(rows: List[Dict[str, object]], title: str) -> str:
         cells.append(f"{own:.3g}" if own != "" else "")
         lines.append("| " + " | ".join(cells) + " |")
     lines += ["", "min rel.: smallest margin / scale of the storage's conditions over all samples and axes "
-              "(>= -1e-6 holds; V2 with each profile's own alpha). ISE: int ((kbar - k)/span)^2 dt.",
+              "(>= -1e-6 holds; V2 with each profile's own alpha, or the problem's where that one holds). "
+              "ISE: int ((kbar - k)/span)^2 dt. Time to 90 %: per switch up to "
+              f"{MAX_LISTED} switches per axis, else count, worst, median and switches not reached "
+              "before the next one.",
               "sampled: the zero-order-hold certificate (vicopt check --sampled, docs/sampled.md), worst "
               "one-period margin over states and held forces as a fraction of the storage's scale.",
               "1-D columns: each axis replayed in the 1-D impedance simulation (no external force, "
