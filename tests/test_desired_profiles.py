@@ -352,3 +352,46 @@ def test_step_schedules_still_list_each_switch(paper_problem):
 
     s = step_time_summary(step_times(filter_problem(paper_problem, "v4"), paper_problem.desired_profile()))
     assert s["text"].startswith("x@5.002s: 8.80") and "; x@40.002s: " in s["text"] and s["t90_count"] == 2
+
+
+# ------------------------------------------------------------------------------ sweep
+def test_sweep_parameters_reach_into_the_mapping_and_csv_forms(tmp_path):
+    """Dotted parameters set a breakpoint time of the mapping form and the CSV column; the CSV is
+    found relative to the base problem from any working directory, and a changed CSV makes the
+    output directory a different sweep."""
+    import csv
+    import os
+
+    from vicopt.sweep import load_sweep, run_sweep
+
+    data = tmp_path / "data"
+    data.mkdir()
+    t = np.linspace(0, 2, 21)
+    _write_csv(data / "prof.csv", {"t": t, "k1": 10 + 5 * t, "k2": 40 - 5 * t ** 2})
+    (data / "base.yaml").write_text(
+        "name: base\nrate_hz: 200\nduration_s: 2\nbeta: 10\naxes:\n  x:\n    mass: 2\n"
+        "    stiffness: {csv: prof.csv, column: k1, interpolation: linear}\n    damping_ratio: 0.3\n"
+        "  y:\n    mass: 1\n    stiffness: {breakpoints: [[0, 5], [1, 50]], interpolation: linear}\n"
+        "    damping_ratio: 0.5\n")
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text("name: s\nbase: data/base.yaml\ntask: filter\nmethods: [v4-smooth]\nmode: grid\n"
+                     "parameters:\n  axes.x.stiffness.column: [k1, k2]\n"
+                     "  axes.y.stiffness.breakpoints.1.0: [0.5, 1.5]\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    old = os.getcwd()
+    os.chdir(elsewhere)
+    try:
+        res = run_sweep(load_sweep(sweep), tmp_path / "out", workers=1, progress=False)
+    finally:
+        os.chdir(old)
+    assert res.n_run == 4
+    with open(res.table, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 and all(r["error"] == "" for r in rows), rows
+    # the ISE depends on both parameters (the ramp time of y, the column of x): four values
+    assert len({round(float(r["ise_s"]), 12) for r in rows}) == 4
+    _write_csv(data / "prof.csv", {"t": t, "k1": 11 + 5 * t, "k2": 40 - 5 * t ** 2})
+    with pytest.raises(InputError) as exc:
+        run_sweep(load_sweep(sweep), tmp_path / "out", workers=1, progress=False)
+    assert "different sweep" in str(exc.value)

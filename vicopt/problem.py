@@ -197,6 +197,8 @@ class Problem(_Strict):
     _signals: Dict[Tuple[str, str], Signal] = PrivateAttr(default_factory=dict)
     #: Desired (kbar, dbar) on the grid per axis, keyed with the grid they were sampled on.
     _grid_cache: Dict[str, Tuple[float, int, np.ndarray, np.ndarray]] = PrivateAttr(default_factory=dict)
+    #: Resolved CSV files read by the desired signals.
+    _csv_paths: List[Path] = PrivateAttr(default_factory=list)
 
     @model_validator(mode="after")
     def _times_inside(self, info: ValidationInfo) -> "Problem":
@@ -207,6 +209,8 @@ class Problem(_Strict):
         base = Path(ctx.get("base_dir") or ".")
         cache: Dict[Tuple[str, str], Tuple[np.ndarray, np.ndarray]] = {}
         signals: Dict[Tuple[str, str], Signal] = {}
+        self._csv_paths = [_resolve(spec.csv, base) for ax in self.axes.values()
+                           for spec in (ax.stiffness, ax.damping) if isinstance(spec, CsvSignal)]
         for name, ax in self.axes.items():
             for key in ("stiffness", "damping"):
                 spec = getattr(ax, key)
@@ -227,11 +231,14 @@ class Problem(_Strict):
         if isinstance(spec, BreakpointSignal):
             return _desired.from_breakpoints(spec.breakpoints, spec.interpolation, self.duration_s)
         if isinstance(spec, CsvSignal):
-            path = Path(spec.csv)
-            if not path.is_absolute():
-                path = base / path
+            path = _resolve(spec.csv, base)
             return _desired.from_csv(path, spec.column, spec.interpolation, self.duration_s, self.dt, cache)
         return _desired.from_grid(spec.samples, self.n_intervals)
+
+    def input_files(self) -> List[Path]:
+        """The files the problem reads besides itself: the CSV files of its desired signals
+        (resolved, each once), for provenance hashes and for refusing to overwrite inputs."""
+        return list(dict.fromkeys(self._csv_paths))
 
     # ---------------------------------------------------------------- grid
     @property
@@ -344,6 +351,11 @@ class Problem(_Strict):
         return problem_from_dict(data, source=name)
 
 
+def _resolve(csv: str, base: Path) -> Path:
+    path = Path(csv)
+    return (path if path.is_absolute() else base / path).resolve()
+
+
 class _FieldError(Exception):
     """Raised inside validation for errors found after pydantic's own checks (file contents);
     not a ValueError, so pydantic passes it through; :func:`problem_from_dict` reports it."""
@@ -392,6 +404,18 @@ def problem_from_dict(data: object, source: str = "problem", base_dir: str | Pat
         if err.get("type") == "extra_forbidden":
             msg = "unknown key"
         raise InputError(_field_name(loc), _short_value(value), msg) from None
+
+
+def csv_files(data: object) -> List[Path]:
+    """The CSV paths of the desired signals of a problem mapping (as written, each once)."""
+    out: List[Path] = []
+    axes = data.get("axes") if isinstance(data, dict) else None
+    for ax in (axes.values() if isinstance(axes, dict) else []):
+        for key in ("stiffness", "damping"):
+            sig = ax.get(key) if isinstance(ax, dict) else None
+            if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
+                out.append(Path(sig["csv"]))
+    return list(dict.fromkeys(out))
 
 
 def absolute_csv_paths(data: dict, base_dir: str | Path) -> dict:

@@ -110,7 +110,29 @@ def refuse_input_as_output(args, writes=None) -> None:
                 files.append((opt, value))
         elif os.path.isfile(value):
             inputs.append(value)
+            if dest == "problem":
+                inputs.extend(_problem_csv_files(value))
     refuse_overwriting_inputs(inputs, files, dirs)
+
+
+def _problem_csv_files(path: str) -> List[str]:
+    """CSV files read by a problem file's desired signals (relative to the problem file); empty
+    when the file cannot be read as YAML (loading it reports that)."""
+    from pathlib import Path
+
+    try:
+        text = Path(path).read_text()
+        if "csv" not in text:
+            return []
+        import yaml
+
+        from ..problem import csv_files
+
+        data = yaml.safe_load(text)
+    except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError):
+        return []
+    base = Path(path).parent
+    return [str(p if p.is_absolute() else base / p) for p in csv_files(data)]
 
 
 def main(argv: Optional[List[str]] = None) -> int:

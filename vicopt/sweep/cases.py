@@ -8,12 +8,13 @@ import itertools
 import json
 import math
 from dataclasses import dataclass
-from typing import Dict, List
+from pathlib import Path
+from typing import Dict, List, Optional
 
 import numpy as np
 
 from ..errors import InputError
-from ..problem import problem_from_dict
+from ..problem import absolute_csv_paths, problem_from_dict
 from .spec import Range, SweepSpec
 
 
@@ -67,8 +68,12 @@ def case_id(values: Dict[str, object]) -> str:
     return hashlib.sha256(blob).hexdigest()[:12]
 
 
-def expand(spec: SweepSpec, base: dict) -> List[Case]:
-    """All cases of a sweep; each problem is validated here, so a bad value fails before any run."""
+def expand(spec: SweepSpec, base: dict, base_dir: Optional[Path] = None) -> List[Case]:
+    """All cases of a sweep; each problem is validated here, so a bad value fails before any run.
+
+    ``base_dir`` is the base problem's directory: CSV files of desired signals (also those set by
+    a parameter, ``axes.x.stiffness.csv``) are relative to it, and each case's mapping carries them
+    as absolute paths, so that worker processes anywhere find them."""
     keys = list(spec.parameters)
     if spec.mode == "grid":
         combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*(spec.parameters[k] for k in keys))]
@@ -81,6 +86,8 @@ def expand(spec: SweepSpec, base: dict) -> List[Case]:
         for k, v in values.items():
             set_path(prob, k, v)
         prob["name"] = f"{base.get('name', 'case')}-{i}"
+        if base_dir is not None:
+            prob = absolute_csv_paths(prob, base_dir)
         try:
             problem_from_dict(prob)
         except InputError as exc:

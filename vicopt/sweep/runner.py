@@ -26,6 +26,7 @@ from typing import Dict, List, Optional
 import yaml
 
 from ..errors import InputError
+from ..problem import csv_files
 from ..profile_io import write_text_atomic
 from .cases import expand
 from .spec import SweepSpec
@@ -47,6 +48,13 @@ class SweepResult:
 def _spec_hash(spec: SweepSpec, base_text: str) -> str:
     blob = json.dumps(spec.model_dump(mode="json"), sort_keys=True) + base_text
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _csv_text(cases) -> str:
+    """Contents of the CSV files the cases' desired signals read (empty without any): part of the
+    sweep's hash, so that a changed profile is not resumed with old results."""
+    paths = sorted({str(p) for c in cases for p in csv_files(c.problem)})
+    return "".join(f"\n{p}\n" + hashlib.sha256(Path(p).read_bytes()).hexdigest() for p in paths)
 
 
 def _executor(workers: Optional[int], scheduler: Optional[str]):
@@ -115,8 +123,8 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
     base = yaml.safe_load(base_text)
     if not isinstance(base, dict):
         raise InputError("base", str(spec.base_path), "is not a problem mapping")
-    cases = expand(spec, base)
-    digest = _spec_hash(spec, base_text)
+    cases = expand(spec, base, base_dir=spec.base_path.parent)
+    digest = _spec_hash(spec, base_text + _csv_text(cases))
     manifest = out / "sweep.json"
     if manifest.exists():
         old = json.loads(manifest.read_text())
