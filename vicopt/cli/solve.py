@@ -157,7 +157,8 @@ def run(args) -> int:
         raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
     from ..sampled import sampled_summary, summary_text
-    sampled = sampled_summary(res.profile, res.storage, res.certificate.alpha)
+    # V2: with the design's alpha (a fraction below min d / max m, designer.storages.SAMPLED_ALPHA)
+    sampled = sampled_summary(res.profile, res.storage, res.alpha)
     rep = json.dumps({**report_dict(res, problem.name, wall), "sampled": sampled}, indent=2, default=float)
     with OutputSet(inputs=[args.problem]) as staged:  # both files or neither
         staged.write_text(out, text, "-o")

@@ -33,6 +33,12 @@ Triple = Tuple[ca.SX, ca.SX, ca.SX]
 #: V3's (27) margin is half of this (see module docstring).
 V4_MARGIN = 1e-6
 
+#: Relative margin of V2's per-period (13) and the fraction by which the design's alpha stays
+#: below min d / max m: together they make V2 designs pass the sampled-data check
+#: (docs/sampled.md; 2.5 % ISE on paper_1d).
+SAMPLED_MARGIN = 1e-2
+SAMPLED_ALPHA = 1e-3
+
 
 class Condition(NamedTuple):
     """One condition ``expr >= 0``: its name (paper numbering), expression, the checker's scale
@@ -82,10 +88,22 @@ def v4(st: Stencil) -> List[Condition]:
 
 
 def v2(st: Stencil) -> List[Condition]:
-    """(13) 2 alpha k - kdot - alpha ddot >= 0 [N/(m s)] (and alpha-monotone with free damping)."""
+    """(13) 2 alpha k - kdot - alpha ddot >= 0 [N/(m s)] (and alpha-monotone with free damping).
+
+    Also (13) over each period, with the differences of the held profile (forward from the centre
+    sample and backward to it): the sampled-data condition of V2 tends to these as dt -> 0
+    (docs/sampled.md), and a margin of SAMPLED_MARGIN on them, with the design's alpha a fraction
+    SAMPLED_ALPHA below the desired min d / max m (so that (12) is strict), makes the designed
+    profile pass ``vicopt check --sampled`` at the controller rate. They also remove the odd-even
+    mode that central differences cannot see.
+    """
     k, dd = st.k[1], st.first(st.d)
     t = formulas.v2(k, st.d[1], st.first(st.k), dd, st.mass, st.alpha)
     out = [Condition("(13)", *t["(13)"], 2 * st.alpha * st.k_max)]
+    for name, i in (("(13) period n", 1), ("(13) period n-1", 0)):
+        kp, dp = (st.k[i + 1] - st.k[i]) / st.dt, (st.d[i + 1] - st.d[i]) / st.dt
+        out.append(Condition(name, 2 * st.alpha * st.k[i] - kp - st.alpha * dp, 2 * st.alpha * st.k[i],
+                             2 * st.alpha * st.k_max, margin=SAMPLED_MARGIN))
     if st.free_damping:
         out.append(Condition("alpha-monotone", 2 * k - dd, 2 * k, 2 * st.k_max))
     return out
