@@ -19,7 +19,7 @@ from vicopt.problem import problem_from_dict
 from vicopt.sampled import check_sampled
 from vicopt.sim.loop1d import paper_reference, simulate_1d
 
-_design_mod = importlib.import_module("vicopt.designer.design")  # the module, not the function
+_design_mod = importlib.import_module("vicopt.designer.run")  # the module of design()
 
 
 def _v2_design(problem):

@@ -24,6 +24,7 @@ from .axis import V3_B_OUTSIDE, design_axis, objective_value
 from .mintime import design_min_time
 from .certify import axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
+from .storages import SAMPLED_ALPHA
 from .windows import Window
 
 def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
@@ -101,6 +102,8 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     t_start = time.perf_counter()
     storage = opts.storage
     alpha = problem.alpha()
+    if storage == "v2":  # (12) strict, for the sampled-data certificate (storages.SAMPLED_ALPHA)
+        alpha *= 1.0 - SAMPLED_ALPHA
     if storage == "v3" and alpha <= 0:
         raise InputError("storage", "v3", "needs every desired damping > 0 (V3's b must satisfy "
                          "0 < b_min <= b <= d); a desired damping is 0")
