@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  KUKA LBR iiwa 14 R820, written for vicopt from /work/shared/robots/iiwa14-parameters.md,
+  KUKA LBR iiwa 14 R820, written for vicopt from the parameters listed in docs/robot-parameters.md,
   source D (RobotLocomotion/models @ 4723170e1c8e, iiwa_description/urdf/iiwa14_no_collision.urdf):
   joints (section 1), link masses, COMs and inertias about the COM (section 2), flange frames
   (section 3), datasheet effort/velocity limits (section 5, equal to KUKA's brochure values K).

@@ -175,7 +175,8 @@ def test_bag_decoded_independently_from_sqlite(three_axis_bag):
             assert data == exp[key][n].tolist(), (n, key)
 
 
-#: Field lists of shared/interfaces/cartesian-control-msgs.md (type, name), in order.
+#: Field lists (type, name), in order, of the msg/*.msg files of cartesian_control_msgs
+#: (ICube-Robotics/cartesian_controllers_ros2), typed here independently of vicopt/export/msgs.py.
 INTERFACE = {
     "cartesian_control_msgs/msg/CompliantFrameTrajectory": [
         ("std_msgs/msg/Header", "header"),

@@ -46,7 +46,8 @@ def test_csv_export_reads_back_exactly(tmp_path, three_axis):
 
 
 def test_json_export_schema_arrays_and_provenance(tmp_path, three_axis):
-    jsonschema = pytest.importorskip("jsonschema")
+    import jsonschema
+
     path, problem, csv, profile = three_axis
     out = tmp_path / "out.json"
     export("json", out, profile, problem, path, profile_path=csv, storage="v4")

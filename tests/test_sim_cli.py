@@ -5,8 +5,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("pinocchio")
-pytest.importorskip("casadi")
 
 from vicopt.cli import main
 

@@ -3,8 +3,6 @@
 import numpy as np
 import pytest
 
-pytest.importorskip("pinocchio")
-pytest.importorskip("casadi")
 
 from scipy.integrate import solve_ivp
 

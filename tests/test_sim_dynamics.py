@@ -3,16 +3,15 @@ phantom force law against its definition."""
 
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
+import pinocchio as pin
 import pytest
 
-pin = pytest.importorskip("pinocchio")
-ca = pytest.importorskip("casadi")
-
-from vicopt.sim.compiled import CompiledStep  # noqa: E402
-from vicopt.sim.dynamics import chain, cholesky_solve  # noqa: E402
-from vicopt.sim.robot import INPUT, OUTPUT, PARAM, STATE, build_step, load_robot  # noqa: E402
-from vicopt.sim.tissue import needle, wall  # noqa: E402
+from vicopt.sim.compiled import CompiledStep
+from vicopt.sim.dynamics import chain, cholesky_solve
+from vicopt.sim.robot import INPUT, OUTPUT, PARAM, STATE, build_step, load_robot
+from vicopt.sim.tissue import needle, wall
 
 URDF = Path(__file__).resolve().parents[1] / "robots" / "iiwa14.urdf"
 

@@ -9,8 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("pinocchio")
-pytest.importorskip("casadi")
 
 from vicopt.cli import main
 from vicopt.problem import load_problem, problem_from_dict

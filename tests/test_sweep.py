@@ -124,7 +124,8 @@ def test_changed_sweep_refuses_old_directory(tmp_path):
 
 
 def test_dask_executor(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     spec = load_sweep(write_sweep(tmp_path, beta="[5, 10]", k="[20]"))
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cl:
         res = run_sweep(spec, tmp_path / "out", scheduler=cl.scheduler_address, progress=False)
@@ -162,7 +163,8 @@ def test_shipped_sweep_file_is_valid():
 
 
 def test_parquet_table(tmp_path):
-    pq = pytest.importorskip("pyarrow.parquet")
+    import pyarrow.parquet as pq
+
     spec = load_sweep(write_sweep(tmp_path, beta="[5, 10]", k="[20]"))
     res = run_sweep(spec, tmp_path / "out", workers=1, table="results.parquet", progress=False)
     t = pq.read_table(res.table).to_pylist()

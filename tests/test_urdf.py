@@ -1,15 +1,14 @@
-"""robots/iiwa14.urdf against /work/shared/robots/iiwa14-parameters.md (source D)."""
+"""robots/iiwa14.urdf against the parameters of docs/robot-parameters.md (Drake's iiwa 14 model)."""
 
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
-
-pin = pytest.importorskip("pinocchio")
 
 URDF = Path(__file__).resolve().parents[1] / "robots" / "iiwa14.urdf"
 
-# Section 7 of the parameters file: g(q) [N m] with g = 9.81 m/s^2 along -z, no payload, no armature.
+# docs/robot-parameters.md, cross-check table: g(q) [N m] with g = 9.81 m/s^2 along -z, no payload, no armature.
 GRAVITY_CASES = [
     (np.zeros(7), (-0.00, 0.02, 0.00, -0.00, 0.00, 0.00, 0.00)),
     (np.array([0, np.pi / 2, 0, 0, 0, 0, 0]), (0.00, -80.58, -0.85, 24.22, -0.71, -1.20, 0.00)),

@@ -24,7 +24,7 @@ three-point difference (x_{n+1} - 2 x_n + x_{n-1}) / dt^2, both at the interior 
 n = 1 .. N-1, the only ones where central differences exist. cdot in (27) is formed from these
 (cdot = kdot + [bdot (d - b) + b (ddot - bdot)]/m - bddot), so that V3 with b = d gives exactly
 half of (30) and V3 with b = alpha m gives half of (13). The d-double-dot term of (30) is kept:
-this is what catches the paper's filter (36) on stiffness decreases (theory.md section 4).
+this is what catches the paper's filter (36) on stiffness decreases (docs/theory.md §4).
 
 Tolerance: a condition holds at sample n when ``margin_n >= -rtol * s_n``, with s_n the scale in
 the table above floored at 1e-6 of its largest value on the axis (so that a zero scale, e.g.
@@ -39,6 +39,7 @@ alpha (V2) is one scalar for all axes: min over axes and samples of d / max over
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import Enum
 from functools import cached_property
 from typing import Dict, List, Optional
 
@@ -73,6 +74,18 @@ def held_rate(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 # ----------------------------------------------------------------- results
+class BSource(str, Enum):
+    """Where the V3 storage parameter b(t) of a margin came from (empty for V1, V2, V4).
+
+    A ``str`` enum: it compares equal to, and serialises to JSON as, its text.
+    """
+
+    NONE = ""
+    PROFILE = "b from profile"
+    DAMPING = "b = d"
+    ALPHA_M = "b = alpha m"
+
+
 @dataclass(frozen=True)
 class ConditionMargin:
     """Margin of one condition on one axis, at the interior samples.
@@ -89,7 +102,7 @@ class ConditionMargin:
     margin: np.ndarray
     scale: np.ndarray
     rtol: float
-    note: str = ""
+    note: BSource = BSource.NONE
 
     @cached_property
     def _floored_scale(self) -> np.ndarray:
@@ -155,7 +168,7 @@ class Certificate:
         """One summary row per axis and condition (for printing and JSON reports)."""
         return [{"axis": m.axis, "condition": m.condition, "formula": m.formula,
                  "min_margin": m.min_margin, "t_min_s": m.t_min, "min_relative": m.min_relative,
-                 "violations": m.n_violations, "holds": m.holds, "note": m.note}
+                 "violations": m.n_violations, "holds": m.holds, "note": m.note.value}
                 for m in self.margins]
 
 
@@ -198,7 +211,7 @@ def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage:
     k, d, m = ax.k, ax.d, ax.mass
     ti = t[1:-1]
 
-    def wrap(items, note=""):
+    def wrap(items, note=BSource.NONE):
         return [ConditionMargin(name, storage, c, f, ti, mg, sc, rtol, note) for c, f, mg, sc in items]
 
     if storage == "v1":
@@ -209,13 +222,13 @@ def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage:
         return wrap(_v4(k, d, m, dt))
     # V3: b(t) from the profile if it carries one, else the better of b = d (V4) and b = alpha m (V2)
     if "b" in ax.extra:
-        return wrap(_v3(k, d, np.asarray(ax.extra["b"], float), m, dt), "b from profile")
-    candidates = [(wrap(_v3(k, d, d, m, dt), "b = d"), "b = d"),
-                  (wrap(_v3(k, d, np.full_like(d, alpha * m), m, dt), "b = alpha m"), "b = alpha m")]
-    for margins, _ in candidates:
+        return wrap(_v3(k, d, np.asarray(ax.extra["b"], float), m, dt), BSource.PROFILE)
+    candidates = [wrap(_v3(k, d, d, m, dt), BSource.DAMPING),
+                  wrap(_v3(k, d, np.full_like(d, alpha * m), m, dt), BSource.ALPHA_M)]
+    for margins in candidates:
         if all(x.holds for x in margins):
             return margins
-    return max(candidates, key=lambda c: min(x.min_relative for x in c[0]))[0]
+    return max(candidates, key=lambda c: min(x.min_relative for x in c))
 
 
 def check(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,

@@ -48,6 +48,7 @@ from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PlainSerializ
 from typing_extensions import Annotated
 
 from . import desired as _desired
+from .conditions import profile_alpha
 from .desired import Signal, SignalError
 from .errors import InputError
 from .profile import AXIS_ORDER, AxisProfile, Profile
@@ -308,10 +309,9 @@ class Problem(_Strict):
 
     def alpha(self) -> float:
         """The scalar alpha of V2 [1/s]: min over axes and time of dbar / max over axes of m
-        (Kronander and Billard's worst case, paper Section III-A)."""
-        dmin = min(float(np.min(self._desired_arrays(n)[1])) for n in self.axes)
-        mmax = max(ax.mass for ax in self.axes.values())
-        return dmin / mmax
+        (Kronander and Billard's worst case, paper Section III-A), i.e.
+        :func:`vicopt.conditions.profile_alpha` of the desired profile."""
+        return profile_alpha(self.desired_profile())
 
     # ---------------------------------------------------------- from Python
     @classmethod

@@ -13,6 +13,8 @@ from typing import Dict, Mapping, Optional
 
 import numpy as np
 
+from .errors import InputError
+
 #: Axis names in the order used everywhere (and in 6x6 matrices of the exporters).
 AXIS_ORDER = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -60,8 +62,16 @@ class Profile:
 
     @property
     def dt(self) -> float:
-        """Sample period [s]."""
-        return float(self.t[1] - self.t[0]) if len(self.t) > 1 else 1.0
+        """Sample period [s].
+
+        Raises
+        ------
+        InputError
+            A profile of fewer than two samples has no sample period.
+        """
+        if len(self.t) < 2:
+            raise InputError("profile", f"{len(self.t)} sample(s)", "has no sample period (needs at least 2 samples)")
+        return float(self.t[1] - self.t[0])
 
     @property
     def n_samples(self) -> int:

@@ -24,6 +24,9 @@ import numpy as np
 #: impedance against a 10 kN/m wall -5e-5).
 BALANCE_RTOL = 1e-4
 
+#: Storages with a port variable that the closed loops evaluate along a trajectory.
+PORT_STORAGES = ("v1", "v2", "v4")
+
 
 def v1(e, edot, k, m):
     """V1 (3) [J]."""
@@ -51,6 +54,64 @@ def v4(e, edot, k, d, m, ddot):
 def port_variable(e, edot, b, m):
     """r = edot + (b/m) e [m/s] (paper (20)); b = alpha m for V2, b = d for V4, b = 0 for V1."""
     return edot + (b / m) * e
+
+
+def port_b(storage: str, d, m: float, alpha: float) -> np.ndarray:
+    """The storage parameter b [N s/m] of a storage's port variable r = edot + (b/m) e.
+
+    Parameters
+    ----------
+    storage : {"v1", "v2", "v4"}
+        V1: b = 0; V2: b = alpha m (constant); V4: b = d (V3 with b = d).
+    d : array_like, shape (n,)
+        Damping [N s/m] at the samples.
+    m : float
+        Mass [kg].
+    alpha : float
+        alpha of V2 [1/s] (ignored by V1 and V4).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    d = np.asarray(d, float)
+    if storage == "v1":
+        return np.zeros_like(d)
+    if storage == "v2":
+        return np.full_like(d, alpha * m)
+    if storage == "v4":
+        return d
+    raise ValueError(f"storage {storage!r} has no port variable here (one of {', '.join(PORT_STORAGES)})")
+
+
+def storage_value(storage: str, e, edot, k, d, m: float, alpha: float, ddot) -> np.ndarray:
+    """V(t_n) [J] of one of :data:`PORT_STORAGES` along a trajectory.
+
+    Parameters
+    ----------
+    storage : {"v1", "v2", "v4"}
+    e, edot : array_like, shape (n,)
+        Error [m] and error rate [m/s].
+    k, d : array_like, shape (n,)
+        Stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    alpha : float
+        alpha of V2 [1/s] (used by V2 only).
+    ddot : array_like, shape (n,)
+        Damping rate [N/m] (used by V4 only).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    if storage == "v1":
+        return v1(e, edot, k, m)
+    if storage == "v2":
+        return v2(e, edot, k, d, m, alpha)
+    if storage == "v4":
+        return v4(e, edot, k, d, m, ddot)
+    raise ValueError(f"storage {storage!r} has no port variable here (one of {', '.join(PORT_STORAGES)})")
 
 
 def storage_balance(t, r, f_ext, V):

@@ -261,11 +261,11 @@ class CFilterLibrary:
         state = self.new_state()
         if self.init(state, law, *params) != 0:
             raise InputError("filter parameters", params, "rejected by vic_filter_init")
-        kd = np.ascontiguousarray(k_des, dtype=float)
-        dd = np.ascontiguousarray(d_des, dtype=float)
-        k, d = np.empty_like(kd), np.empty_like(dd)
+        k_in = np.ascontiguousarray(k_des, dtype=float)
+        d_in = np.ascontiguousarray(d_des, dtype=float)
+        k, d = np.empty_like(k_in), np.empty_like(d_in)
         p = ctypes.POINTER(ctypes.c_double)
-        conflicts = self._lib.vic_filter_run(state, len(kd), kd.ctypes.data_as(p), dd.ctypes.data_as(p),
+        conflicts = self._lib.vic_filter_run(state, len(k_in), k_in.ctypes.data_as(p), d_in.ctypes.data_as(p),
                                              k.ctypes.data_as(p), d.ctypes.data_as(p))
         return k, d, int(conflicts)
 

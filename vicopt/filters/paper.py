@@ -1,6 +1,6 @@
 """The paper's online passivity filters (19) (V2) and (36) (V4), as steppers.
 
-Discrete time, as on the controller (theory.md section 3): forward Euler at the control period
+Discrete time, as on the controller (docs/theory.md §3): forward Euler at the control period
 dt [s],
 
     gamma[n+1] = clip(gamma[n] + dt * rate(gamma[n], gammabar[n]), 0, 1),
@@ -15,7 +15,7 @@ Two forms:
   (the paper's form, Section III, with dk > 0).
 - :class:`MultiLevelFilter`: input the desired (kbar[n], dbar[n]); at each change of the desired
   level the transition is re-anchored at the current (k, d) with gamma = 0 and target gammabar = 1
-  (theory.md section 3: by the intrinsic form of h2, h3 both give the same trajectory).
+  (docs/theory.md §3: by the intrinsic form of h2, h3 both give the same trajectory).
 
 Each ``step`` takes the desired value at t_n, returns the output (k[n], d[n]) [N/m, N s/m] that
 the controller applies at t_n, and advances the state to t_{n+1}. :func:`run` applies a stepper
@@ -91,10 +91,6 @@ class TwoLevelFilter:
         self.n += 1
         return g
 
-    def stiffness_damping(self, gamma: float) -> Tuple[float, float]:
-        s = self.seg
-        return s.k0 + gamma * s.dk, s.d0 + gamma * s.dd
-
 
 class MultiLevelFilter:
     """The paper's filter for a multi-level desired profile, re-anchored at each level change.
@@ -138,8 +134,8 @@ class MultiLevelFilter:
         stencil. On the paper's transitions (one level change, damping moving with stiffness)
         the cap is above (19)'s own bound and never binds."""
         seg, g = self.seg, self.gamma
-        k = seg.k0 + g * seg.dk
-        d = seg.d0 + g * seg.dd
+        k = seg.k0 + g * seg.delta_k
+        d = seg.d0 + g * seg.delta_d
         if k_des != seg.k1 or d_des != seg.d1:
             seg = self.seg = Segment(k, d, float(k_des), float(d_des), self.m, self.alpha)
             g = 0.0

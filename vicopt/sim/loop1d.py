@@ -55,7 +55,7 @@ from ..conditions import held_rate
 from ..errors import InputError
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
-from ..storage import port_variable, storage_balance, v1, v2, v4
+from ..storage import PORT_STORAGES, port_b, port_variable, storage_balance, storage_value
 
 #: External force model: f_ext [N] as a function of (t [s], p [m], p' [m/s]).
 ExternalForce = Callable[[float, float, float], float]
@@ -228,12 +228,10 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
     """
     dt = float(t[1] - t[0])
     ddot = held_rate(d, dt)
-    values = {"v1": (v1(e, edot, k, mass), np.zeros_like(d)),
-              "v2": (v2(e, edot, k, d, mass, alpha), np.full_like(d, alpha * mass)),
-              "v4": (v4(e, edot, k, d, mass, ddot), d)}
     out: Dict[str, StorageSeries] = {}
-    for name, (V, b) in values.items():
-        r = port_variable(e, edot, b, mass)
+    for name in PORT_STORAGES:
+        V = storage_value(name, e, edot, k, d, mass, alpha, ddot)
+        r = port_variable(e, edot, port_b(name, d, mass, alpha), mass)
         out[name] = StorageSeries(name, V, np.gradient(V, dt), r, storage_balance(t, r, f_ext, V))
     return out
 

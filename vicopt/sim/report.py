@@ -1,6 +1,6 @@
 """Closed-loop passivity and performance figures of a :class:`~vicopt.sim.run.SimResult`.
 
-Storage balance (theory.md section 2, paper (14)): per translation axis, with e = p_r - p [m],
+Storage balance (docs/theory.md §2, paper (14)): per translation axis, with e = p_r - p [m],
 edot = pdot_r - pdot [m/s] (the exact simulated states at t_n), the applied k_n, d_n, the
 measured force f_n of the robot on the environment [N] and the storage V (v1, v2 or v4 from
 :mod:`vicopt.storage`; ddot of V4 by the checker's :func:`~vicopt.conditions.held_rate`), the
@@ -42,16 +42,8 @@ def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.n
     r = np.zeros_like(e)
     for i in range(3):
         m, k, d = float(res.masses[i]), res.k[:, i], res.d[:, i]
-        if storage == "v4":
-            V += stg.v4(e[:, i], ed[:, i], k, d, m, held_rate(d, dt))
-            b = d
-        elif storage == "v2":
-            V += stg.v2(e[:, i], ed[:, i], k, d, m, alpha)
-            b = alpha * m
-        else:
-            V += stg.v1(e[:, i], ed[:, i], k, m)
-            b = 0.0
-        r[:, i] = stg.port_variable(e[:, i], ed[:, i], b, m)
+        V += stg.storage_value(storage, e[:, i], ed[:, i], k, d, m, alpha, held_rate(d, dt))
+        r[:, i] = stg.port_variable(e[:, i], ed[:, i], stg.port_b(storage, d, m, alpha), m)
     B = stg.storage_balance(res.t, r, f, V)
     return {"V": V, "power": (r * f).sum(axis=1), "balance": B}
 
