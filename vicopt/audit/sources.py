@@ -235,6 +235,14 @@ OPTIONAL = ("rendered_inertia.data", "rendered_damping.data", "rendered_stiffnes
 MATRICES = (("m", "inertia"), ("d", "damping"), ("k", "stiffness"))
 
 
+@dataclass(frozen=True)
+class _Conn:
+    """A topic of a bag read without rosbags' reader (same attributes the audit uses)."""
+
+    topic: str
+    msgtype: str
+
+
 def _bag_error(path, exc) -> InputError:
     text = " ".join(str(exc).split()) or type(exc).__name__
     if len(text) > 160:
@@ -252,22 +260,21 @@ class BagSource:
     """
 
     def __init__(self, path: Path, axes: Sequence[str], topic: Optional[str] = None):
-        from rosbags.highlevel import AnyReader
-
-        from ..export.msgs import VIC_CONTROLLER_STATE, make_typestore
         from ..export.cdr import BatchDecoder, has_field
+        from ..export.msgs import VIC_CONTROLLER_STATE
 
         self.path = Path(path)
         self.axes = ("x", "y", "z") if axes is None else tuple(axes)
         self.info = SourceInfo(path=str(path), format="rosbag2", axes=self.axes)
-        try:
-            self.reader = AnyReader([self.path], default_typestore=make_typestore())
-            self.reader.open()
-        except InputError:
-            raise
-        except Exception as exc:  # rosbags, sqlite3, yaml and OS errors: one line
-            raise _bag_error(path, exc) from None
-        conns = list(self.reader.connections)
+        self.reader = None
+        self._sqlite_files: Optional[List[Path]] = None
+        meta = self._metadata()
+        if meta is not None and str(meta.get("storage_identifier")) == "sqlite3" \
+                and not (meta.get("compression_format") or ""):
+            conns, store = self._open_sqlite(meta)
+        else:
+            conns, store = self._open_rosbags()
+        self.info.storage = str(meta.get("storage_identifier")) if meta is not None else None
         topics = sorted({c.topic for c in conns})
         if topic is not None:
             chosen = [c for c in conns if c.topic == topic]
@@ -293,14 +300,6 @@ class BagSource:
         self.info.topic = chosen[0].topic
         self.info.msgtype = self.msgtype
         self.info.ignored_topics = [f"{c.topic} [{c.msgtype}]" for c in conns if c not in chosen]
-        try:  # the reader has validated metadata.yaml already; only the storage name is wanted
-            import yaml
-
-            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())
-            self.info.storage = str(meta["rosbag2_bagfile_information"]["storage_identifier"])
-        except Exception:  # informative field only
-            self.info.storage = None
-        store = self.reader.typestore
         missing = [p for p in REQUIRED if not has_field(store, self.msgtype, p)]
         if missing:
             self.close()
@@ -313,13 +312,146 @@ class BagSource:
         self._t0: Optional[int] = None
         self._use_log_time = False
 
+    def _metadata(self) -> Optional[dict]:
+        """metadata.yaml's ``rosbag2_bagfile_information``, None when unreadable (rosbags' reader
+        then gives the error)."""
+        try:
+            import yaml
+
+            meta = yaml.safe_load((self.path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+            return meta if isinstance(meta, dict) else None
+        except Exception:
+            return None
+
+    def _open_rosbags(self):
+        """Connections and typestore through rosbags' AnyReader (mcap, compressed bags)."""
+        from rosbags.highlevel import AnyReader
+
+        from ..export.msgs import make_typestore
+
+        try:
+            self.reader = AnyReader([self.path], default_typestore=make_typestore())
+            self.reader.open()
+        except InputError:
+            raise
+        except Exception as exc:  # rosbags, sqlite3, yaml and OS errors: one line
+            raise _bag_error(self.path, exc) from None
+        return list(self.reader.connections), self.reader.typestore
+
+    def _open_sqlite(self, meta: dict):
+        """Topics and message definitions straight from the sqlite3 files of an uncompressed bag.
+
+        rosbags' reader counts every topic's messages when it opens a bag (a scan of the whole
+        messages table, about 1 s for a 10-minute log); the audit needs only the topics and the
+        definitions. Types are built from the bag's stored definitions as rosbags' AnyReader
+        does (vicopt's own when the bag stores none).
+        """
+        import sqlite3
+
+        from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+        from ..export.msgs import make_typestore
+
+        try:
+            files = [self.path / Path(str(p)).name for p in meta["relative_file_paths"]]
+        except Exception as exc:
+            raise _bag_error(self.path, exc) from None
+        missing = [str(f.name) for f in files if not f.is_file()]
+        if missing or not files:
+            raise InputError("LOG", str(self.path),
+                             f"is missing its database file(s) {', '.join(missing) or '(none listed)'}")
+        conns, seen, defs = [], set(), {}
+        try:
+            for f in files:
+                con = sqlite3.connect(f"file:{f}?mode=ro", uri=True)
+                try:
+                    tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+                    if not {"messages", "topics"} <= tables:
+                        raise InputError("LOG", str(self.path), f"database {f.name} lacks the messages/topics tables")
+                    for name, typ in con.execute("SELECT name, type FROM topics ORDER BY id"):
+                        if name not in seen:
+                            seen.add(name)
+                            conns.append(_Conn(name, typ))
+                    if "message_definitions" in tables:
+                        for typ, enc, text in con.execute(
+                                "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"):
+                            if text:
+                                defs[typ] = (enc, text)
+                finally:
+                    con.close()
+            if defs:
+                typs = {}
+                sep = "=" * 80 + "\n"
+                for typ, (enc, text) in defs.items():
+                    if enc == "ros2msg":
+                        typs.update(get_types_from_msg(text, typ))
+                    elif text.startswith(f"{sep}IDL: "):
+                        for part in text.split(sep)[1:]:
+                            typs.update(get_types_from_idl(part.split("\n", 1)[1]))
+                    else:
+                        typs.update(get_types_from_idl(text))
+                store = get_typestore(Stores.EMPTY)
+                store.register(typs)
+            else:
+                store = make_typestore()
+        except InputError:
+            raise
+        except Exception as exc:  # sqlite3 and type-parsing errors: one line
+            raise _bag_error(self.path, exc) from None
+        self._sqlite_files = files
+        return conns, store
+
     def close(self) -> None:
+        if self.reader is None:
+            return
         try:
             self.reader.close()
         except Exception:  # pragma: no cover
             pass
+        self.reader = None
+
+    def _sqlite_batches(self) -> Iterator[Tuple[List[bytes], np.ndarray]]:
+        """(raws, receive times) of the topic straight from the sqlite3 files of an uncompressed
+        bag, CHUNK rows at a time (the rosbag2 schema: messages(topic_id, timestamp, data) and
+        topics(id, name)), in the files' order and by receive time as rosbags reads them. About
+        twice as fast as rosbags' row-by-row generator; the reader still parsed the metadata
+        and the message definitions."""
+        import sqlite3
+
+        for path in self._sqlite_files or []:
+            con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+            try:
+                cur = con.execute("SELECT timestamp, data FROM messages WHERE topic_id IN "
+                                  "(SELECT id FROM topics WHERE name = ?) ORDER BY timestamp, id",
+                                  (self.info.topic,))
+                while True:
+                    rows = cur.fetchmany(CHUNK)
+                    if not rows:
+                        break
+                    yield [r[1] for r in rows], np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+            finally:
+                con.close()
 
     def chunks(self) -> Iterator[Chunk]:
+        if self._sqlite_files:
+            n_done = 0
+            try:
+                batches = self._sqlite_batches()
+                while True:
+                    try:
+                        item = next(batches, None)
+                    except Exception as exc:
+                        raise _bag_error(self.path, exc) from None
+                    if item is None:
+                        break
+                    raws, logt = item
+                    chunk = self._convert(raws, logt, n_done)
+                    n_done += len(raws)
+                    self.info.messages = n_done
+                    yield chunk
+            finally:
+                self.close()
+            return
         raws: List[bytes] = []
         logt: List[int] = []
         n_done = 0

@@ -19,7 +19,7 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
-from typing import Dict, Mapping, Optional
+from typing import Dict, Iterable, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -95,10 +95,29 @@ def state_encoder(store, rendered: bool, frame_id: str = "", control_mode: str =
     return TemplateEncoder(store, VIC_CONTROLLER_STATE, _template(store, rendered, frame_id, control_mode), wanted)
 
 
-def write_state_bag(out: str | Path, stamps_ns: np.ndarray, rows: Mapping[str, np.ndarray], *,
-                    topic: str = DEFAULT_STATE_TOPIC, frame_id: str = "", control_mode: str = "impedance",
-                    storage: str = "sqlite3", distro: str = DEFAULT_DISTRO,
-                    custom_data: Optional[Mapping[str, str]] = None) -> int:
+def _columns(stamps: np.ndarray, rows: Mapping[str, np.ndarray], rendered_expected: Optional[bool] = None):
+    """Validated encoder columns of one batch; returns (columns, has_rendered)."""
+    n = len(stamps)
+    if n == 0 or np.any(stamps <= 0):
+        raise InputError("stamps", n, "need at least one stamp, all > 0 ns")
+    rendered = [k for k in RENDERED if k in rows]
+    if rendered and len(rendered) != 3:
+        raise InputError("rows", ",".join(rendered), "give all three rendered matrices or none")
+    if rendered_expected is not None and bool(rendered) != rendered_expected:
+        raise InputError("rows", ",".join(rendered) or "no rendered matrices", "differs from the first batch")
+    cols: Dict[str, np.ndarray] = {}
+    for name, w in list(ROW_FIELDS.items()) + [(k, 36) for k in rendered]:
+        if name not in rows:
+            raise InputError("rows", name, "missing")
+        a = np.asarray(rows[name], dtype=float)
+        if a.shape != (n, w):
+            raise InputError(f"rows.{name}", a.shape, f"must have shape ({n}, {w})")
+        cols[name + ".data" if w == 36 else name] = a
+    cols["header.stamp.sec"], cols["header.stamp.nanosec"] = stamps // 1_000_000_000, stamps % 1_000_000_000
+    return cols, bool(rendered)
+
+
+def write_state_bag(out: str | Path, stamps_ns: np.ndarray, rows: Mapping[str, np.ndarray], **kw) -> int:
     """Write a rosbag2 directory ``out`` of VicControllerState messages; return their number.
 
     Parameters
@@ -108,35 +127,36 @@ def write_state_bag(out: str | Path, stamps_ns: np.ndarray, rows: Mapping[str, n
     rows : mapping
         Every key of :data:`ROW_FIELDS` as an (n, width) array, and optionally the three
         :data:`RENDERED` keys (n, 36) (all three or none; without them those fields are empty).
+    **kw
+        As :func:`write_state_batches`.
     """
+    stamps = np.asarray(stamps_ns, dtype=np.int64)
+
+    def batches():
+        for a in range(0, max(len(stamps), 1), BATCH):
+            yield stamps[a:a + BATCH], {k: np.asarray(v)[a:a + BATCH] for k, v in rows.items()}
+    return write_state_batches(out, batches(), **kw)
+
+
+def write_state_batches(out: str | Path, batches: Iterable[Tuple[np.ndarray, Mapping[str, np.ndarray]]], *,
+                        topic: str = DEFAULT_STATE_TOPIC, frame_id: str = "", control_mode: str = "impedance",
+                        storage: str = "sqlite3", distro: str = DEFAULT_DISTRO,
+                        custom_data: Optional[Mapping[str, str]] = None) -> int:
+    """:func:`write_state_bag` from batches of (stamps, rows), so a long log is never held whole
+    (the benchmark's 300,000-message bag). Stamps must increase across batches."""
     check_topic(topic)
     if storage not in BAG_STORAGES:
         raise InputError("--bag-storage", storage, f"must be one of {', '.join(BAG_STORAGES)}")
-    stamps = np.asarray(stamps_ns, dtype=np.int64)
-    n = len(stamps)
-    if n == 0 or np.any(stamps <= 0):
-        raise InputError("stamps", n, "need at least one stamp, all > 0 ns")
-    rendered = [k for k in RENDERED if k in rows]
-    if rendered and len(rendered) != 3:
-        raise InputError("rows", ",".join(rendered), "give all three rendered matrices or none")
-    cols: Dict[str, np.ndarray] = {}
-    for name, w in list(ROW_FIELDS.items()) + [(k, 36) for k in rendered]:
-        if name not in rows:
-            raise InputError("rows", name, "missing")
-        a = np.asarray(rows[name], dtype=float)
-        if a.shape != (n, w):
-            raise InputError(f"rows.{name}", a.shape, f"must have shape ({n}, {w})")
-        cols[name + ".data" if w == 36 else name] = a
     dest = Path(out)
     if dest.exists():
         raise InputError("bag", str(dest), "already exists")
     from rosbags.rosbag2 import Writer
 
     store = make_typestore(distro)
-    enc = state_encoder(store, bool(rendered), frame_id, control_mode)
-    sec, nsec = stamps // 1_000_000_000, stamps % 1_000_000_000
+    encoders: Dict[bool, object] = {}
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
+    total = 0
     try:
         bag = tmp / dest.name
         writer = Writer(bag, version=9, storage_plugin=BAG_STORAGES[storage])
@@ -146,20 +166,24 @@ def write_state_bag(out: str | Path, stamps_ns: np.ndarray, rows: Mapping[str, n
                 writer.set_custom_data(key, value)
             conn = writer.add_connection(topic, VIC_CONTROLLER_STATE, typestore=store)
             write = writer.write
-            for a in range(0, n, BATCH):
-                b = min(a + BATCH, n)
-                batch = {k: v[a:b] for k, v in cols.items()}
-                batch["header.stamp.sec"] = sec[a:b]
-                batch["header.stamp.nanosec"] = nsec[a:b]
-                msgs = enc.encode(batch)
-                for i, ts in enumerate(stamps[a:b].tolist()):
+            has_rendered: Optional[bool] = None
+            for stamps, rows in batches:
+                stamps = np.asarray(stamps, dtype=np.int64)
+                cols, has_rendered = _columns(stamps, rows, has_rendered)
+                if has_rendered not in encoders:
+                    encoders[has_rendered] = state_encoder(store, has_rendered, frame_id, control_mode)
+                msgs = encoders[has_rendered].encode(cols)
+                for i, ts in enumerate(stamps.tolist()):
                     write(conn, ts, msgs[i].tobytes())
+                total += len(stamps)
         finally:
             writer.close()
+        if total == 0:
+            raise InputError("stamps", 0, "need at least one message")
         os.rename(bag, dest)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return n
+    return total
 
 
 # ---------------------------------------------------------------------- simulated runs
