@@ -395,3 +395,66 @@ def test_sweep_parameters_reach_into_the_mapping_and_csv_forms(tmp_path):
     with pytest.raises(InputError) as exc:
         run_sweep(load_sweep(sweep), tmp_path / "out", workers=1, progress=False)
     assert "different sweep" in str(exc.value)
+
+
+# ------------------------------------------------------------------------------ other commands
+def _sine_arrays(rate, duration, period=1.0, lo=700.0, hi=1300.0):
+    t = np.arange(int(round(duration * rate)) + 1) / rate
+    return 0.5 * (hi + lo) - 0.5 * (hi - lo) * np.cos(2 * np.pi * t / period)
+
+
+def test_simulate_with_the_time_trigger_follows_a_continuous_profile():
+    """The iiwa loop with the time trigger on a continuous z profile built from arrays: the
+    v4-smooth profile is certified and the storage balance (V4, no environment) stays >= 0."""
+    pytest.importorskip("pinocchio")
+    from vicopt.sim.session import simulate_problem
+
+    k = _sine_arrays(500.0, 1.0)
+    pb = Problem.from_arrays("sim-sine", 500.0, 50.0, {
+        "x": {"mass": 5, "stiffness": [[0, 1000]], "damping_ratio": 1.0},
+        "y": {"mass": 5, "stiffness": [[0, 1000]], "damping_ratio": 1.0},
+        "z": {"mass": 5, "stiffness": k, "damping": 20.0 + 0.02 * k}},
+        environment={"type": "none", "surface_point_m": [0.55, 0.0, 0.25], "direction": [0, 0, -1]},
+        trajectory={"waypoints": [[0, 0.0]], "initial_error_m": [0, 0, 0.002]},
+        simulation={"method": "v4-smooth", "trigger": "time", "storage": "v4", "substeps": 2})
+    assert pb.duration_s == pytest.approx(1.0)
+    out = simulate_problem(pb, method="v4-smooth")
+    rep = out.report
+    assert rep["profile_certificate_holds"] is True
+    assert rep["storage_balance_min"] >= -1e-9 * max(rep["storage_max"], 1e-12)
+    # the loop applied the filtered continuous profile, the same one the filter gives offline
+    applied = out.runs["v4-smooth"].profile().axes["z"].k
+    np.testing.assert_array_equal(applied, filter_problem(pb, "v4-smooth").axes["z"].k)
+    assert np.ptp(applied) > 100.0
+
+
+def test_c_filters_reproduce_python_on_a_continuous_profile(tmp_path):
+    from vicopt.export.ccode import build_library, find_cc
+    from vicopt.filters import make_stepper, run
+
+    if find_cc() is None:
+        pytest.skip("no C compiler")
+    lib = build_library(tmp_path / "c")
+    rng = np.random.default_rng(11)
+    k = np.exp(np.cumsum(np.r_[0.0, rng.normal(0, 0.02, 3000)])) * 50.0
+    pb = Problem.from_arrays("c-cont", 1000.0, 40.0, {"x": {"mass": 2.0, "stiffness": k, "damping_ratio": 0.4},
+                                                      "y": {"mass": 1.0, "stiffness": k[::-1].copy(),
+                                                            "damping": 3.0 + 0.05 * k}})
+    for axis in pb.axes:
+        des = pb.desired_axis(axis)
+        for method in ("v2", "v4", "v4-smooth"):
+            kp, dp = run(make_stepper(pb, axis, method), des.k, des.d)
+            kc, dc, _ = lib.filter_axis(pb, axis, method)
+            assert np.max(np.abs(kc - kp)) <= 1e-12 * np.ptp(des.k), (axis, method)
+            assert np.max(np.abs(dc - dp)) <= 1e-12 * np.ptp(des.d), (axis, method)
+
+
+def test_demo_report_of_a_continuous_profile_stays_short(tmp_path):
+    from vicopt.analysis.lti import levels_report
+
+    k = _sine_arrays(500.0, 2.0, lo=10.0, hi=200.0)
+    pb = Problem.from_arrays("lti-sine", 500.0, 50.0, {"x": {"mass": 5.0, "stiffness": k, "damping_ratio": 0.7}})
+    text = levels_report(pb)
+    rows = [ln for ln in text.splitlines() if ln.startswith("| x |")]
+    assert 2 <= len(rows) <= 20 and "distinct levels (a continuously varying profile)" in text
+    assert rows[0].startswith("| x | 0 | 10 |")

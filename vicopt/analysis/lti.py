@@ -162,20 +162,37 @@ class LevelModel:
         return admittance(self.mass, self.d, self.k, b)
 
 
-def level_models(problem: Problem, alpha: Optional[float] = None) -> List[LevelModel]:
-    """Frozen-time models of every distinct desired level of every axis, in time order."""
+def _distinct_levels(problem: Problem, name: str) -> List[int]:
+    """First sample of every distinct desired (k, d) of one axis, in time order."""
+    des = problem.desired_axis(name)
+    change = np.flatnonzero((np.diff(des.k) != 0) | (np.diff(des.d) != 0)) + 1
+    seen, out = set(), []
+    for i in np.concatenate(([0], change)).astype(int).tolist():
+        key = (float(des.k[i]), float(des.d[i]))
+        if key not in seen:
+            seen.add(key)
+            out.append(i)
+    return out
+
+
+def level_models(problem: Problem, alpha: Optional[float] = None,
+                 max_levels: Optional[int] = None) -> List[LevelModel]:
+    """Frozen-time models of every distinct desired level of every axis, in time order.
+
+    With ``max_levels``, an axis with more distinct levels (a continuous profile has one per
+    sample) is represented by ``max_levels`` of them evenly spaced in time order, its first and
+    last included."""
     a = problem.alpha() if alpha is None else float(alpha)
     t = problem.times()
     out: List[LevelModel] = []
     for name in problem.axis_names:
         des = problem.desired_axis(name)
-        change = np.flatnonzero((np.diff(des.k) != 0) | (np.diff(des.d) != 0)) + 1
-        seen = set()
-        for i in np.concatenate(([0], change)).astype(int):
+        idx = _distinct_levels(problem, name)
+        if max_levels is not None and len(idx) > max_levels:
+            pick = np.unique(np.round(np.linspace(0, len(idx) - 1, max(max_levels, 2))).astype(int))
+            idx = [idx[j] for j in pick]
+        for i in idx:
             k, d, m = float(des.k[i]), float(des.d[i]), float(des.mass)
-            if (k, d) in seen:
-                continue
-            seen.add((k, d))
             flags, method = {}, ""
             for port, b in (("v1", 0.0), ("v2", a * m), ("v4", d)):
                 flags[port], method = passivity(admittance(m, d, k, b))
@@ -185,10 +202,12 @@ def level_models(problem: Problem, alpha: Optional[float] = None) -> List[LevelM
     return out
 
 
-def levels_report(problem: Problem, alpha: Optional[float] = None) -> str:
-    """Markdown table of the frozen levels: omega_n, zeta and passivity per port."""
+def levels_report(problem: Problem, alpha: Optional[float] = None, max_levels: int = 20) -> str:
+    """Markdown table of the frozen levels: omega_n, zeta and passivity per port. An axis with
+    more than ``max_levels`` distinct levels shows that many, evenly spaced, and a line with its
+    count and the ranges of k and zeta over all of them."""
     a = problem.alpha() if alpha is None else float(alpha)
-    models = level_models(problem, a)
+    models = level_models(problem, a, max_levels=max_levels)
     method = models[0].method if models else ""
     lines = [f"Frozen-time levels of `{problem.name}` (alpha = {a:.6g} 1/s; passivity by {method}):", "",
              ("| axis | from t [s] | k [N/m] | d [N s/m] | omega_n [rad/s] | zeta | passive (f, e') | "
@@ -197,4 +216,14 @@ def levels_report(problem: Problem, alpha: Optional[float] = None) -> str:
     for lm in models:
         lines.append(f"| {lm.axis} | {lm.t_start:g} | {lm.k:g} | {lm.d:.4g} | {lm.omega_n:.4g} | {lm.zeta:.3g} | "
                      f"{yn[lm.passive['v1']]} | {yn[lm.passive['v2']]} | {yn[lm.passive['v4']]} |")
+    for name in problem.axis_names:
+        idx = _distinct_levels(problem, name)
+        if len(idx) > max_levels:
+            des = problem.desired_axis(name)
+            k, d = des.k[idx], des.d[idx]
+            pos = k > 0
+            z = d[pos] / (2.0 * np.sqrt(k[pos] * des.mass))
+            zr = f", zeta {z.min():.3g} to {z.max():.3g}" if z.size else ""
+            lines.append(f"\nAxis {name}: {len(idx)} distinct levels (a continuously varying profile); the table "
+                         f"shows {max_levels} evenly spaced; over all of them k {k.min():g} to {k.max():g} N/m{zr}.")
     return "\n".join(lines) + "\n"

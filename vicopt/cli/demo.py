@@ -20,7 +20,7 @@ def run(args) -> int:
     from ..conditions import check
     from ..filters import METHODS, filter_problem
     from ..analysis.lti import levels_report
-    from ..metrics import ise, step_times
+    from ..metrics import MAX_LISTED, ise, step_time_summary, step_times
     from ..reports.plots import plot_gamma, plot_stiffness
     from ..problem import load_problem
     from ..profile_io import profile_to_csv_text
@@ -37,7 +37,11 @@ def run(args) -> int:
              "| filter | ISE [s] | time to 90 % of each step [s] | V2 check | V4 check (min relative (30)) |",
              "|---|---|---|---|---|"]
     for m, prof in profiles.items():
-        times = ", ".join(f"{s.axis} {s.k_from:g}->{s.k_to:g}: {s.time:.3f}" for s in step_times(prof, desired))
+        steps = step_times(prof, desired)
+        if len(steps) <= MAX_LISTED:
+            times = ", ".join(f"{s.axis} {s.k_from:g}->{s.k_to:g}: {s.time:.3f}" for s in steps)
+        else:  # a continuous profile: a switch at nearly every sample
+            times = step_time_summary(steps)["text"]
         c2, c4 = check(prof, "v2"), check(prof, "v4")
         r30 = c4.min_relative()["(30)"]
         lines.append(f"| {m} | {ise(prof, desired):.4f} | {times} | {'holds' if c2.holds else 'fails'} | "
