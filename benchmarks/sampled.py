@@ -1,8 +1,9 @@
 """Speed of the sampled-data (zero-order-hold) check (issue 13 target: a 30,001-sample profile
 checked in <= 20 ms per axis, vectorised).
 
-Run: .venv/bin/python benchmarks/sampled.py   (prints the best and the median of 20 runs; the
-best is the figure without interference from other processes on the machine)
+Run: .venv/bin/python benchmarks/sampled.py   (prints the best and the median wall time of 20
+runs and the best CPU time of this process; on a loaded machine the wall time includes waiting
+for a core, the CPU time does not)
 """
 
 from __future__ import annotations
@@ -24,14 +25,16 @@ def main(repeats: int = 20) -> None:
         profile = filter_problem(problem, method)
         storage = "v4" if method.startswith("v4") else "v2"
         check_sampled(profile, storage)  # warm-up
-        times = []
+        times, cpu = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             cert = check_sampled(profile, storage)
             times.append((time.perf_counter() - t0) * 1e3 / len(profile.axes))
-        print(f"{method:<10} --storage {storage} --sampled: {profile.n_samples} samples, best "
-              f"{min(times):5.1f} ms, median {statistics.median(times):5.1f} ms per axis (target <= 20); "
-              f"verdict {'holds' if cert.holds else 'fails'}, worst period {cert.min_margin:.3g}")
+            cpu.append((time.process_time() - c0) * 1e3 / len(profile.axes))
+        print(f"{method:<10} --storage {storage} --sampled: {profile.n_samples} samples, wall best "
+              f"{min(times):5.1f} ms, median {statistics.median(times):5.1f} ms; CPU best {min(cpu):5.1f} ms "
+              f"per axis (target <= 20); verdict {'holds' if cert.holds else 'fails'}, "
+              f"worst period {cert.min_margin:.3g}")
 
 
 if __name__ == "__main__":

@@ -95,9 +95,15 @@ def _exp_and_integral(kappa: np.ndarray, delta: np.ndarray, s: np.ndarray, rho_s
         b[j + 1] = a[j] - delta * b[j]
     fact = np.array([math.factorial(j) for j in range(n_terms + 1)], float)
     powers = s[:, None] ** np.arange(n_terms + 1)[None, :] / fact[None, :]   # s^j / j!
-    c0, c1 = powers[:, :-1] @ a, powers[:, :-1] @ b
-    q0, q1 = powers[:, 1:] @ a, powers[:, 1:] @ b
+    # einsum's own loops, not BLAS: a threaded BLAS on these thin products only adds overhead
+    c0, c1 = _dot(powers[:, :-1], a), _dot(powers[:, :-1], b)
+    q0, q1 = _dot(powers[:, 1:], a), _dot(powers[:, 1:], b)
     return c0, c1, q0, q1
+
+
+def _dot(w: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """w @ x over the first axis of x (w of shape (S, J) or (J,)), without BLAS."""
+    return np.einsum("...j,jn->...n", w, x)
 
 
 def _g_rows(kappa, delta, m, s, rho_s):
@@ -157,13 +163,13 @@ def _form_entries(k, d, m, dt, P, port=None):
         D = {}
         for i in range(3):
             for j in range(i, 3):
-                v = Q11 * (wq @ (ge[i][:-1] * ge[j][:-1]))
+                v = Q11 * _dot(wq, ge[i][:-1] * ge[j][:-1])
                 if np.any(Q22 != 0):
-                    v = v + Q22 * (wq @ (gv[i][:-1] * gv[j][:-1]))
+                    v = v + Q22 * _dot(wq, gv[i][:-1] * gv[j][:-1])
                 if np.any(Q12 != 0):
                     v = v + Q12 * (he[i] * he[j] - (1.0 if i == j == 0 else 0.0))
                 D[i, j] = 0.5 * v
-        Ie = [wq @ g[:-1] for g in ge]                    # int_0^dt e ds, as a row in z
+        Ie = [_dot(wq, g[:-1]) for g in ge]               # int_0^dt e ds, as a row in z
     else:
         Dm, he, hv, Ie = _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, int(np.ceil(rho * dt)), rho)
         D = {(i, j): Dm[:, i, j] for i in range(3) for j in range(i, 3)}
