@@ -92,6 +92,38 @@ def test_sweep_table_matches_direct_runs(tmp_path):
     assert row["v4_holds"] == "True"
 
 
+def _children(pid):
+    """Pids of the live child processes of ``pid`` (from /proc)."""
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                kids.append(int(d.name))
+    return kids
+
+
+def _gone(pids, timeout=10.0):
+    """True when none of ``pids`` runs any more (zombies count as gone) within ``timeout`` s."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        alive = []
+        for p in pids:
+            try:
+                state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
+            except OSError:
+                continue
+            if state != "Z":
+                alive.append(p)
+        if not alive:
+            return True
+        time.sleep(0.05)
+    return False
+
+
 def test_resume_after_kill_does_not_redo_finished_cases(tmp_path):
     """Kill a running sweep after some cases have finished; the rerun only runs the rest."""
     spec_path = write_sweep(tmp_path, beta="[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]", k="[20, 40, 60, 80, 100]")
@@ -101,8 +133,10 @@ def test_resume_after_kill_does_not_redo_finished_cases(tmp_path):
     deadline = time.time() + 60
     while time.time() < deadline and len(list((out / "cases").glob("*.json"))) < 5:
         time.sleep(0.05)
+    workers = _children(proc.pid)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    assert workers and _gone(workers), "a worker outlived the killed sweep"
     first = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
     assert 5 <= len(first) < 60, len(first)
     r = subprocess.run([sys.executable, "-m", "vicopt", "sweep", str(spec_path), "-o", str(out), "--no-progress"],

@@ -177,7 +177,14 @@ def refuse_overwriting_inputs(inputs: Iterable[Optional[PathLike]], outputs: Ite
 
 
 # ------------------------------------------------------------------ one file
-def _prepare_parent(dest: Path, option: str = "-o") -> None:
+def _prepare_parent(dest: Path, option: str = "-o") -> List[Path]:
+    """Create the parent directories of ``dest``; return those created (outermost first)."""
+    created: List[Path] = []
+    p = dest.parent
+    while not p.exists() and p != p.parent:
+        created.append(p)
+        p = p.parent
+    created.reverse()
     try:
         dest.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
@@ -187,6 +194,14 @@ def _prepare_parent(dest: Path, option: str = "-o") -> None:
     if not dest.parent.is_dir():
         raise OutputError(option, str(dest), f"{str(dest.parent)!r} is not a directory")
     clean_stale(dest.parent)
+    return created
+
+
+def _remove_created(dirs: List[Path]) -> None:
+    """Remove directories this run created, innermost first, if they are still empty."""
+    for d in reversed(dirs):
+        with contextlib.suppress(OSError):
+            d.rmdir()
 
 
 def _check_file_dest(dest: Path, option: str = "-o") -> None:
@@ -202,12 +217,13 @@ def atomic_path(path: PathLike, option: str = "-o") -> Iterator[Path]:
     """
     dest = Path(path)
     _check_file_dest(dest, option)
-    _prepare_parent(dest, option)
+    created = _prepare_parent(dest, option)
     tmp = temp_name(dest)
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666 & ~_umask())
         os.close(fd)
     except OSError as exc:
+        _remove_created(created)
         raise _as_output_error(dest, exc, option) from None
     try:
         yield tmp
@@ -218,9 +234,11 @@ def atomic_path(path: PathLike, option: str = "-o") -> Iterator[Path]:
             raise _as_output_error(dest, exc, option) from None
     except OSError as exc:
         _remove(tmp)
+        _remove_created(created)
         raise _as_output_error(dest, exc, option) from None
     except BaseException:
         _remove(tmp)
+        _remove_created(created)
         raise
 
 
@@ -251,6 +269,7 @@ class OutputSet:
         self.inputs = [p for p in inputs if p is not None]
         self._staged: Dict[Path, Tuple[Path, str, str]] = {}
         self._scratch: List[Path] = []
+        self._created: List[Path] = []
 
     # staging ---------------------------------------------------------------
     def _stage(self, dest: PathLike, kind: str, option: str) -> Tuple[Path, Path]:
@@ -262,7 +281,7 @@ class OutputSet:
             _check_file_dest(d, option)
         elif d.exists() and not d.is_dir():
             raise OutputError(option, str(d), "exists and is not a directory (a directory is written here)")
-        _prepare_parent(d, option)
+        self._created += _prepare_parent(d, option)
         return d, temp_name(d)
 
     def file(self, dest: PathLike, option: str = "-o") -> Path:
@@ -297,7 +316,7 @@ class OutputSet:
     def scratch(self, near: PathLike) -> Path:
         """A private work directory beside ``near`` (in this module's naming), removed at the end."""
         d = Path(near)
-        _prepare_parent(d)
+        self._created += _prepare_parent(d)
         tmp = temp_name(d)
         try:
             os.mkdir(tmp, 0o700)
@@ -317,6 +336,8 @@ class OutputSet:
             _remove(tmp)
         self._staged.clear()
         self._drop_scratch()
+        _remove_created(self._created)
+        self._created.clear()
 
     def commit(self) -> None:
         """Rename every staged output into place, or none of them."""
@@ -331,6 +352,7 @@ class OutputSet:
                 raise OutputError(option, str(dest), "its staged temporary disappeared")
         placed: List[Tuple[Path, Optional[Path], str]] = []
         current = "-o"
+        backup: Optional[Path] = None
         try:
             for dest, (tmp, kind, current) in items:  # noqa: B007 (current names the failing option below)
                 backup = None
@@ -354,6 +376,8 @@ class OutputSet:
                         raise
                 placed.append((dest, backup, kind))
         except OSError as exc:
+            if backup is not None and (not placed or placed[-1][1] != backup):
+                _remove(backup)  # the failing item's own copy of the previous file (still in place)
             for dest, backup, kind in reversed(placed):  # undo: the old set comes back
                 with contextlib.suppress(OSError):
                     if backup is None:
@@ -370,6 +394,7 @@ class OutputSet:
                 _remove(backup)
         self._staged.clear()
         self._drop_scratch()
+        self._created.clear()
 
     def __enter__(self) -> "OutputSet":
         return self

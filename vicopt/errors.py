@@ -2,6 +2,31 @@
 
 from __future__ import annotations
 
+import reprlib
+
+
+#: Longest representation of an offending value in a message [characters].
+MAX_VALUE_REPR = 200
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 8, 8, 6
+_REPR.maxstring, _REPR.maxother = 160, 160
+
+
+def short_repr(value: object, limit: int = MAX_VALUE_REPR) -> str:
+    """``repr(value)`` of bounded length and cost (:mod:`reprlib`: nested containers are cut at a
+    few levels and items, so an alias-expanded list of 10^9 items costs nothing to show)."""
+    if type(value).__module__ == "numpy" and getattr(value, "ndim", None) == 0:
+        value = value.item()  # 3.5, not np.float64(3.5)
+    if isinstance(value, str):
+        text = repr(value)
+    else:
+        text = _REPR.repr(value)
+    if len(text) > limit:
+        text = text[: limit - 30] + f"... [{len(text)} characters]"
+    return text
+
 
 class InputError(ValueError):
     """Bad user input: a malformed file, a non-physical parameter, NaN, a mismatch.
@@ -14,7 +39,7 @@ class InputError(ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        super().__init__(f"{field}: {reason} (got {value!r})")
+        super().__init__(f"{field}: {reason} (got {short_repr(value)})")
 
 
 class SolveError(RuntimeError):

@@ -38,23 +38,26 @@ field and the value.
 from __future__ import annotations
 
 import copy
+import math
 from pathlib import Path
 from typing import Any, Dict, List, Literal, Mapping, Optional, Tuple, Union
 
 import numpy as np
-import yaml
 from pydantic import (BaseModel, ConfigDict, Discriminator, Field, PlainSerializer, PlainValidator, PrivateAttr,
-                      Tag, ValidationError, ValidationInfo, field_validator, model_validator)
+                      Strict, Tag, ValidationError, ValidationInfo, field_validator, model_validator)
 from typing_extensions import Annotated
 
 from . import desired as _desired
 from .conditions import profile_alpha
 from .desired import Signal, SignalError
 from .errors import InputError
+from .limits import derived_overflow, max_samples
 from .profile import AXIS_ORDER, AxisProfile, Profile
 from .simspec import EnvironmentSpec, RobotSpec, SimulationSpec, TrajectorySpec
 
-Breakpoints = List[Tuple[float, float]]
+#: A number of a problem file: an int or a float, never a bool (``beta: true``) or a string.
+Real = Annotated[float, Strict()]
+Breakpoints = List[Tuple[Real, Real]]
 Interpolation = Literal["previous", "linear"]
 
 #: Marker of the union members in pydantic's error locations (dropped from field names).
@@ -130,9 +133,9 @@ DesiredSignal = Annotated[
 class AxisSpec(_Strict):
     """One impedance axis: constant mass and desired stiffness/damping."""
 
-    mass: float = Field(gt=0, description="m [kg], or [kg m^2] for rotations; constant")
+    mass: Real = Field(gt=0, description="m [kg], or [kg m^2] for rotations; constant")
     stiffness: DesiredSignal = Field(description="desired kbar(t) [N/m]")
-    damping_ratio: Optional[float] = Field(default=None, ge=0, description="zeta [-]: d = 2 zeta sqrt(k m)")
+    damping_ratio: Optional[Real] = Field(default=None, ge=0, description="zeta [-]: d = 2 zeta sqrt(k m)")
     damping: Optional[DesiredSignal] = Field(default=None, description="desired dbar(t) [N s/m]")
 
     @model_validator(mode="after")
@@ -155,10 +158,10 @@ class DesignOptions(_Strict):
     never_above_desired: bool = Field(default=False, description="k <= kbar at every sample")
     damping: Literal["coupled", "free"] = Field(default="coupled", description="coupled: d follows k; "
                                                 "free: d is a decision trajectory, tracked with a weight")
-    d_min: Optional[float] = Field(default=None, ge=0, description="lower bound on d in free mode [N s/m]; "
+    d_min: Optional[Real] = Field(default=None, ge=0, description="lower bound on d in free mode [N s/m]; "
                                    "default: the axis's smallest desired damping")
-    damping_weight: float = Field(default=0.1, ge=0, description="weight of the damping tracking term (free mode)")
-    regularisation: float = Field(default=1e-6, ge=0, description="rho [s^4] of the curvature term "
+    damping_weight: Real = Field(default=0.1, ge=0, description="weight of the damping tracking term (free mode)")
+    regularisation: Real = Field(default=1e-6, ge=0, description="rho [s^4] of the curvature term "
                                   "rho int (kddot / dk)^2 dt")
     solver: Literal["ipm", "ipopt", "fatrop"] = Field(default="ipm", description="ipm: banded interior point "
                                                       "(O(N)); ipopt, fatrop: CasADi references")
@@ -168,10 +171,10 @@ class Problem(_Strict):
     """A validated problem file (schema version 1)."""
 
     name: str = Field(min_length=1)
-    version: int = Field(default=1, description="schema version; only 1 exists")
-    rate_hz: float = Field(gt=0, description="controller rate [Hz]")
-    duration_s: float = Field(gt=0, description="profile duration [s]")
-    beta: float = Field(gt=0, description="filter gain beta [1/s] of (19) and (36)")
+    version: Annotated[int, Strict()] = Field(default=1, description="schema version; only 1 exists")
+    rate_hz: Real = Field(gt=0, description="controller rate [Hz]")
+    duration_s: Real = Field(gt=0, description="profile duration [s]")
+    beta: Real = Field(gt=0, description="filter gain beta [1/s] of (19) and (36)")
     axes: Dict[str, AxisSpec] = Field(min_length=1)
     design: Optional[DesignOptions] = Field(default=None, description="offline designer options")
     robot: Optional[RobotSpec] = Field(default=None, description="simulated robot (vicopt simulate)")
@@ -203,6 +206,14 @@ class Problem(_Strict):
 
     @model_validator(mode="after")
     def _times_inside(self, info: ValidationInfo) -> "Problem":
+        n = self.duration_s * self.rate_hz  # intervals of the grid
+        limit = max_samples()
+        if not math.isfinite(n) or n + 1 > limit:
+            raise ValueError(f"duration_s * rate_hz = {n:.6g} intervals: the grid would exceed {limit:,} samples "
+                             "(raise the limit with --max-samples or VICOPT_MAX_SAMPLES)")
+        if round(n) < 2:
+            raise ValueError(f"duration_s * rate_hz = {n:.6g}: the grid needs at least 3 samples (derivatives "
+                             "of the conditions are taken at interior samples)")
         if self.beta / self.rate_hz > 1.0:
             raise ValueError(f"beta * dt = {self.beta / self.rate_hz:g} > 1: forward Euler at rate_hz "
                              "would overshoot; lower beta or raise rate_hz")
@@ -223,6 +234,21 @@ class Problem(_Strict):
                 except SignalError as exc:
                     sub = "" if isinstance(spec, list) else f".{exc.where}"
                     raise _FieldError(field + sub, exc.value, exc.reason) from None
+                sig = signals[(name, key)]
+                if sig.interpolation == "previous" and sig.t is not None and len(sig.t) > 1:
+                    starts = np.ceil(np.asarray(sig.t) * self.rate_hz - 1e-9).astype(np.int64)
+                    same = np.flatnonzero(starts[1:] == starts[:-1])
+                    if same.size:
+                        i = int(same[0])
+                        raise _FieldError(field, [float(sig.t[i]), float(sig.t[i + 1])],
+                                          f"two breakpoints fall on the same sample n = {int(starts[i])} at "
+                                          f"{self.rate_hz:g} Hz (the level of the first would never apply)")
+            ks = np.asarray(signals[(name, "stiffness")].v, float)
+            ds = (2.0 * ax.damping_ratio * np.sqrt(ks) * math.sqrt(ax.mass) if ax.damping_ratio is not None
+                  else np.asarray(signals[(name, "damping")].v, float))
+            why = derived_overflow(ks, ds, ax.mass, 1.0 / self.rate_hz)
+            if why:
+                raise _FieldError(f"axes.{name}", "{...}", why)
         self._signals = signals
         return self
 
@@ -438,16 +464,8 @@ def absolute_csv_paths(data: dict, base_dir: str | Path) -> dict:
 
 
 def load_problem(path: str | Path) -> Problem:
-    """Read and validate a YAML problem file."""
+    """Read and validate a YAML problem file (strict, bounded loader: :mod:`vicopt.yamlsafe`)."""
+    from .yamlsafe import load_yaml
+
     p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as exc:
-        raise InputError("problem file", str(p), f"cannot be read ({exc.strerror or exc})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        where = getattr(exc, "problem_mark", None)
-        line = f" at line {where.line + 1}" if where is not None else ""
-        raise InputError("problem file", str(p), f"is not valid YAML{line}") from None
-    return problem_from_dict(data, source=str(p), base_dir=p.resolve().parent)
+    return problem_from_dict(load_yaml(p, "problem file"), source=str(p), base_dir=p.resolve().parent)

@@ -79,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
     for mod in _commands():
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
+        p.add_argument("--max-samples", type=int, default=None, metavar="N",
+                       help="largest time grid accepted, in samples (default 5,000,000 or $VICOPT_MAX_SAMPLES)")
         p.set_defaults(_run=mod.run, _writes=getattr(mod, "WRITES", None))
     return parser
 
@@ -120,16 +122,15 @@ def _problem_csv_files(path: str) -> List[str]:
     when the file cannot be read as YAML (loading it reports that)."""
     from pathlib import Path
 
+    from ..problem import csv_files
+    from ..yamlsafe import load_yaml
+
     try:
-        text = Path(path).read_text()
-        if "csv" not in text:
-            return []
-        import yaml
-
-        from ..problem import csv_files
-
-        data = yaml.safe_load(text)
-    except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError):
+        with open(path, "rb") as f:
+            if b"csv" not in f.read(1 << 20):
+                return []
+        data = load_yaml(path)  # strict and bounded: a hostile file is reported when it is loaded
+    except (OSError, InputError):
         return []
     base = Path(path).parent
     return [str(p if p.is_absolute() else base / p) for p in csv_files(data)]
@@ -145,6 +146,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         except (ValueError, OSError):  # not the main thread
             pass
     try:
+        if getattr(args, "max_samples", None) is not None:
+            if args.max_samples < 3:
+                raise InputError("--max-samples", args.max_samples, "must be an integer >= 3")
+            os.environ["VICOPT_MAX_SAMPLES"] = str(args.max_samples)  # sweep workers inherit it
         refuse_input_as_output(args, getattr(args, "_writes", None))
         return int(args._run(args) or 0)
     except InputError as exc:
@@ -154,10 +159,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         _error(args.command, "failed", str(exc))
         return 1
     except KeyboardInterrupt:
-        _error(args.command, "interrupted", "nothing written")
+        _error(args.command, "interrupted", "no partial output left")
         return 130
     except Terminated as exc:
-        _error(args.command, "terminated", f"signal {signal.Signals(exc.signum).name}; nothing written")
+        _error(args.command, "terminated", f"signal {signal.Signals(exc.signum).name}; no partial output left")
         return 128 + exc.signum
     except MemoryError:
         _error(args.command, "error",

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import json
 
-from ..errors import InputError
+from ..errors import InputError, SolveError
+from ._checks import check_alpha, check_rtol
 from ..conditions import DEFAULT_RTOL, STORAGES, Certificate, check
 from ..problem import load_problem
 from ..profile_io import read_profile_csv, write_text_atomic
@@ -49,8 +50,8 @@ def format_certificate(cert: Certificate) -> str:
 
 
 def run(args) -> int:
-    if not args.rtol >= 0:
-        raise InputError("--rtol", args.rtol, "must be >= 0")
+    check_rtol(args.rtol)
+    check_alpha(args.alpha)
     if args.sampled and args.storage not in ("v2", "v4"):
         raise InputError("--storage", args.storage, "--sampled supports v2 and v4")
     problem = load_problem(args.problem)
@@ -77,5 +78,9 @@ def run(args) -> int:
                "margins": cert.rows()}
         if sampled is not None:
             doc["sampled"] = sampled.to_dict()
-        write_text_atomic(args.json, json.dumps(doc, indent=2), "--json")
+        try:
+            text = json.dumps(doc, indent=2, allow_nan=False)  # -Infinity and NaN are not JSON
+        except ValueError:
+            raise SolveError("a margin is not a finite number; --json not written") from None
+        write_text_atomic(args.json, text, "--json")
     return (0 if sampled.holds else 1) if sampled is not None else (0 if cert.holds else 1)

@@ -35,13 +35,13 @@ def run(args) -> int:
     from ..reports.plots import plot_stiffness
 
     tank_params = TankParams(initial_energy=args.tank_energy, threshold=args.tank_threshold)
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise OutputError("-o", str(out), "exists and is not a directory")
     problem = load_problem(args.problem)
     result = compare_problem(problem, include_v3=not args.no_v3, tank_params=tank_params)
     desired = result.profiles["desired (raw)"]
     shown = {k: v for k, v in result.profiles.items() if k != "desired (raw)"}
-    out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise OutputError("-o", str(out), "exists and is not a directory")
     with OutputSet(inputs=[args.problem]) as staged:  # every file or none
         staged.write_text(out / "compare.md", result.markdown)
         staged.write_text(out / "compare.csv", csv_text(result.rows))

@@ -12,6 +12,10 @@ from ..filters import METHODS
 from ..problem import load_problem
 from ..profile import AXIS_ORDER
 from ..profile_io import read_profile_csv
+from ._checks import check_rtol
+
+#: Latest stamp a ROS 2 ``builtin_interfaces/Time`` holds (int32 seconds) [s].
+_MAX_STAMP_S = 2.0**31 - 1
 
 NAME = "export"
 HELP = "export a profile as CSV, JSON, a ROS 2 bag for cartesian_vic_controller, or the C filters"
@@ -89,14 +93,15 @@ def parse_unnamed(items: Optional[List[str]], named: List[str]) -> Dict[str, obj
 
 
 def run(args) -> int:
-    if not args.rtol >= 0:
-        raise InputError("--rtol", args.rtol, "must be >= 0")
+    check_rtol(args.rtol)
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
     bag_options = None
     if args.format == "ros2-bag":
-        if not (math.isfinite(args.start_time) and args.start_time >= 0):
-            raise InputError("--start-time", args.start_time, "must be a finite number >= 0")
+        last = args.start_time + float(profile.t[-1])
+        if not (math.isfinite(args.start_time) and args.start_time >= 0 and last < _MAX_STAMP_S):
+            raise InputError("--start-time", args.start_time, f"must be a finite number >= 0 with start + duration "
+                             f"< {_MAX_STAMP_S:.4g} s (ROS 2 stamps are int32 seconds)")
         bag_options = {"frame_id": args.frame_id, "distro": args.ros_distro, "storage": args.bag_storage,
                        "version": args.bag_version, "start_ns": int(round(args.start_time * 1e9)),
                        "pose": None if args.pose is None else tuple(args.pose),

@@ -51,6 +51,9 @@ def run(args) -> int:
     from ..sim.report import table
     from ..sim.session import simulate_problem
 
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise OutputError("-o", str(out), "exists and is not a directory (simulate writes a directory)")
     problem = load_problem(args.problem)
     if args.substeps is not None and not 1 <= args.substeps <= 64:
         raise InputError("--substeps", args.substeps, "must be between 1 and 64")
@@ -58,11 +61,8 @@ def run(args) -> int:
     outcome = simulate_problem(problem, method=args.method, trigger=args.trigger, storage=args.storage,
                                substeps=args.substeps, profile=profile)
 
-    out = Path(args.output)
-    if out.exists() and not out.is_dir():
-        raise OutputError("-o", str(out), "exists and is not a directory (simulate writes a directory)")
     with OutputSet(inputs=[args.problem, args.profile]) as staged:
-        tmp = staged.scratch(out)
+        tmp = staged.scratch(out / "plots")  # inside OUTDIR: its parent may be read-only
         files = plot_runs(outcome.runs, outcome.scenario, outcome.storage, tmp)
         for name in files:
             shutil.move(str(tmp / name), str(staged.file(out / name)))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 NAME = "sweep"
 HELP = "run a grid or random sweep over problem parameters (filter, solve or simulate), resumable"
 ORDER = 80
@@ -24,17 +26,22 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ..errors import InputError
+    from ..errors import InputError, SolveError
     from ..sweep import load_sweep, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", args.workers, "must be >= 1")
-    if not args.table.endswith((".csv", ".parquet")):
-        raise InputError("--table", args.table, "must end in .csv or .parquet")
+    if Path(args.table).name != args.table or not args.table.endswith((".csv", ".parquet")):
+        raise InputError("--table", args.table, "must be a file name ending in .csv or .parquet (written in OUTDIR)")
     spec = load_sweep(args.sweep)
     res = run_sweep(spec, args.outdir, workers=args.workers, scheduler=args.scheduler, table=args.table,
                     progress=not args.no_progress)
     failed = sum(1 for r in res.rows if r.get("error"))
-    print(f"sweep {spec.name}: {res.n_cases} cases ({res.n_run} run now, {res.n_reused} reused), "
+    redone = f", {res.n_invalid} invalid or failed case files redone" if res.n_invalid else ""
+    print(f"sweep {spec.name}: {res.n_cases} cases ({res.n_run} run now, {res.n_reused} reused{redone}), "
           f"{len(res.rows)} rows, {failed} failed, {res.wall_s:.1f} s -> {res.table}")
+    if res.n_failed:
+        first = next(r for r in res.rows if r.get("error"))
+        raise SolveError(f"{res.n_failed} of {res.n_cases} cases failed (first: case {first['case_id']} "
+                         f"{first['method']}: {first['error']}); rerun the same command to retry them")
     return 0

@@ -296,17 +296,24 @@ def write_bag(out: str | Path, profile: Profile, problem: Problem, *, topic: str
     with OutputSet() as staged:
         tmp = staged.scratch(dest)
         bag = tmp / dest.name
-        writer = Writer(bag, version=version, storage_plugin=BAG_STORAGES[storage])
-        writer.open()
+        import sqlite3
+
+        from rosbags.rosbag2 import WriterError
+
         try:
-            for key, value in (custom_data or {}).items():
-                writer.set_custom_data(key, value)
-            conn = writer.add_connection(topic, COMPLIANT_FRAME_TRAJECTORY, typestore=store)
-            for n in range(len(stamps)):
-                msg = build.message(int(stamps[n]), frame_id, poses[n], twists[n], accels[n], int(rel[n]),
-                                    M[n], D[n], K[n])
-                writer.write(conn, int(stamps[n]), serialize(msg, COMPLIANT_FRAME_TRAJECTORY))
-        finally:
-            writer.close()
+            writer = Writer(bag, version=version, storage_plugin=BAG_STORAGES[storage])
+            writer.open()
+            try:
+                for key, value in (custom_data or {}).items():
+                    writer.set_custom_data(key, value)
+                conn = writer.add_connection(topic, COMPLIANT_FRAME_TRAJECTORY, typestore=store)
+                for n in range(len(stamps)):
+                    msg = build.message(int(stamps[n]), frame_id, poses[n], twists[n], accels[n], int(rel[n]),
+                                        M[n], D[n], K[n])
+                    writer.write(conn, int(stamps[n]), serialize(msg, COMPLIANT_FRAME_TRAJECTORY))
+            finally:
+                writer.close()
+        except (sqlite3.Error, WriterError) as exc:  # a full disk surfaces here, not as OSError
+            raise InputError("-o", str(dest), f"cannot be written ({str(exc).splitlines()[0]})") from None
         os.rename(bag, dest)
     return len(stamps)

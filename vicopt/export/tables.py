@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import __version__
 from ..conditions import Certificate
+from ..errors import SolveError
 from ..problem import Problem
 from ..profile import Profile
 from ..profile_io import profile_columns, write_profile_csv, write_text_atomic
@@ -103,7 +104,11 @@ def export_dict(profile: Profile, problem: Problem, cert: Certificate, problem_p
 
 def write_json(path: str | Path, data: dict) -> None:
     """Write the JSON export atomically (no NaN or infinity)."""
-    write_text_atomic(path, json.dumps(data, allow_nan=False, separators=(",", ":")) + "\n")
+    try:
+        text = json.dumps(data, allow_nan=False, separators=(",", ":")) + "\n"
+    except ValueError:
+        raise SolveError("a value of the JSON export is not finite (an overflow); nothing written") from None
+    write_text_atomic(path, text)
 
 
 def write_csv(path: str | Path, profile: Profile) -> None:

@@ -111,10 +111,12 @@ class SmoothV4Filter:
             den = a2 + a3
             if den > 0.0:
                 h3 = min(h3, (a4 + a5 + a6) / den)
+            if h3 <= 0.0:  # e.g. k = d = 0: (29) allows no rise of d, so no rate can brake in time
+                return 0.0
             tau = 1.1 * ed / a2 + self.dt
             return (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
         # a2 <= 0: the braking deceleration is at least a6 / a1
-        return math.sqrt(2.0 * a6 / ed) / 1.1
+        return math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
         """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
@@ -161,6 +163,10 @@ class SmoothV4Filter:
                 v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
             if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > 2.0 * k - w_p:
                 self.conflicts += 1
+        if k + dt * v < 0.0:  # the rounding margin must not push k (or d) below 0 (a level k = 0)
+            v = -k / dt
+        if d + dt * w < 0.0:
+            w = -d / dt
         self.k, self.d = k + dt * v, d + dt * w
         self.kdot, self.ddot = v, w
         return k, d

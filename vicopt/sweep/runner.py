@@ -3,12 +3,22 @@
 Layout of the output directory::
 
     OUTDIR/sweep.json        the sweep as run (spec, counts, timings)
-    OUTDIR/cases/<id>.json   one file per finished case (written atomically)
+    OUTDIR/cases/<id>.json   one file per case run (written atomically): its id, index, values,
+                             the sweep's identity, status "ok" or "failed", and its rows
     OUTDIR/results.csv       one row per case and method (or results.parquet)
 
 A sweep that dies halfway (killed, interrupted, machine lost) is resumed by running the same
-command again: cases whose file exists are not run again. Case ids are the case index and a hash
-of its parameter values, so a changed sweep file cannot silently reuse other cases' results.
+command again. A case is reused only when its file is valid JSON naming the same case id,
+index, parameter values and sweep identity, with a row for every method and status "ok";
+anything else (truncated, emptied, another case's file, a failed case) is run again. The sweep's
+identity is a hash of what determines the results: the task, methods, mode, seed, samples,
+parameters and the base problem's bytes (not how ``base`` is spelled, nor ``workers``), so a
+changed sweep cannot silently reuse other cases' results. While cases have failed the command
+exits 1; rerunning retries them.
+
+Workers die with the sweep: each asks the kernel for SIGKILL when its parent exits (Linux
+``PR_SET_PDEATHSIG``; elsewhere a thread watching the parent's pid), ignores SIGINT (the parent
+handles it), and the parent kills its workers when it stops on an exception, SIGINT or SIGTERM.
 """
 
 from __future__ import annotations
@@ -18,17 +28,19 @@ import csv
 import hashlib
 import json
 import os
+import signal
+import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, List, Optional
 
-import yaml
-
+from ..atomic import atomic_path, write_text_atomic
 from ..errors import InputError
 from ..problem import csv_files
-from ..profile_io import write_text_atomic
-from .cases import expand
+from ..yamlsafe import loads_yaml
+from .cases import Case, expand
 from .spec import SweepSpec
 from .tasks import run_case
 
@@ -43,11 +55,58 @@ class SweepResult:
     wall_s: float
     table: Path
     rows: List[Dict[str, object]]
+    n_failed: int = 0
+    n_invalid: int = 0
 
 
-def _spec_hash(spec: SweepSpec, base_text: str) -> str:
-    blob = json.dumps(spec.model_dump(mode="json"), sort_keys=True) + base_text
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+#: Fields of the sweep file that do not change results (excluded from its identity).
+_NOT_IDENTITY = ("name", "base", "workers", "source_dir")
+
+
+def _spec_hash(spec: SweepSpec, base_bytes: bytes) -> str:
+    data = {k: v for k, v in spec.model_dump(mode="json").items() if k not in _NOT_IDENTITY}
+    blob = json.dumps(data, sort_keys=True).encode() + b"\0" + hashlib.sha256(base_bytes).digest()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+# ------------------------------------------------------------------ workers
+def _parent_watch(ppid: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != ppid:
+            os._exit(1)
+
+
+def _worker_init(ppid: int) -> None:
+    """Run in each worker process: die with the parent, leave SIGINT to the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != ppid:  # the parent died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_parent_watch, args=(ppid,), daemon=True).start()
+
+
+def _kill_workers(executor) -> None:
+    procs = getattr(executor, "_processes", None) or {}
+    for proc in list(procs.values()):
+        try:
+            proc.kill()
+        except (OSError, AttributeError):
+            pass
+    for proc in list(procs.values()):
+        try:
+            proc.join(timeout=5)
+        except (OSError, AttributeError, AssertionError):
+            pass
 
 
 def _csv_text(cases) -> str:
@@ -63,9 +122,51 @@ def _executor(workers: Optional[int], scheduler: Optional[str]):
             from dask.distributed import Client
         except ImportError:
             raise InputError("--scheduler", scheduler, "needs dask.distributed (pip install 'vicopt[dask]')") from None
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=float(os.environ.get("VICOPT_SCHEDULER_TIMEOUT", "10")))
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise InputError("--scheduler", scheduler, f"cannot be reached ({why})") from None
         return client.get_executor(), client
-    return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1), None
+    return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1, initializer=_worker_init,
+                                  initargs=(os.getpid(),)), None
+
+
+# ------------------------------------------------------------------ case files
+def _case_record(case: Case, digest: str, rows: List[Dict[str, object]]) -> Dict[str, object]:
+    failed = any(r.get("error") for r in rows)
+    return {"case_id": case.case_id, "index": case.index, "values": case.values, "sweep": digest,
+            "status": "failed" if failed else "ok", "rows": rows}
+
+
+def _valid_record(path: Path, case: Case, digest: str, methods: List[str]) -> Optional[Dict[str, object]]:
+    """The record of a finished case if its file is valid for this case and sweep, else None."""
+    try:
+        rec = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return None
+    if not isinstance(rec, dict) or rec.get("case_id") != case.case_id or rec.get("index") != case.index:
+        return None
+    if rec.get("sweep") != digest or rec.get("status") != "ok":
+        return None
+    if rec.get("values") != json.loads(json.dumps(case.values, default=float)):
+        return None
+    rows = rec.get("rows")
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        return None
+    if [r.get("method") for r in rows] != list(methods) or any(r.get("error") for r in rows):
+        return None
+    return rec
+
+
+def _read_manifest(path: Path) -> Optional[dict]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        return None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return {}
+    return data if isinstance(data, dict) else {}
 
 
 def _table(rows: List[Dict[str, object]], path: Path) -> None:
@@ -79,9 +180,8 @@ def _table(rows: List[Dict[str, object]], path: Path) -> None:
         except ImportError:
             raise InputError("--table", str(path), "Parquet output needs pyarrow (pip install pyarrow)") from None
         cols = {k: [r.get(k) for r in rows] for k in keys}
-        tmp = path.with_suffix(".parquet.tmp")
-        pq.write_table(pa.table(cols), tmp)
-        os.replace(tmp, path)
+        with atomic_path(path, "--table") as tmp:
+            pq.write_table(pa.table(cols), str(tmp))
         return
     import io
 
@@ -110,37 +210,62 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
         Address of a Dask distributed scheduler (``tcp://host:8786``); its executor is used
         instead of local processes.
     table : str
-        File name of the result table in ``outdir``; ``.csv`` or ``.parquet``.
+        File name of the result table in ``outdir``; ``.csv`` or ``.parquet``, no directory part.
     progress : bool
         Show a progress bar (rich).
     """
     t0 = time.perf_counter()
     out = Path(outdir)
+    if Path(table).name != table or table in ("", ".", "..") or not table.endswith((".csv", ".parquet")):
+        raise InputError("--table", table, "must be a file name ending in .csv or .parquet (it is written in OUTDIR)")
+    if out.exists() and not out.is_dir():
+        raise InputError("-o", str(out), "exists and is not a directory (a sweep writes a directory)")
     try:
-        base_text = spec.base_path.read_text()
+        base_bytes = spec.base_path.read_bytes()
     except OSError as exc:
         raise InputError("base", str(spec.base_path), f"cannot be read ({exc.strerror or exc})") from None
-    base = yaml.safe_load(base_text)
+    base = loads_yaml(base_bytes, str(spec.base_path), "base")
     if not isinstance(base, dict):
         raise InputError("base", str(spec.base_path), "is not a problem mapping")
     cases = expand(spec, base, base_dir=spec.base_path.parent)
-    digest = _spec_hash(spec, base_text + _csv_text(cases))
+    digest = _spec_hash(spec, base_bytes + _csv_text(cases).encode())
     manifest = out / "sweep.json"
-    if manifest.exists():
-        old = json.loads(manifest.read_text())
-        if old.get("hash") != digest:
-            raise InputError("outdir", str(out), "holds the results of a different sweep (or base problem); "
-                             "use a new directory")
+    old = _read_manifest(manifest)
+    if old and old.get("hash") != digest:
+        raise InputError("outdir", str(out), "holds the results of a different sweep (or base problem); "
+                         "use a new directory")
+    if old == {}:
+        print(f"vicopt sweep: {manifest} was damaged; rewritten (each case file is checked on its own)",
+              file=sys.stderr)
     case_dir = out / "cases"
-    case_dir.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(manifest, json.dumps({"hash": digest, "spec": spec.model_dump(mode="json"),
-                                            "n_cases": len(cases), "status": "running"}, indent=2))
-    done = {p.stem for p in case_dir.glob("*.json")}
-    todo = [c for c in cases if c.case_id not in done]
+    methods = list(spec.methods)
+    records: Dict[str, Dict[str, object]] = {}
+    todo, n_invalid = [], 0
+    for c in cases:
+        path = case_dir / f"{c.case_id}.json"
+        rec = _valid_record(path, c, digest, methods) if path.exists() else None
+        if rec is not None:
+            records[c.case_id] = rec
+        else:
+            todo.append(c)
+            n_invalid += path.exists()  # damaged, another case's, another sweep's, or failed: redone
     n_run = 0
+    executor, client = _executor(workers or spec.workers, scheduler) if todo else (None, None)
+    try:  # nothing is written before the executor exists (an unreachable scheduler leaves no directory)
+        case_dir.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(manifest, json.dumps({"hash": digest, "spec": spec.model_dump(mode="json"),
+                                                "n_cases": len(cases), "status": "running"}, indent=2))
+    except (OSError, InputError) as exc:
+        if executor is not None:
+            executor.shutdown(wait=False, cancel_futures=True)
+        if client is not None:
+            client.close()
+        if isinstance(exc, InputError):
+            raise
+        raise InputError("-o", str(out), f"cannot be written ({exc.strerror or exc})") from None
     if todo:
-        executor, client = _executor(workers or spec.workers, scheduler)
         bar = None
+        ok = False
         if progress:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
@@ -149,16 +274,21 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
             bar.start()
             task_id = bar.add_task(f"{spec.name} ({spec.task})", total=len(cases), completed=len(cases) - len(todo))
         try:
-            futures = {executor.submit(run_case, spec.task, list(spec.methods), c.problem): c for c in todo}
+            futures = {executor.submit(run_case, spec.task, methods, c.problem): c for c in todo}
             for fut in cf.as_completed(futures):
                 case = futures[fut]
-                rows = fut.result()
-                write_text_atomic(case_dir / f"{case.case_id}.json", json.dumps(
-                    {"case_id": case.case_id, "index": case.index, "values": case.values, "rows": rows},
-                    default=float))
+                try:
+                    rows = fut.result()
+                except Exception as exc:  # a dead worker fails its case, not the sweep
+                    why = (str(exc).splitlines() or [""])[0] or type(exc).__name__
+                    rows = [{"method": m, "error": f"{type(exc).__name__}: {why}"} for m in methods]
+                rec = _case_record(case, digest, rows)
+                write_text_atomic(case_dir / f"{case.case_id}.json", json.dumps(rec, default=float))
+                records[case.case_id] = rec
                 n_run += 1
                 if bar is not None:
                     bar.advance(task_id)
+            ok = True
         finally:
             if bar is not None:
                 bar.stop()
@@ -166,10 +296,14 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
                 executor.shutdown(wait=False)
                 client.close()
             else:
-                executor.shutdown(wait=False, cancel_futures=True)
+                if not ok:  # interrupted, terminated or failed: no worker outlives the sweep
+                    _kill_workers(executor)
+                executor.shutdown(wait=ok, cancel_futures=True)
     rows: List[Dict[str, object]] = []
+    n_failed = 0
     for case in cases:
-        rec = json.loads((case_dir / f"{case.case_id}.json").read_text())
+        rec = records[case.case_id]
+        n_failed += rec.get("status") == "failed"
         for r in rec["rows"]:
             rows.append({"case_id": case.case_id, "index": case.index, **case.values, "method": r["method"],
                          **{k: v for k, v in r.items() if k != "method"}})
@@ -178,6 +312,8 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
     wall = time.perf_counter() - t0
     write_text_atomic(manifest, json.dumps({"hash": digest, "spec": spec.model_dump(mode="json"),
                                             "n_cases": len(cases), "n_run": n_run,
-                                            "n_reused": len(cases) - len(todo), "wall_s": wall,
-                                            "status": "complete", "table": table}, indent=2))
-    return SweepResult(len(cases), n_run, len(cases) - len(todo), wall, table_path, rows)
+                                            "n_reused": len(cases) - len(todo), "n_failed": n_failed,
+                                            "n_invalid_redone": n_invalid, "wall_s": wall,
+                                            "status": "complete" if n_failed == 0 else "failed cases",
+                                            "table": table}, indent=2))
+    return SweepResult(len(cases), n_run, len(cases) - len(todo), wall, table_path, rows, n_failed, n_invalid)

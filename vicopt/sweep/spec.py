@@ -22,10 +22,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Dict, List, Literal, Optional, Union
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import InputError
+from ..yamlsafe import load_yaml
 
 
 class Range(BaseModel):
@@ -77,12 +77,7 @@ class SweepSpec(BaseModel):
 
 def load_sweep(path: str | Path) -> SweepSpec:
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise InputError("sweep file", str(p), f"cannot be read ({exc.strerror or exc})") from None
-    except yaml.YAMLError:
-        raise InputError("sweep file", str(p), "is not valid YAML") from None
+    data = load_yaml(p, "sweep file")
     if not isinstance(data, dict):
         raise InputError("sweep file", str(p), "must be a YAML mapping")
     try:
