@@ -77,6 +77,30 @@ def batches(n: int, rate: float):
         yield start + np.rint(t * 1e9).astype(np.int64), rows
 
 
+def decode_speed(bag: Path) -> None:
+    """Bulk CDR decoding (vicopt.export.cdr) against rosbags' per-message deserializer."""
+    from vicopt.audit.sources import OPTIONAL, REQUIRED, BagSource
+    from vicopt.export.cdr import BatchDecoder
+
+    src = BagSource(bag, None)
+    raws = next(src._sqlite_batches())[0] if src._sqlite_files else None
+    src.close()
+    if raws is None:
+        return
+    store = src.decoder.store
+    dec = BatchDecoder(store, src.msgtype, {p: 36 for p in REQUIRED + OPTIONAL})
+    t0 = time.perf_counter()
+    dec.decode(raws)
+    fast = (time.perf_counter() - t0) / len(raws)
+    k = min(len(raws), 1000)
+    t0 = time.perf_counter()
+    for raw in raws[:k]:
+        store.deserialize_cdr(raw, src.msgtype)
+    slow = (time.perf_counter() - t0) / k
+    print(f"decode: bulk {fast * 1e6:.1f} us/message ({len(raws)} at once), rosbags deserialize_cdr "
+          f"{slow * 1e6:.0f} us/message ({len(raws[0])} bytes each)")
+
+
 def audit_child(bag: Path, out: Path, extra=()):
     """Run ``vicopt audit`` in a child: (result, wall [s], CPU user+sys [s], peak RSS [kB])."""
     # a fresh interpreter per measurement, so that RUSAGE_CHILDREN's peak is this child's
@@ -111,6 +135,8 @@ def main() -> int:
             write_state_batches(bag, batches(n, args.rate), storage=args.storage)
             print(f"generated {n} messages ({args.minutes:g} min at {args.rate:g} Hz, {args.storage}) in "
                   f"{time.perf_counter() - t0:.1f} s; bag {sum(p.stat().st_size for p in bag.iterdir()) / 1e6:.0f} MB")
+        if args.storage == "sqlite3":
+            decode_speed(bag)
         out = work / "audit_out"
         shutil.rmtree(out, ignore_errors=True)
         r, wall, cpu, rss = audit_child(bag, out)
