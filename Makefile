@@ -32,6 +32,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/problem_load.py
+	$(BIN)/python benchmarks/continuous_filters.py --count 300
 	$(BIN)/python benchmarks/filters.py
 	$(BIN)/python benchmarks/sampled.py
 	$(BIN)/python benchmarks/solve.py
