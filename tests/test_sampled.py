@@ -311,3 +311,26 @@ def test_cli_check_sampled_exit_codes_and_json(tmp_path):
     r = run("check", csv2, "--problem", ramp, "--storage", "v3", "--sampled", "--json", tmp_path / "x.json")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--storage" in r.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+def test_reports_carry_the_sampled_verdict(paper_problem):
+    """compare's row, solve's summary and simulate's row report the held-profile verdict."""
+    from vicopt.filters import filter_problem
+    from vicopt.problem import load_problem
+    from vicopt.reports.compare import table_row
+    from vicopt.sampled import sampled_summary, summary_text
+    from vicopt.sim.report import table
+    from vicopt.sim.session import simulate_problem
+    prof = filter_problem(paper_problem, "v4-smooth")
+    row = table_row("smooth", prof, paper_problem.desired_profile(), 0.0)
+    direct = check_sampled(prof, "v4")
+    assert row["sampled_min_v4"] == direct.min_margin and row["sampled_holds_v4"] is False
+    assert sampled_summary(prof, "v3") is None and summary_text(None) == "n/a"
+    assert "FAILS" in summary_text(sampled_summary(prof, "v4"))
+    from conftest import PROBLEMS
+    out = simulate_problem(load_problem(PROBLEMS / "needle_short.yaml"), method="v4-smooth")
+    run = next(iter(out.runs.values()))
+    expect = check_sampled(run.profile(), out.storage)
+    assert out.rows[0]["profile_sampled"]["holds"] == expect.holds
+    assert out.rows[0]["profile_sampled"]["min_margin"] == expect.min_margin
+    assert "sampled" in table(out.rows)
