@@ -48,3 +48,9 @@ def test_no_file_points_outside_the_repository():
             if outside.search(line):
                 hits.append(f"{name}:{n}: {line.strip()[:100]}")
     assert not hits, "\n".join(hits)
+
+
+def test_mypy_passes_on_the_foundation():
+    # [tool.mypy] files: the top-level modules (the foundation layer)
+    res = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr

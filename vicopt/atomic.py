@@ -29,7 +29,7 @@ import re
 import secrets
 import shutil
 from pathlib import Path
-from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Dict, Iterable, Iterator, List, Literal, Optional, Sequence, Tuple, Union
 
 from .errors import InputError
 
@@ -399,7 +399,7 @@ class OutputSet:
     def __enter__(self) -> "OutputSet":
         return self
 
-    def __exit__(self, exc_type, exc, tb) -> bool:
+    def __exit__(self, exc_type, exc, tb) -> Literal[False]:
         if exc_type is None:
             try:
                 self.commit()
