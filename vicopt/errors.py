@@ -18,7 +18,7 @@ def short_repr(value: object, limit: int = MAX_VALUE_REPR) -> str:
     """``repr(value)`` of bounded length and cost (:mod:`reprlib`: nested containers are cut at a
     few levels and items, so an alias-expanded list of 10^9 items costs nothing to show)."""
     if type(value).__module__ == "numpy" and getattr(value, "ndim", None) == 0:
-        value = value.item()  # 3.5, not np.float64(3.5)
+        value = value.item()  # type: ignore[attr-defined]  # 3.5, not np.float64(3.5)
     if isinstance(value, str):
         text = repr(value)
     else:

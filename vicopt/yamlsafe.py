@@ -120,9 +120,10 @@ def loads_yaml(raw: bytes, source: str = "<text>", what: str = "problem file") -
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
+        line_no = raw[: exc.start].count(b"\n") + 1
         hint = " (it looks like UTF-16)" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in raw[:64] else ""
-        raise InputError(what, source, f"is not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line}{hint}") from None
+        raise InputError(what, source,
+                         f"is not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line_no}{hint}") from None
     try:
         return yaml.load(text, Loader=StrictLoader)  # a SafeLoader subclass
     except _Refused as exc:
