@@ -68,12 +68,13 @@ class V4Coefficients(NamedTuple):
     a6: float
 
 
-def v4_coefficients(k0: float, d0: float, dk: float, dd: float, m: float) -> V4Coefficients:
+def v4_coefficients(k0: float, d0: float, dk: float, dd: float, m: float) -> Tuple[float, ...]:
     """Coefficients of (31): (30) with kdot = gammadot dk, ddot = gammadot dd,
-    dddot = gammaddot dd, multiplied by -1: a1 = dd, a2 = dk + 2 d0 dd / m, a3 = 2 dd^2 / m,
-    a4 = 2 (d0 dk + k0 dd) / m, a5 = 2 dk dd / m, a6 = 2 k0 d0 / m."""
+    dddot = gammaddot dd, multiplied by -1: (a1, ..., a6) with a1 = dd, a2 = dk + 2 d0 dd / m,
+    a3 = 2 dd^2 / m, a4 = 2 (d0 dk + k0 dd) / m, a5 = 2 dk dd / m, a6 = 2 k0 d0 / m (a plain tuple:
+    the streaming filters call this every sample; :class:`V4Coefficients` names the fields)."""
     tm = 2.0 / m
-    return V4Coefficients(dd, dk + tm * d0 * dd, tm * dd * dd, tm * (d0 * dk + k0 * dd), tm * dk * dd, tm * k0 * d0)
+    return (dd, dk + tm * d0 * dd, tm * dd * dd, tm * (d0 * dk + k0 * dd), tm * dk * dd, tm * k0 * d0)
 
 
 def v2_coefficients(k0: float, dk: float, dd: float, alpha: float) -> Tuple[float, float, float]:

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..conditions import central_second
 from ..problem import DesignOptions, Problem
-from ..profile import Profile
+from ..profile import AxisProfile, Profile
 from . import fatrop, ipm, ipopt
 from .nlp import SolverResult
 from .options import MIN_TIME_TOL, MOVE_TOL
@@ -246,26 +246,39 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
 
 
 def _transition_report(t: np.ndarray, k: np.ndarray, kbar: np.ndarray, sw: List[int]) -> Tuple[List, List]:
-    lead, arrival = [], []
-    bounds = [0] + list(sw) + [len(k)]
-    for j, s in enumerate(sw):
-        prev_lvl, lvl = float(kbar[s - 1]), float(kbar[s])
-        step = abs(lvl - prev_lvl)
-        if step == 0.0:
-            lead.append(0.0)
-            arrival.append(0.0)
-            continue
-        before = np.abs(k[bounds[j]:s] - prev_lvl)
-        settled = np.flatnonzero(before <= MOVE_TOL * step)
-        if settled.size == 0:  # the previous level was never reached: lead undefined
-            lead.append(float("nan"))
-        else:
-            first = bounds[j] + settled[-1] + 1
-            lead.append(float(t[s] - t[first]) if first < s else 0.0)
-        after = np.abs(k[s:bounds[j + 2]] - lvl)
-        hit = np.flatnonzero(after <= MOVE_TOL * step)
-        arrival.append(float(t[s + hit[0]] - t[s]) if hit.size else float("nan"))
-    return lead, arrival
+    """Per desired switch s_j (sorted): lead [s] = how long before s_j the profile leaves the
+    previous level for good (by more than MOVE_TOL of the step; NaN if that level was never
+    reached), arrival [s] = when after s_j it first comes within MOVE_TOL of the new level
+    (NaN if not before the switch after next). Vectorised over the switches."""
+    if not sw:
+        return [], []
+    s = np.asarray(sw)
+    N1 = len(k)
+    n = np.arange(N1)
+    steps = np.abs(kbar[s] - kbar[s - 1])
+    tol_at = MOVE_TOL * steps
+    starts = np.r_[0, s]  # segment i is [starts[i], starts[i + 1]); kbar is constant on it
+    lens = np.diff(np.r_[starts, N1])
+    near_own = np.abs(k - kbar)  # distance to the level of the sample's own segment
+    # lead: last sample of the segment before s_j that is still at the previous level
+    tol_before = np.repeat(np.r_[tol_at, 0.0], lens)
+    last = np.maximum.reduceat(np.where(near_own <= tol_before, n, -1), starts)[:-1]
+    first_moved = last + 1
+    lead = np.where(first_moved < s, t[s] - t[np.minimum(first_moved, N1 - 1)], 0.0)
+    lead = np.where(last < 0, np.nan, lead)
+    # arrival: first sample from s_j on within tolerance of the new level, in the segment of s_j
+    # or, failing that, in the next one
+    big = N1 + 10
+    tol_own = np.repeat(np.r_[0.0, tol_at], lens)
+    hit_a = np.minimum.reduceat(np.where(near_own <= tol_own, n, big), starts)[1:]
+    prev_level = np.repeat(np.r_[kbar[0], kbar[s - 1]], lens)  # level of the segment before
+    tol_prev = np.repeat(np.r_[0.0, 0.0, tol_at[:-1]], lens)
+    hit_b_seg = np.minimum.reduceat(np.where(np.abs(k - prev_level) <= tol_prev, n, big), starts)
+    hit_b = np.r_[hit_b_seg[2:], big]
+    hit = np.where(hit_a < big, hit_a, hit_b)
+    arrival = np.where(hit < big, t[np.minimum(hit, N1 - 1)] - t[s], np.nan)
+    zero = steps == 0.0
+    return np.where(zero, 0.0, lead).tolist(), np.where(zero, 0.0, arrival).tolist()
 
 
 def _no_pre_rise(windows: List[Window], kbar: np.ndarray, opts: DesignOptions) -> List[Window]:
@@ -283,11 +296,15 @@ def _no_pre_rise(windows: List[Window], kbar: np.ndarray, opts: DesignOptions) -
 def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, alpha: float,
                  init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                  progress: Optional[Callable], arrive: Optional[int] = None,
-                 windows: Optional[List[Window]] = None) -> _AxisOutcome:
+                 windows: Optional[List[Window]] = None, desired: Optional[AxisProfile] = None) -> _AxisOutcome:
+    """One axis through the pipeline: windows around the changes of the desired samples
+    (``desired``, default ``problem.desired_axis(axis)``: kbar[n], dbar[n] on the grid, any shape),
+    each transcribed and solved from ``init`` (k, d[, b] of the online filter), windows that
+    bind grown and solved again; ``arrive`` is the min-time band (:mod:`.mintime`)."""
     # V3 and min-time probes keep their initial windows (V3: those of its V4 start)
     rounds = 0 if (storage == "v3" or arrive is not None) else MAX_GROW_ROUNDS
     max_iter = 150 if arrive is not None else 300
-    des = problem.desired_axis(axis)
+    des = problem.desired_axis(axis) if desired is None else desired
     kbar, dbar = des.k, des.d
     N = len(kbar) - 1
     spans = (_span(kbar), _span(dbar))
@@ -296,15 +313,22 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     cache: Dict[Tuple[int, int], _WindowSolution] = {}
     build_s = solve_s = 0.0
     iters = 0
+    # a grown window starts from the solution of the window it grew from (the filter elsewhere)
+    start = tuple(None if x is None else np.array(x, float) for x in init)
     for rnd in range(rounds + 1):
         grown: List[Window] = []
         changed = False
         for w in windows:
             key = (w.lo, w.hi)
             if key not in cache:
-                cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans,
+                cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, start, spans,
                                            progress, arrive, max_iter)
                 r = cache[key]
+                if r.status is not SolveStatus.FAILED:
+                    idx = slice(w.lo, w.hi + 1)
+                    start[0][idx], start[1][idx] = r.k, r.d
+                    if start[2] is not None and r.b is not None:
+                        start[2][idx] = r.b
                 build_s += r.build_s
                 solve_s += r.solve_s
                 iters += r.result.iterations
@@ -337,7 +361,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
             failures.append(f"{where}: {sol.detail}")
         elif sol.detail:
             notes.append(f"{where}: {sol.detail}")
-    sw = [int(s) for w in windows for s in w.switches]
+    sw = sorted(int(s) for w in windows for s in w.switches)
     lead, arrival = _transition_report(t, k, kbar, sw)
     label = "; ".join(rules) if rules else ("free" if opts.damping == "free" else "coupled")
     status = SolveStatus.worst([r.status for r in reports])
@@ -347,7 +371,8 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     return _AxisOutcome(k, d, b, rep, iters, build_s, solve_s, failures)
 
 
-def objective_value(problem: Problem, profile: Profile, opts: DesignOptions) -> float:
+def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, desired: Optional[Profile] = None
+                    ) -> float:
     """The documented ``track`` objective of a profile on the whole grid [s]:
 
     sum over axes of sum_{n=1}^{N-1} dt [((kbar - k)/S_k)^2 + rho (kddot / S_k)^2], plus with free
@@ -357,7 +382,7 @@ def objective_value(problem: Problem, profile: Profile, opts: DesignOptions) -> 
     dt = problem.dt
     total = 0.0
     for name, ax in profile.axes.items():
-        des = problem.desired_axis(name)
+        des = problem.desired_axis(name) if desired is None else desired.axes[name]
         sk = _span(des.k)
         total += dt * float(np.sum(((des.k[1:-1] - ax.k[1:-1]) / sk) ** 2))
         total += dt * opts.regularisation * float(np.sum((central_second(ax.k, dt) / sk) ** 2))

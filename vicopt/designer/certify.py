@@ -46,13 +46,12 @@ def filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -
 
 
 def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
-                 reports: Dict[str, AxisReport], filt: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
+                 reports: Dict[str, AxisReport], filt: Profile, desired: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
     """Per axis: keep the designed samples when they hold the certificate and their ISE is at
     most the filter's; otherwise take the filter's output (a feasible point of the design) and
     say so in the axis's status. Options the filter does not satisfy (``never_above_desired``,
     a ``d_min`` above its damping) exclude this fallback and the comparison."""
     t = problem.times()
-    desired = problem.desired_profile()
     axes, out = dict(prof.axes), dict(reports)
     for name, ax in prof.axes.items():
         rep = reports[name]

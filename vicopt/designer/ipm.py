@@ -21,7 +21,8 @@ barrier function once c(x) > 0 (then s = c(x) and every later iterate stays feas
 barrier update mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
 Termination: scaled KKT error <= tol at mu_min, or "acceptable" when the iterate is feasible at
 mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
-<= ACCEPTABLE_KKT, has not halved in 15 iterations);
+<= ACCEPTABLE_KKT, has not halved in 15 iterations, or in 5 when it is <= 1e-6: the rounding
+floor of the dual residual, about 4e-7 at 4 kHz, where rho / dt^4 enters the Hessian);
 "stalled" (not a success) when a KKT error above STALL_KKT has not halved in STALL_LIMIT
 iterations near mu_min; "infeasible" (not a success) when the constraint violation has not
 decreased by 1 % in INFEASIBLE_STALL iterations.
@@ -203,7 +204,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 best_kkt, stall = kkt0, 0
             else:
                 stall += 1
-            if stall >= 15 and best_kkt <= ACCEPTABLE_KKT:
+            if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= 1e-6):
                 status, success = "converged (acceptable)", True
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
@@ -286,8 +287,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             phi0 = float(np.sum(f_s)) + barrier(x, s)
             alpha = min(_max_step(dl, dx, hl), _max_step(du, -dx, hu))
             if mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)):
-                # no progress left to make: the predicted decrease is below rounding
-                status, success = "converged (acceptable)", True
+                # no progress left to make: the predicted decrease is below rounding; acceptable
+                # only if the KKT error is, otherwise say so (not a success)
+                if kkt <= ACCEPTABLE_KKT:
+                    status, success = "converged (acceptable)", True
+                else:
+                    status = f"no further decrease at KKT error {kkt:.2g}"
                 break
         else:
             nu = max(nu, 1.1 * float(np.max(np.abs(z + dz), initial=0.0)))

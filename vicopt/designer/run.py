@@ -14,7 +14,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from ..conditions import check
+from ..conditions import check, profile_alpha
 from ..errors import InputError
 from ..filters import filter_problem
 from ..metrics import ise
@@ -29,7 +29,7 @@ from .windows import Window
 
 def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
          inits: Dict[str, Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]],
-         progress: Optional[Callable], windows: Optional[Dict[str, AxisReport]] = None
+         progress: Optional[Callable], desired: Profile, windows: Optional[Dict[str, AxisReport]] = None
          ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
     axes, reports = {}, {}
     iters, build_s, solve_s, failures = 0, 0.0, 0.0, []
@@ -37,7 +37,8 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
         wins = None
         if windows is not None:  # reuse the windows of an earlier design (V3 from its V4 start)
             wins = [Window(w.lo, w.hi, w.switches) for w in windows[name].windows]
-        out = design_axis(problem, name, storage, opts, alpha, inits[name], progress, windows=wins)
+        out = design_axis(problem, name, storage, opts, alpha, inits[name], progress, windows=wins,
+                          desired=desired.axes[name])
         extra = {"b": out.b} if out.b is not None else {}
         axes[name] = AxisProfile(k=out.k, d=out.d, mass=problem.axes[name].mass, extra=extra)
         reports[name] = out.report
@@ -55,7 +56,8 @@ def _filter_inits(problem: Problem, method: str, with_b: bool):
 
 
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
-                   progress: Optional[Callable]) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+                   progress: Optional[Callable], desired: Profile
+                   ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
     optimum and the V3 optimum started from the V4 one (b free), among those that hold V3."""
     t = problem.times()
@@ -68,14 +70,15 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
             ax = replace(a, extra={"b": b_of(a)})
             if not axis_certificate(t, n, ax, "v3", alpha).holds:
                 continue
-            value = objective_value(problem, single(t, n, ax), opts)
+            value = objective_value(problem, single(t, n, ax), opts, desired)
             cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
 
     add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
-    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress)
+    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress,
+                                          desired)
     add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
     start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
-    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, windows=rep4)
+    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4)
     add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
     axes, reps = {}, {}
     for n in problem.axis_names:
@@ -101,7 +104,8 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
         return design_min_time(problem, opts, progress)
     t_start = time.perf_counter()
     storage = opts.storage
-    alpha = problem.alpha()
+    desired = problem.desired_profile()
+    alpha = profile_alpha(desired)  # = problem.alpha(): min desired d / max m
     if storage == "v2":  # (12) strict, for the sampled-data certificate (storages.SAMPLED_ALPHA)
         alpha *= 1.0 - SAMPLED_ALPHA
     if storage == "v3" and alpha <= 0:
@@ -110,15 +114,16 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     filt = filter_profile(problem, storage)
     inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
-                                             progress)
+                                             progress, desired)
     if storage == "v3":
-        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress)
+        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired)
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
-    prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt)
+    prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt,
+                                 desired)
     cert = check(prof, storage)
     if not cert.holds:  # the axes hold with the design's alpha but not with the profile's own
         reason = "certificate fails: " + failed_rows(cert)
-        if check(filt, storage).holds and not any(filter_admissible(opts, a, problem.desired_axis(n).k)
+        if check(filt, storage).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
                                                   for n, a in filt.axes.items()):
             prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
             reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
@@ -129,11 +134,11 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
     kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])
     ok = cert.holds and status is not SolveStatus.FAILED
-    value = objective_value(problem, prof, opts)
+    value = objective_value(problem, prof, opts, desired)
     total = time.perf_counter() - t_start
     return DesignResult(profile=prof.with_meta(storage=storage, objective=opts.objective), storage=storage,
                         objective=opts.objective, solver=opts.solver, objective_value=value,
-                        ise=ise(prof, problem.desired_profile()), certificate=cert, success=ok, status=status,
+                        ise=ise(prof, desired), certificate=cert, success=ok, status=status,
                         iterations=iters, build_s=b_s, solve_s=total - b_s, axes=reports,
                         alpha=alpha if storage in ("v2", "v3") else None, options=opts.model_dump(),
                         kkt_error=kkt, detail=detail)

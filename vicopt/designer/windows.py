@@ -6,7 +6,8 @@ therefore optimises only windows of samples around each desired switch, the samp
 outside each window being held at the desired levels. A window spans the switch's settling
 time in the online smooth V4 (or V2) filter, before the switch (non-causal design) and after it
 (x 1.5 plus 0.2 s); windows that overlap are merged. After the solve, a window whose solution
-has not settled onto the fixed level near an edge is grown and solved again
+has not settled onto the fixed level near an edge is grown (by its length) and solved again
+from its previous solution
 (:func:`grow`), so the window never binds.
 
 The first sample is the desired value (the profile starts there), so a window starts at
@@ -47,15 +48,21 @@ def switch_samples(kbar: np.ndarray, dbar: np.ndarray) -> np.ndarray:
     return np.flatnonzero((np.diff(kbar) != 0) | (np.diff(dbar) != 0)) + 1
 
 
-def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, s: int, stop: int) -> int:
-    """Samples from switch s until the initial profile first comes within MOVE_TOL of the step
-    of kbar (the filters approach their level monotonically)."""
-    step = abs(float(kbar[s] - kbar[s - 1]))
-    seg = np.abs(k_filter[s:stop] - kbar[s])
-    if step == 0.0:
-        return max(1, int(stop - s) // 4)
-    hit = np.flatnonzero(seg <= MOVE_TOL * step)
-    return int(hit[0] + 1) if hit.size else int(stop - s)
+def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np.ndarray:
+    """Per switch s (of the sorted ``sw``): samples from s until the initial profile first comes
+    within MOVE_TOL of the step of kbar, before the next switch (the filters approach their
+    level monotonically); all of them if it does not; a quarter for a damping-only switch.
+    Vectorised over the switches (continuous profiles switch at every sample)."""
+    N = len(kbar) - 1
+    stops = np.r_[sw[1:], N + 1]
+    steps = np.abs(kbar[sw] - kbar[sw - 1])
+    n = np.arange(sw[0], N + 1)
+    tol = np.repeat(MOVE_TOL * steps, stops - sw)
+    ok = np.abs(k_filter[sw[0]:] - kbar[sw[0]:]) <= tol
+    big = N + 10
+    first = np.minimum.reduceat(np.where(ok, n, big), sw - sw[0])
+    T = np.where(first < big, first - sw + 1, stops - sw)
+    return np.where(steps == 0.0, np.maximum(1, (stops - sw) // 4), T)
 
 
 def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, rate_hz: float,
@@ -63,14 +70,13 @@ def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, ra
     """Windows around every switch (see module docstring), merged where they overlap."""
     N = len(kbar) - 1
     sw = switch_samples(kbar, dbar)
-    out: List[Window] = []
+    if sw.size == 0:
+        return []
+    T = settle_samples(k_filter, kbar, sw)
     pad = int(math.ceil(0.2 * rate_hz))
-    for j, s in enumerate(sw):
-        stop = int(sw[j + 1]) if j + 1 < len(sw) else N + 1
-        T = settle_samples(k_filter, kbar, int(s), stop)
-        lo = int(s) if causal else int(s) - T - pad
-        hi = int(s) + int(math.ceil(1.5 * T)) + pad
-        out.append(_clamped(lo, hi, N, (int(s),)))
+    lo = sw if causal else sw - T - pad
+    hi = sw + np.ceil(1.5 * T).astype(int) + pad
+    out = [_clamped(int(a), int(b), N, (int(s),)) for a, b, s in zip(lo, hi, sw, strict=True)]
     return merge(out, causal)
 
 
@@ -104,8 +110,8 @@ def unsettled_edges(gamma: np.ndarray, left: float, right: float) -> tuple:
 
 
 def grow(w: Window, left: bool, right: bool, N: int, causal: bool) -> Window:
-    """The window enlarged by half its length on each unsettled side."""
-    ext = max(w.n // 2, 10)
+    """The window enlarged by its length on each unsettled side."""
+    ext = max(w.n, 10)
     lo = w.lo - ext if (left and not causal) else w.lo
     hi = w.hi + ext if right else w.hi
     return _clamped(lo, hi, N, w.switches)
