@@ -9,15 +9,16 @@
   switches at the first or the last sample;
 - ``edge``: damping ratio 0, a 1 -> 1e6 -> 1 N/m step, damping differing by 1 ulp at a
   recurring level (issue 9 class (d));
-- ``continuous``: a sinusoidal or random smooth stiffness sampled at every grid point (what a
-  CSV of a demonstration gives), d affine in k or by ratio, 1-4 kHz.
+- ``continuous``: a sinusoidal or random smooth stiffness from a CSV file at 50-500 Hz,
+  interpolated linearly onto a 1-4 kHz grid (what a demonstration log gives), d affine in k
+  (a CSV column) or by ratio.
 
-Every problem is valid input (the loader accepts it). Continuous profiles are written as one
-breakpoint per sample (piecewise constant on the grid equals the samples).
+Every problem is valid input (the loader accepts it).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Dict, List, Tuple
 
 import numpy as np
@@ -67,28 +68,41 @@ def _steps_axis(rng, duration, rate, explicit=False, near_end=False) -> Dict:
     return ax
 
 
-def _continuous_axis(rng, duration, rate) -> Dict:
-    n = int(round(duration * rate))
-    t = np.arange(n + 1) / rate
+def _continuous_axis(rng, duration, csv_path, column) -> Tuple[Dict, np.ndarray, np.ndarray]:
+    """A smooth stiffness (sinusoid, or a few cosine modes clipped into [lo, hi]) and damping (affine
+    in k, or by ratio), written at a CSV rate of 50-500 Hz and read back with linear interpolation
+    onto the controller grid (what a demonstration log gives)."""
+    csv_rate = float(rng.choice([50.0, 100.0, 200.0, 500.0]))
+    t = np.arange(int(np.ceil(duration * csv_rate - 1e-9)) + 1) / csv_rate  # covers [0, duration]
     lo, hi = float(rng.uniform(5, 50)), float(rng.uniform(100, 600))
     if rng.random() < 0.5:
         period = float(rng.uniform(1.0, 4.0))
         k = lo + (hi - lo) * 0.5 * (1 - np.cos(2 * np.pi * t / period))
-    else:  # random smooth: a few cosine modes, clipped into [lo, hi]
+    else:
         k = np.full_like(t, 0.5 * (lo + hi))
         for _ in range(4):
             f = float(rng.uniform(0.1, 1.5))
             k += 0.25 * (hi - lo) * float(rng.uniform(-1, 1)) * np.cos(2 * np.pi * f * t + float(rng.uniform(0, 6)))
         k = np.clip(k, lo, hi)
-    k = np.round(k, 6)
-    ax = {"mass": round(float(rng.uniform(1, 10)), 3),
-          "stiffness": [[float(a), float(b)] for a, b in zip(t, k, strict=True)]}
+    ax: Dict = {"mass": round(float(rng.uniform(1, 10)), 3),
+                "stiffness": {"csv": str(csv_path), "column": f"k_{column}", "interpolation": "linear"}}
     if rng.random() < 0.5:
-        a, s = float(rng.uniform(1, 10)), float(rng.uniform(0.01, 0.2))
-        ax["damping"] = [[float(a_), float(a + s * b)] for a_, b in zip(t, k, strict=True)]
+        a, sl = float(rng.uniform(1, 10)), float(rng.uniform(0.01, 0.2))
+        d = a + sl * k
+        ax["damping"] = {"csv": str(csv_path), "column": f"d_{column}", "interpolation": "linear"}
     else:
+        d = np.full_like(k, np.nan)
         ax["damping_ratio"] = round(float(rng.uniform(0.1, 1.0)), 3)
-    return ax
+    return ax, t, np.vstack([k, d])
+
+
+def _write_csv(path: Path, t: np.ndarray, cols: Dict[str, np.ndarray]) -> None:
+    names = ["t"] + list(cols)
+    rows = np.column_stack([t] + [cols[c] for c in cols])
+    with open(path, "w") as fh:
+        fh.write(",".join(names) + "\n")
+        for r in rows:
+            fh.write(",".join(repr(float(v)) for v in r) + "\n")
 
 
 def _edge(rng, i: int) -> Tuple[str, Dict]:
@@ -116,9 +130,12 @@ def _edge(rng, i: int) -> Tuple[str, Dict]:
         "damping": [[0, 5.0], [1.0, 12.0 * f], [3.0, 0.0]]}}}
 
 
-def suite(seed: int = 9, count: int = 200) -> List[Tuple[str, Dict]]:
-    """``count`` (label, problem dict) pairs (see module docstring)."""
+def suite(csv_dir: str | Path, seed: int = 9, count: int = 200) -> List[Tuple[str, Dict]]:
+    """``count`` (label, problem dict) pairs (see module docstring); the CSV files of the
+    continuous problems are written into ``csv_dir`` (their paths in the dicts are absolute)."""
     rng = np.random.default_rng(seed)
+    csv_dir = Path(csv_dir)
+    csv_dir.mkdir(parents=True, exist_ok=True)
     out = []
     for i in range(count):
         cls = CLASSES[i % len(CLASSES)]
@@ -131,7 +148,15 @@ def suite(seed: int = 9, count: int = 200) -> List[Tuple[str, Dict]]:
         if cls == "continuous":
             rate = float(rng.choice([1000.0, 2000.0, 4000.0]))
             duration = float(rng.choice([2.0, 3.0, 4.0])) if rate > 1000 else round(float(rng.uniform(2, 8)), 3)
-            axes = {a: _continuous_axis(rng, duration, rate) for a in AXES[: int(rng.integers(1, 3))]}
+            path = csv_dir / f"{name}.csv"
+            axes, cols, t = {}, {}, None
+            for a in AXES[: int(rng.integers(1, 3))]:
+                axes[a], t_a, kd = _continuous_axis(rng, duration, path, a)
+                if t is None or len(t_a) < len(t):
+                    t = t_a
+                cols[f"k_{a}"], cols[f"d_{a}"] = kd[0], kd[1]
+            n = len(t)
+            _write_csv(path, t, {c: np.nan_to_num(v[:n], nan=0.0) for c, v in cols.items()})
             beta = float(rng.uniform(5, 100))
         else:
             rate = float(rng.choice([250.0, 500.0, 1000.0]))
@@ -146,3 +171,69 @@ def suite(seed: int = 9, count: int = 200) -> List[Tuple[str, Dict]]:
 
 def samples(data: Dict) -> int:
     return int(round(data["duration_s"] * data["rate_hz"])) + 1
+
+
+# ------------------------------------------------------------------ running the suite
+MODES = ("v4", "v2", "v3", "v4-free")
+
+
+def run_one(data: Dict, mode: str) -> Dict:
+    """Design one problem in one mode ("v4", "v2", "v3", "v4-free") and judge it independently:
+    the checker's certificate (what ``vicopt check`` computes; V2 with the profile's own alpha)
+    and ISE against the online filter whose output is a feasible point of the design."""
+    import time
+
+    from vicopt.conditions import check
+    from vicopt.designer import design, resolve
+    from vicopt.errors import InputError
+    from vicopt.filters import filter_problem
+    from vicopt.metrics import ise
+    from vicopt.problem import problem_from_dict
+
+    storage = mode.split("-")[0]
+    problem = problem_from_dict(data)
+    rec: Dict = {"name": data["name"], "mode": mode, "samples": samples(data), "axes": len(data["axes"])}
+    opts = resolve(problem, {"storage": storage, "damping": "free" if mode.endswith("free") else "coupled"})
+    t0 = time.perf_counter()
+    try:
+        res = design(problem, opts)
+    except InputError as exc:  # e.g. V3 with a zero desired damping: not a valid V3 problem
+        rec.update(valid=False, error=str(exc), wall_s=time.perf_counter() - t0)
+        return rec
+    rec["wall_s"] = time.perf_counter() - t0
+    desired = problem.desired_profile()
+    filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
+    cert = check(res.profile, storage)
+    rec.update(valid=True, success=bool(res.success), status=res.status.value, kkt=res.kkt_error,
+               holds=cert.holds, ise=res.ise, ise_filter=ise(filt, desired), detail=res.detail[:300])
+    rec["no_worse"] = rec["ise"] <= rec["ise_filter"]
+    rec["ok"] = rec["success"] and rec["holds"] and rec["no_worse"]
+    return rec
+
+
+def summarise(records: List[Dict]) -> List[str]:
+    """Lines: per mode, success counts (certified and never worse), statuses, times."""
+    out = []
+    by = {m: [r for r in records if r["mode"] == m] for m in MODES}
+    for m, rs in by.items():
+        if not rs:
+            continue
+        valid = [r for r in rs if r.get("valid")]
+        ok = sum(r["ok"] for r in valid)
+        st: Dict[str, int] = {}
+        for r in valid:
+            st[r["status"]] = st.get(r["status"], 0) + 1
+        w = np.array([r["wall_s"] for r in valid]) if valid else np.zeros(1)
+        out.append(f"{m:8s}: {ok}/{len(valid)} certified and never worse than the filter"
+                   f" ({len(rs) - len(valid)} not valid for {m}); statuses "
+                   + ", ".join(f"{k} {v}" for k, v in sorted(st.items()))
+                   + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s")
+    v4 = {r["name"]: r["wall_s"] for r in by["v4"] if r.get("valid")}
+    v3 = {r["name"]: r["wall_s"] for r in by["v3"] if r.get("valid")}
+    common = [n for n in v3 if n in v4]
+    if common:
+        ratio = np.array([v3[n] / v4[n] for n in common])
+        out.append(f"V3 / V4 time of the same problem: median {np.median(ratio):.2f}, p95 "
+                   f"{np.percentile(ratio, 95):.2f}, max {ratio.max():.2f}, over 3x on {int(np.sum(ratio > 3))} "
+                   f"of {len(common)}")
+    return out

@@ -1,6 +1,6 @@
 """Speed and quality of the offline designer (issue targets).
 
-- one axis of problems/paper_1d.yaml (60 s at 500 Hz, 30,000 intervals): solve <= 0.5 s wall;
+- one axis of problems/paper_1d.yaml (60 s at 500 Hz, 30,000 intervals): solve <= 0.2 s wall;
 - cost linear in the horizon: full-grid solve (no windows) 60 s against 6 s, ratio <= 12;
 - the 3-axis problem (problems/three_axis.yaml; needle_insertion.yaml if present) <= 1.5 s;
 - ISE(offline V4) <= 0.3 ISE(filter (36)) on paper_1d; offline better than the online V4 filters
@@ -9,7 +9,14 @@
 Wall times include everything ``vicopt.designer.design`` does (initial-guess filter run, window
 solves, the final certificate check). The machine is shared: rerun when ``uptime`` is low.
 
-Run: .venv/bin/python benchmarks/solve.py
+- the 24 s sinusoidal profile (problems/sine_24s.yaml) at 1, 2 and 4 kHz: <= 2 s at 1 kHz,
+  <= 8 s at 4 kHz;
+- ``--suite N``: the seeded random suite of benchmarks/random_problems.py (N problems, every
+  class of issue 9) in every mode (v4, v2, v3, v4 free damping): success counts (certificate
+  holds, ISE at most the filter's), statuses, wall-time percentiles, V3 / V4 time ratios; the
+  records go to ``--jsonl FILE``; ``--workers W`` runs W processes.
+
+Run: .venv/bin/python benchmarks/solve.py [--suite 200 --workers 2 --jsonl out/suite.jsonl]
 """
 
 from __future__ import annotations
@@ -58,7 +65,7 @@ def full_grid_solve(problem) -> float:
     lo, hi = 2, N - 2
     n = hi - lo + 1
     g = (ax.k - k_lo) / (k_hi - k_lo)
-    P = np.vstack([g[lo - 1:hi + 2], np.ones(n + 2), np.zeros(n + 2), np.zeros(n + 2)])
+    P = np.vstack([g[lo - 1:hi + 2], np.ones(n + 2), np.zeros(n + 2), np.zeros(n + 2), np.ones(n + 2)])
     t0 = time.perf_counter()
     nlp = stage_nlp(model, g[lo - 2:lo], g[hi + 1:hi + 3], P, np.zeros(n), np.ones(n))
     x0 = (filter_problem(problem, "v4-smooth").axes["x"].k[lo:hi + 1] - k_lo) / (k_hi - k_lo)
@@ -68,13 +75,69 @@ def full_grid_solve(problem) -> float:
     return wall, res.iterations, n
 
 
+def sine_timings() -> None:
+    base = load_problem(ROOT / "problems" / "sine_24s.yaml")
+    for rate in (1000.0, 2000.0, 4000.0):
+        prob = problem_from_dict({**base.model_dump(mode="json", exclude_none=True), "rate_hz": rate},
+                                 base_dir=ROOT / "problems")
+        wall, res = timed_design(prob, repeats=1, require_success=False)
+        print(f"sine_24s at {rate:.0f} Hz ({prob.n_intervals + 1} samples): V4 design {wall:.2f} s wall "
+              f"(target {'<= 2' if rate == 1000 else '<= 8' if rate == 4000 else 'linear'}), {res.iterations} "
+              f"iterations, {res.summary[:80]}")
+
+
+def run_suite(count: int, workers: int, jsonl) -> None:
+    import json
+    import sys
+    import tempfile
+    from concurrent.futures import ProcessPoolExecutor
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from random_problems import MODES, suite, summarise
+
+    tmp = tempfile.mkdtemp(prefix="vicopt-suite-")
+    jobs = [(data, mode) for _, data in suite(tmp, count=count) for mode in MODES]
+    records = []
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for rec in pool.map(_run_job, jobs, chunksize=1):
+            records.append(rec)
+            if jsonl is not None:
+                with open(jsonl, "a") as fh:
+                    fh.write(json.dumps(rec, default=float) + "\n")
+    print(f"random suite: {count} problems x {len(MODES)} modes in {time.perf_counter() - t0:.0f} s, "
+          f"{workers} worker(s), load average {os.getloadavg()[0]:.2f}")
+    for line in summarise(records):
+        print("  " + line)
+
+
+def _run_job(job):
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from random_problems import run_one
+
+    return run_one(*job)
+
+
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--suite", type=int, default=0, help="run the random suite with this many problems")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--jsonl", default=None)
+    args = ap.parse_args()
+    if args.suite:
+        run_suite(args.suite, args.workers, args.jsonl)
+        return
     print(f"load average {os.getloadavg()[0]:.2f} (2 cores shared; timings perturbed by other jobs)")
+    sine_timings()
     paper = load_problem(ROOT / "problems" / "paper_1d.yaml")
     desired = paper.desired_profile()
     wall, res = timed_design(paper)
     f36 = ise(filter_problem(paper, "v4"), desired)
-    print(f"paper_1d, one axis, 30,000 intervals: design {wall:.3f} s wall (target <= 0.5), "
+    print(f"paper_1d, one axis, 30,000 intervals: design {wall:.3f} s wall (target <= 0.2), "
           f"{res.iterations} iterations, windows "
           + ", ".join(f"{w.t_lo:.2f}-{w.t_hi:.2f} s" for w in res.axes['x'].windows))
     print(f"  ISE offline V4 {res.ise:.4f} s, filter (36) {f36:.4f} s, ratio {res.ise / f36:.3f} (target <= 0.3); "
