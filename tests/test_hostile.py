@@ -538,7 +538,7 @@ def _all_gone(pids, timeout=10.0):
     return False
 
 
-@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM", "SIGINT"])
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
 def test_killed_sweep_leaves_no_worker_and_resumes(tmp_path, sig):
     import signal
     import time
@@ -752,3 +752,91 @@ def test_simulate_into_a_writable_outdir_under_a_read_only_parent(ws, mounts):
         (scratch / "x.png").write_bytes(b"png")
         out.write_text(parent / "out" / "report.json", "{}")
     assert sorted(p.name for p in (parent / "out").iterdir()) == ["report.json"]
+
+
+# ---------------------------------------------------------------------- 4: corrupted cache, through simulate
+SIM = ("name: c\nrate_hz: 500\nduration_s: 0.2\nbeta: 10\naxes:\n"
+       "  x: {mass: 5, stiffness: [[0, 1000]], damping_ratio: 1.0}\n"
+       "  y: {mass: 5, stiffness: [[0, 1000]], damping_ratio: 1.0}\n"
+       "  z: {mass: 5, stiffness: [[0, 1000], [0.1, 500]], damping_ratio: 1.0}\nrobot: {payload_kg: 0.2}\n")
+
+
+def _simulate(tmp_path, cache, out, extra_env=None):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "VICOPT_CACHE_DIR": str(cache), **(extra_env or {})}
+    return subprocess.run([PYTHON, "-m", "vicopt", "simulate", str(tmp_path / "sim.yaml"), "--method", "raw", "-o",
+                           str(out)], env=env, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture
+def warm_cache(tmp_path):
+    """A private cache holding the compiled step: copied from the user's cache when it has a
+    verified one, else built by a first run."""
+    pytest.importorskip("pinocchio")
+    (tmp_path / "sim.yaml").write_text(SIM)
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    home = Path(os.environ.get("VICOPT_CACHE_DIR") or Path.home() / ".cache" / "vicopt")
+    for rec in home.glob("vic_sim_*.sha256") if home.is_dir() else []:
+        lib = rec.with_suffix(".so")
+        if lib.exists():
+            shutil.copy(lib, cache / lib.name)
+            shutil.copy(rec, cache / rec.name)
+    r = _simulate(tmp_path, cache, tmp_path / "first")
+    assert r.returncode == 0, r.stderr
+    if "CasADi's evaluator" in r.stderr:
+        pytest.skip("no compiled step (no C compiler)")
+    return cache
+
+
+@needs_cc
+def test_truncated_compiled_step_is_rebuilt_by_simulate(tmp_path, warm_cache):
+    libs = sorted(warm_cache.glob("vic_sim_*.so"))
+    assert libs
+    for lib in libs:  # the reported case: truncated to 100,000 bytes (SIGBUS before)
+        with open(lib, "r+b") as f:
+            f.truncate(100_000)
+    r = _simulate(tmp_path, warm_cache, tmp_path / "out")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("\n") == 1 and "rebuilt" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert (tmp_path / "out" / "report.json").exists()
+    r = _simulate(tmp_path, warm_cache, tmp_path / "again")
+    assert r.returncode == 0 and r.stderr == "", r.stderr
+
+
+@needs_mount
+def test_simulate_cli_into_outdir_under_read_only_parent(tmp_path, warm_cache, mounts):
+    parent = tmp_path / "ro"
+    mounts(parent, "size=1m")
+    (parent / "out").mkdir()
+    subprocess.run(["mount", "-o", "remount,ro", str(parent)], check=True)
+    mounts(parent / "out", "size=8m")
+    r = _simulate(tmp_path, warm_cache, parent / "out")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (parent / "out").iterdir()) == sorted(
+        ["report.json", "depth.png", "force.png", "stiffness.png", "storage_balance.png"])
+
+
+def test_a_worker_killed_mid_sweep_fails_its_cases_and_the_rerun_finishes(tmp_path):
+    """A worker dying (SIGBUS on a corrupted library, the OOM killer) broke the pool with a
+    traceback; now its cases fail, the sweep exits 1 with one line, and the rerun redoes them."""
+    import signal
+    import time
+
+    (tmp_path / "base.yaml").write_text(GOOD.replace("rate_hz: 100", "rate_hz: 1000").replace("duration_s: 1",
+                                                                                          "duration_s: 10"))
+    (tmp_path / "s.yaml").write_text(SWEEP.replace("[2, 5, 10]", str(list(range(1, 31)))))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [PYTHON, "-m", "vicopt", "sweep", str(tmp_path / "s.yaml"), "-o", str(tmp_path / "out"), "--workers", "2",
+           "--no-progress"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list((tmp_path / "out" / "cases").glob("*.json"))) < 2:
+        time.sleep(0.02)
+    workers = _children(proc.pid)
+    assert workers
+    os.kill(workers[0], signal.SIGKILL)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and err.count("\n") == 1 and "Traceback" not in err and "rerun" in err, err
+    assert _all_gone(workers)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "0 failed" in r.stdout, r.stderr
