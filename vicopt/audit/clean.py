@@ -88,7 +88,7 @@ class Quality:
             return f" (first at t = {ft[key]:.6g} s)" if key in ft else ""
 
         if self.dropped_reader:
-            out.append(f"{self.dropped_reader} message(s) unusable as read (see the reader notes), dropped")
+            out.append(f"{self.dropped_reader} message(s) unusable as read, dropped (reasons below)")
         if self.nonfinite:
             by = ", ".join(f"{k}: {v}" for k, v in self.nonfinite_by.items() if v)
             out.append(f"{self.nonfinite} sample(s) with a non-finite field (NaN/inf/empty) dropped{at('nonfinite')}"

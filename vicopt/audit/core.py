@@ -290,6 +290,7 @@ class StorageTrack:
         self.env_B = Envelope()
         self.env_V = Envelope()
         self.env_Bax = [Envelope() for _ in self.axes]
+        self.env_Vax = [Envelope() for _ in self.axes]
         self.gap_jumps: List[float] = []
 
     def _values(self, blk: Block) -> Tuple[np.ndarray, np.ndarray]:
@@ -347,6 +348,7 @@ class StorageTrack:
         self.env_V.add(t, Vt)
         for a in range(A):
             self.env_Bax[a].add(t, B[:, a])
+            self.env_Vax[a].add(t, V[:, a])
 
     def result(self) -> Dict[str, object]:
         out: Dict[str, object] = {"storage": self.storage, "alpha": self.alpha if self.storage == "v2" else None}

@@ -169,8 +169,17 @@ def plot(outcome: AuditOutcome, outdir: Path) -> None:
     rep = outcome.report
     gaps = rep["quality"]["gap_list"]
     tracks = au.tracks
-    fig, axs = plt.subplots(len(tracks), 1, figsize=(9, 3.2 * len(tracks) + 0.4), squeeze=False)
-    for ax, tr in zip(axs[:, 0], tracks, strict=True):
+    fig, axs = plt.subplots(2 * len(tracks), 1, figsize=(9, 5.6 * len(tracks) + 0.4), squeeze=False, sharex=True)
+    for j, tr in enumerate(tracks):
+        ax, av = axs[2 * j, 0], axs[2 * j + 1, 0]
+        t, lo, hi = tr.env_V.arrays()
+        av.fill_between(t, lo, hi, color="C0", alpha=0.35, lw=0)
+        av.plot(t, hi, color="C0", lw=0.8, label="total")
+        for i, a in enumerate(tr.axes):
+            ta, la, ha = tr.env_Vax[i].arrays()
+            av.plot(ta, ha, lw=0.7, label=a, color=f"C{i + 1}")
+        av.set_ylabel(f"{tr.storage.upper()}(t) [J]")
+        av.grid(True, alpha=0.3)
         t, lo, hi = tr.env_B.arrays()
         ax.fill_between(t, lo, hi, color="C0", alpha=0.35, lw=0)
         ax.plot(t, 0.5 * (lo + hi), color="C0", lw=1.0, label="total")
@@ -183,7 +192,8 @@ def plot(outcome: AuditOutcome, outdir: Path) -> None:
             ax.axvspan(it["t_start_s"], it["t_end_s"] if it["t_end_s"] is not None else t[-1], color="red",
                        alpha=0.15, lw=0)
         for g in gaps[:200]:
-            ax.axvspan(g["t_before_s"], g["t_after_s"], color="0.6", alpha=0.4, lw=0)
+            for x in (ax, av):
+                x.axvspan(g["t_before_s"], g["t_after_s"], color="0.6", alpha=0.4, lw=0)
         ax.set_ylabel(f"{tr.storage.upper()} balance [J]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best", fontsize=7)
