@@ -116,11 +116,41 @@ def test_max_energy_stops_storing():
     assert tank.energy <= 0.01 + 0.5 * 0.5 * 4.0 * pb.dt
 
 
+def test_hard_cap_keeps_the_tank_at_or_below_its_maximum():
+    """No damping, so H + T is conserved exactly (d/dt (H + T) = e' f_ext = 0). The stiffness
+    step at t = 1 s lends the variable spring energy that it gives back into the tank while |e|
+    grows past its value at the step. Without the cap that pushes T above T_max (T_max only stops
+    the storing of dissipated energy); with it T stays <= T_max and H + T falls by exactly the
+    discarded energy."""
+    pb = _problem([[0, 1.0], [1.0, 5.0]], d=0.0, duration=4.0)
+    runs = {}
+    for cap in (False, True):
+        tank = make_tank(pb, "x", TankParams(1.0, 1e-3, max_energy=1.0, hard_cap=cap))
+        runs[cap] = (tank, simulate_1d(pb, stepper=tank, p0=-0.5))
+    soft, hard = runs[False], runs[True]
+    assert soft[1].extra["tank_energy"].max() > 1.05  # exceeds T_max = 1 J by the spring's return
+    assert soft[0].clipped == 0.0
+    np.testing.assert_allclose(soft[1].storages["tank"].value, soft[1].storages["tank"].value[0], rtol=1e-9)
+    tank, r = hard
+    assert r.extra["tank_energy"].max() <= 1.0
+    assert tank.clipped > 0.05
+    W = r.storages["tank"].value
+    # H + T only loses what the cap discarded: W(end) = W(0) - clipped, and never rises
+    assert W[-1] == pytest.approx(W[0] - tank.clipped, rel=1e-9)
+    assert r.storages["tank"].max_drawdown <= 1e-9 * W[0] and np.all(np.diff(W) <= 1e-12)
+    c = tank.counters()
+    assert c["tank_energy_final_J"] == pytest.approx(1.0 + c["tank_stored_J"] - c["tank_spent_J"] - c["tank_clipped_J"],
+                                                     abs=1e-12)
+
+
 @pytest.mark.parametrize("kwargs, field", [
     ({"initial_energy": -1.0, "threshold": 0.1}, "tank.initial_energy"),
     ({"initial_energy": 1.0, "threshold": 0.0}, "tank.threshold"),
     ({"initial_energy": 1.0, "threshold": 0.1, "max_energy": 0.05}, "tank.max_energy"),
     ({"initial_energy": float("nan"), "threshold": 0.1}, "tank.initial_energy"),
+    ({"initial_energy": 1.0, "threshold": 0.1, "hard_cap": True}, "tank.max_energy"),
+    ({"initial_energy": 2.0, "threshold": 0.1, "max_energy": 1.0, "hard_cap": True}, "tank.initial_energy"),
+    ({"initial_energy": 1.0, "threshold": 0.1, "hard_cap": 1}, "tank.hard_cap"),
 ])
 def test_params_validation(kwargs, field):
     with pytest.raises(InputError) as exc:

@@ -33,6 +33,7 @@ Schema (all sections optional; SI units)::
         initial_energy_j: 0.05           # T(0) [J]
         threshold_j: 0.001               # epsilon [J]: below it the stiffness variation is blocked
         max_energy_j: 0.5                # T_max [J]: above it dissipated energy is not stored
+        hard_cap: false                  # true: T is also clipped to T_max (excess discarded)
       ...
 
 Every key is validated on load (``extra="forbid"``); :class:`~vicopt.errors.InputError` names a
@@ -151,6 +152,7 @@ class TankSpec(_Strict):
     initial_energy_j: float = Field(default=0.05, ge=0, description="T(0) [J]")
     threshold_j: float = Field(default=1e-3, gt=0, description="epsilon [J]: blocked below it")
     max_energy_j: float = Field(default=0.5, gt=0, description="T_max [J]: no storing above it")
+    hard_cap: bool = Field(default=False, description="also clip T to T_max after every period")
 
     @model_validator(mode="after")
     def _order(self) -> "TankSpec":

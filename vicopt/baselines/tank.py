@@ -73,11 +73,18 @@ class TankParams:
         epsilon [J], > 0: below it the stiffness variation is blocked.
     max_energy : float
         T_max [J] >= threshold (may be inf): above it dissipated energy is no longer stored.
+    hard_cap : bool
+        False (Ferraguti's rule): T_max only stops the storing of dissipated energy, and the
+        variable spring may still give energy back into the tank, so T can exceed T_max.
+        True: in addition T is clipped to T_max after every period (the excess is discarded,
+        which only removes energy, so robot plus tank stays passive), as implementations with an
+        ``enable_clipping`` option do. The discarded energy is counted (``tank_clipped_J``).
     """
 
     initial_energy: float
     threshold: float
     max_energy: float = math.inf
+    hard_cap: bool = False
 
     def __post_init__(self) -> None:
         for name in ("initial_energy", "threshold", "max_energy"):
@@ -90,6 +97,13 @@ class TankParams:
             raise InputError("tank.threshold", self.threshold, "must be finite and > 0 [J]")
         if self.max_energy < self.threshold:
             raise InputError("tank.max_energy", self.max_energy, "must be >= tank.threshold [J]")
+        if not isinstance(self.hard_cap, bool):
+            raise InputError("tank.hard_cap", self.hard_cap, "must be true or false")
+        if self.hard_cap and not math.isfinite(self.max_energy):
+            raise InputError("tank.max_energy", self.max_energy, "must be finite with tank.hard_cap")
+        if self.hard_cap and self.initial_energy > self.max_energy:
+            raise InputError("tank.initial_energy", self.initial_energy,
+                             "must be <= tank.max_energy with tank.hard_cap")
 
 
 class TankVIC:
@@ -120,9 +134,10 @@ class TankVIC:
         intervals; samples with the tank full (sigma = 0).
     longest_block : int
         Longest blocked interval [samples].
-    stored, spent : float
+    stored, spent, clipped : float
         Dissipated energy stored [J]; energy given by the tank to the variable spring, net of
-        what it got back [J].
+        what it got back [J]; energy discarded by the hard cap [J]. T = T(0) + stored - spent -
+        clipped at every sample.
     """
 
     state_dependent = True
@@ -134,7 +149,7 @@ class TankVIC:
         self.min_energy = self.energy
         self.n_steps = self.blocked_steps = self.block_events = self.saturated_steps = 0
         self.longest_block = 0
-        self.stored = self.spent = 0.0
+        self.stored = self.spent = self.clipped = 0.0
         self._run = 0
         self._prev: Optional[Tuple[float, float, float, float]] = None  # (w, d, e, edot) held
 
@@ -155,6 +170,9 @@ class TankVIC:
         self.energy += dissipated + exchange
         self.stored += dissipated
         self.spent -= exchange
+        if self.params.hard_cap and self.energy > self.params.max_energy:
+            self.clipped += self.energy - self.params.max_energy
+            self.energy = self.params.max_energy
         if self.energy < self.min_energy:
             self.min_energy = self.energy
 
@@ -202,7 +220,8 @@ class TankVIC:
                 "tank_energy_final_J": self.energy,
                 "tank_energy_min_J": self.min_energy,
                 "tank_stored_J": self.stored,
-                "tank_spent_J": self.spent}
+                "tank_spent_J": self.spent,
+                "tank_clipped_J": self.clipped}
 
 
 def make_tank(problem: Problem, axis: str, params: TankParams, k_min: Optional[float] = None) -> TankVIC:

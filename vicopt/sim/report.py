@@ -81,6 +81,7 @@ def tank_summary(res: SimResult) -> Dict[str, object]:
         "tank_energy_final_j": float(sum(c["tank_energy_final_J"] for c in cnt)),
         "tank_stored_j": float(sum(c["tank_stored_J"] for c in cnt)),
         "tank_spent_j": float(sum(c["tank_spent_J"] for c in cnt)),
+        "tank_clipped_j": float(sum(c["tank_clipped_J"] for c in cnt)),
         "tank_k_min_n_per_m": [float(k) for k in res.meta["tank_k_min"]],
         "tank_per_axis": {a: {k: float(v) for k, v in c.items()} for a, c in zip(("x", "y", "z"), cnt, strict=True)},
         "tank_storage": "H + T (robot with k_min, plus tank)",

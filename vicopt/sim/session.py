@@ -67,7 +67,8 @@ def tank_params(spec: Optional[TankSpec]):
     from ..baselines.tank import TankParams
 
     t = spec or TankSpec()
-    return TankParams(initial_energy=t.initial_energy_j, threshold=t.threshold_j, max_energy=t.max_energy_j)
+    return TankParams(initial_energy=t.initial_energy_j, threshold=t.threshold_j, max_energy=t.max_energy_j,
+                      hard_cap=t.hard_cap)
 
 
 def _offline_profile(problem: Problem, storage: str):
