@@ -39,6 +39,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/solve.py
 	$(BIN)/python benchmarks/simulate.py
 	$(BIN)/python benchmarks/sweep.py
+	$(BIN)/python benchmarks/hostile_limits.py
 
 clean:
 	rm -rf out .pytest_cache
