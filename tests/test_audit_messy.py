@@ -170,3 +170,54 @@ def test_corrupt_bag_one_line_exit_2(tmp_path, capsys, fault):
     assert not out.exists()
     if fault == "truncated_message":
         assert "message 123" in err
+
+
+def test_other_version_of_the_message_read_from_the_bags_definition(tmp_path):
+    """A bag written with another version of VicControllerState (the upstream package's later
+    fields: desired_wrench, has_valid_wrench, twist_command instead of robot_command_twist) is
+    decoded from the definition stored in the bag, with the same figures as the CSV log."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from vicopt.export.msgs import KEY_VALUES, MSG_TEXT, VIC_CONTROLLER_STATE
+
+    text = (MSG_TEXT[VIC_CONTROLLER_STATE]
+            .replace("geometry_msgs/Accel desired_acceleration\n",
+                     "geometry_msgs/Accel desired_acceleration\ngeometry_msgs/Wrench desired_wrench\n")
+            .replace("geometry_msgs/Wrench wrench\n", "bool has_valid_wrench\ngeometry_msgs/Wrench wrench\n")
+            .replace("geometry_msgs/Twist robot_command_twist\n", "float64[] twist_command\n"))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types = get_types_from_msg(MSG_TEXT[KEY_VALUES], KEY_VALUES)
+    types.update(get_types_from_msg(text, VIC_CONTROLLER_STATE))
+    store.register(types)
+    fac = MessageFactory(store)
+    T = fac.T
+    log = analytic(n=301, dt=0.002, seed=21)
+    items = []
+    for ns, msg in log_messages(MessageFactory(), log):
+        kw = {k: getattr(msg, k) for k in msg.__dataclass_fields__ if k != "robot_command_twist"}
+        kw = {k: (fac.f64(v.data) if hasattr(v, "layout") else v) for k, v in kw.items()}
+        for name in ("desired_pose", "pose"):
+            p = kw[name]
+            kw[name] = fac.pose([p.position.x, p.position.y, p.position.z, p.orientation.x, p.orientation.y,
+                                 p.orientation.z, p.orientation.w])
+        for name in ("desired_velocity", "velocity"):
+            v = kw[name]
+            kw[name] = fac.twist([v.linear.x, v.linear.y, v.linear.z, v.angular.x, v.angular.y, v.angular.z])
+        for name in ("desired_acceleration", "acceleration"):
+            kw[name] = fac.accel([0.0] * 6)
+        w = kw["wrench"]
+        kw["wrench"] = T["geometry_msgs/msg/Wrench"](force=fac.vec([w.force.x, w.force.y, w.force.z]),
+                                                     torque=fac.vec([w.torque.x, w.torque.y, w.torque.z]))
+        kw["header"] = fac.header(ns)
+        kw["control_mode"] = T["std_msgs/msg/String"](data="impedance")
+        kw["diagnostic_data"] = T[KEY_VALUES](header=fac.header(ns, ""), keys=[], values=np.zeros(0))
+        kw["desired_wrench"] = T["geometry_msgs/msg/Wrench"](force=fac.vec([9.0, 9.0, 9.0]),
+                                                             torque=fac.vec([9.0, 9.0, 9.0]))
+        kw["has_valid_wrench"] = True
+        kw["twist_command"] = np.arange(6, dtype=float)
+        items.append((ns, T[VIC_CONTROLLER_STATE](**kw)))
+    bag = write_bag(tmp_path / "v", items, store=store)
+    rep = run_audit(bag, storage="v1").report
+    ref = run_audit(write_csv(tmp_path / "r.csv", log), storage="v1").report
+    assert rep["quality"]["kept"] == 301 and rep["findings"] == []
+    assert _v1_final_total(rep) == pytest.approx(_v1_final_total(ref), rel=1e-6)
