@@ -88,6 +88,18 @@ def test_csv_previous_holds_each_row_from_its_first_sample(tmp_path):
     assert k[33] == 1 and k[34] == 2 and k[99] == 2 and k[100] == 3 and k[199] == 3 and k[200] == 4
 
 
+def test_csv_rows_denser_than_the_grid_are_resampled(tmp_path):
+    # 4 kHz rows on a 1 kHz grid: previous takes the last row at or before each sample, linear
+    # interpolates (exact on the rows that coincide with samples)
+    tc = np.arange(0, 4001) / 4000.0
+    _write_csv(tmp_path / "dense.csv", {"t": tc, "k": 1.0 + tc ** 2})
+    for interp in ("previous", "linear"):
+        p = _problem({"csv": "dense.csv", "column": "k", "interpolation": interp}, zeta=0.5, rate=1000.0,
+                     duration=1.0, base_dir=tmp_path)
+        t = p.times()
+        np.testing.assert_allclose(p.desired_axis("x").k, 1.0 + t ** 2, rtol=1e-14)
+
+
 def test_shipped_sine_problem_matches_its_formula():
     p = load_problem(PROBLEMS / "sine_24s.yaml")
     t = p.times()

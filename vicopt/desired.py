@@ -143,7 +143,7 @@ def _read_columns(path: Path, column: str) -> Tuple[np.ndarray, np.ndarray]:
         raise SignalError("csv", str(path), f"cannot be read ({exc.strerror or exc})") from None
     except UnicodeDecodeError:
         raise SignalError("csv", str(path), "is not a text file") from None
-    first, _, body = text.partition("\n")
+    first, _, body = text.lstrip("\ufeff").partition("\n")  # a byte-order mark is not part of the header
     header = [h.strip() for h in next(csv.reader([first]), [])]
     if "t" not in header:
         raise SignalError("csv", str(path), f"has no time column 't' in its header row ({', '.join(header)})")
