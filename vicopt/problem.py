@@ -237,7 +237,7 @@ class Problem(_Strict):
                 sig = signals[(name, key)]
                 # breakpoints written by hand (not CSV rows, which may be denser than the grid:
                 # resampling takes the last row at or before each sample)
-                if (sig.interpolation == "previous" and isinstance(spec, (list, BreakpointSignal))
+                if (sig.interpolation == "previous" and isinstance(spec, (list, BreakpointSignal)) and sig.t is not None
                         and len(sig.t) > 1):
                     starts = np.ceil(np.asarray(sig.t) * self.rate_hz - 1e-9).astype(np.int64)
                     same = np.flatnonzero(starts[1:] == starts[:-1])
