@@ -20,9 +20,9 @@ demo: $(STAMP)
 	$(BIN)/vicopt demo problems/paper_1d.yaml -o out
 	$(BIN)/vicopt compare problems/paper_1d.yaml -o out/compare
 	$(BIN)/vicopt solve problems/paper_1d.yaml --storage v4 --quiet -o out/offline_v4.csv
-	$(BIN)/vicopt check out/offline_v4.csv --problem problems/paper_1d.yaml --storage v4
+	$(BIN)/vicopt check problems/paper_1d.yaml out/offline_v4.csv --storage v4
 	$(BIN)/vicopt simulate problems/needle_insertion.yaml --method all -o out/needle
-	$(BIN)/vicopt export out/offline_v4.csv --problem problems/paper_1d.yaml --format json -o out/offline_v4_export.json
+	$(BIN)/vicopt export problems/paper_1d.yaml out/offline_v4.csv --format json -o out/offline_v4_export.json
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q

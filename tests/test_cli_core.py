@@ -33,17 +33,17 @@ def test_csv_round_trip_is_exact(tmp_path, paper_problem):
 
 def test_filter_then_check_exit_codes(tmp_path):
     out36, outs = tmp_path / "v4.csv", tmp_path / "s.csv"
-    assert vicopt("filter", PAPER, "--storage", "v4", "-o", out36).returncode == 0
-    assert vicopt("filter", PAPER, "--storage", "v4-smooth", "-o", outs).returncode == 0
-    r = vicopt("check", out36, "--problem", PAPER, "--storage", "v4", "--json", tmp_path / "m.json")
+    assert vicopt("filter", PAPER, "--method", "v4", "-o", out36).returncode == 0
+    assert vicopt("filter", PAPER, "--method", "v4-smooth", "-o", outs).returncode == 0
+    r = vicopt("check", PAPER, out36, "--storage", "v4", "--json", tmp_path / "m.json")
     assert r.returncode == 1
     assert "FAIL" in r.stdout and "40.002" in r.stdout
     assert (tmp_path / "m.json").exists()
-    r = vicopt("check", outs, "--problem", PAPER, "--storage", "v4")
+    r = vicopt("check", PAPER, outs, "--storage", "v4")
     assert r.returncode == 0, r.stdout
-    r = vicopt("check", out36, "--problem", PAPER, "--storage", "v2")
+    r = vicopt("check", PAPER, out36, "--storage", "v2")
     assert r.returncode == 1  # (36) is faster than V2 allows
-    assert vicopt("check", tmp_path / "s.csv", "--problem", PAPER, "--storage", "v3").returncode == 0
+    assert vicopt("check", PAPER, tmp_path / "s.csv", "--storage", "v3").returncode == 0
 
 
 def _write(tmp_path, name, text):
@@ -79,7 +79,7 @@ def test_bad_problem_files_exit_2_one_line_no_output(tmp_path, case):
     text, field = BAD_PROBLEMS[case]
     prob = _write(tmp_path, "p.yaml", text)
     out = tmp_path / "out.csv"
-    r = vicopt("filter", prob, "--storage", "v4", "-o", out)
+    r = vicopt("filter", prob, "--method", "v4", "-o", out)
     assert r.returncode == 2, (case, r.stderr)
     assert field in r.stderr, (case, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
@@ -119,7 +119,7 @@ def test_bad_profile_csv_exit_2(tmp_path, case):
     mutate, field = _mutations()[case]
     bad = _write(tmp_path, "bad.csv", "\n".join(mutate(lines)) + "\n")
     js = tmp_path / "m.json"
-    r = vicopt("check", bad, "--problem", prob, "--storage", "v4", "--json", js)
+    r = vicopt("check", prob, bad, "--storage", "v4", "--json", js)
     assert r.returncode == 2, (case, r.stdout, r.stderr)
     assert field in r.stderr, (case, r.stderr)
     assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
@@ -127,9 +127,9 @@ def test_bad_profile_csv_exit_2(tmp_path, case):
 
 
 def test_bad_arguments_exit_2(tmp_path):
-    r = vicopt("filter", PAPER, "--storage", "v7", "-o", tmp_path / "x.csv")
+    r = vicopt("filter", PAPER, "--method", "v7", "-o", tmp_path / "x.csv")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
-    r = vicopt("check", tmp_path / "missing.csv", "--problem", PAPER, "--storage", "v4")
+    r = vicopt("check", PAPER, tmp_path / "missing.csv", "--storage", "v4")
     assert r.returncode == 2 and "cannot be read" in r.stderr
 
 

@@ -34,7 +34,7 @@ def test_solve_writes_csv_and_json_that_pass_the_check(tmp_path, capsys):
     assert rep["axes"]["x"]["lead_s"][0] > 0  # non-causal: starts before the switch
     problem = load_problem(prob)
     assert check(read_profile_csv(out, problem), "v4").holds
-    assert main(["check", str(out), "--problem", str(prob), "--storage", "v4"]) == 0
+    assert main(["check", str(prob), str(out), "--storage", "v4"]) == 0
 
 
 def test_solve_v3_exports_b_used_by_the_checker(tmp_path):
@@ -81,7 +81,7 @@ def test_rise_just_before_the_end_is_solved_with_a_free_end(tmp_path, capsys):
     assert rep["success"] and rep["certificate"]["holds"]
     assert rep["status"] in ("converged", "acceptable", "fallback", "filter")
     assert "status " + rep["status"] in capsys.readouterr().out
-    assert main(["check", str(out), "--problem", str(prob), "--storage", "v4"]) == 0
+    assert main(["check", str(prob), str(out), "--storage", "v4"]) == 0
 
 
 def test_infeasible_exit_1_no_output(tmp_path, capsys):

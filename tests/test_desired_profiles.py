@@ -219,7 +219,7 @@ def test_bad_desired_signals_exit_2_with_one_line_and_no_output(tmp_path, spec, 
     prob.write_text("name: t\nrate_hz: 100\nduration_s: 2\nbeta: 10\naxes:\n  x:\n    mass: 1\n"
                     f"    stiffness: {spec}\n    damping_ratio: 0.5\n")
     out = tmp_path / "o.csv"
-    res = subprocess.run([sys.executable, "-m", "vicopt", "filter", str(prob), "--storage", "v2", "-o", str(out)],
+    res = subprocess.run([sys.executable, "-m", "vicopt", "filter", str(prob), "--method", "v2", "-o", str(out)],
                          capture_output=True, text=True, cwd=ROOT)
     assert res.returncode == 2, res.stderr
     err = res.stderr.strip()
@@ -285,10 +285,10 @@ def test_sine_example_filters_pass_vicopt_check(tmp_path):
     prob = PROBLEMS / "sine_24s.yaml"
     for method, storage in (("v4-smooth", "v4"), ("v2", "v2")):
         out = tmp_path / f"{method}.csv"
-        res = subprocess.run([sys.executable, "-m", "vicopt", "filter", str(prob), "--storage", method, "-o", str(out)],
+        res = subprocess.run([sys.executable, "-m", "vicopt", "filter", str(prob), "--method", method, "-o", str(out)],
                              capture_output=True, text=True, cwd=ROOT)
         assert res.returncode == 0, res.stderr
-        res = subprocess.run([sys.executable, "-m", "vicopt", "check", str(out), "--problem", str(prob),
+        res = subprocess.run([sys.executable, "-m", "vicopt", "check", str(prob), str(out),
                               "--storage", storage], capture_output=True, text=True, cwd=ROOT)
         assert res.returncode == 0, res.stdout + res.stderr
         assert "HOLDS" in res.stdout

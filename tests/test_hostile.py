@@ -65,7 +65,7 @@ def assert_one_line_error(rc, err, status=2, contains=()):
 def ws(tmp_path):
     """A workspace with a problem and a profile CSV of it."""
     (tmp_path / "p.yaml").write_text(GOOD)
-    assert main(["filter", str(tmp_path / "p.yaml"), "--storage", "v4-smooth", "-o", str(tmp_path / "g.csv")]) == 0
+    assert main(["filter", str(tmp_path / "p.yaml"), "--method", "v4-smooth", "-o", str(tmp_path / "g.csv")]) == 0
     return tmp_path
 
 
@@ -84,11 +84,11 @@ def _link(ws: Path, target: str, how: str) -> str:
 
 #: (command line with {P} the problem, {G} the profile CSV, {X} the input named as output, the input X)
 OUTPUT_IS_INPUT = {
-    "filter -o P": (["filter", "{P}", "--storage", "v4", "-o", "{X}"], "p.yaml"),
-    "check --json G": (["check", "{G}", "--problem", "{P}", "--storage", "v4", "--json", "{X}"], "g.csv"),
-    "check --json P": (["check", "{G}", "--problem", "{P}", "--storage", "v4", "--json", "{X}"], "p.yaml"),
-    "export json -o G": (["export", "{G}", "--problem", "{P}", "--format", "json", "-o", "{X}"], "g.csv"),
-    "export csv -o P": (["export", "{G}", "--problem", "{P}", "--format", "csv", "-o", "{X}"], "p.yaml"),
+    "filter -o P": (["filter", "{P}", "--method", "v4", "-o", "{X}"], "p.yaml"),
+    "check --json G": (["check", "{P}", "{G}", "--storage", "v4", "--json", "{X}"], "g.csv"),
+    "check --json P": (["check", "{P}", "{G}", "--storage", "v4", "--json", "{X}"], "p.yaml"),
+    "export json -o G": (["export", "{P}", "{G}", "--format", "json", "-o", "{X}"], "g.csv"),
+    "export csv -o P": (["export", "{P}", "{G}", "--format", "csv", "-o", "{X}"], "p.yaml"),
     "solve -o P": (["solve", "{P}", "--quiet", "-o", "{X}"], "p.yaml"),
     "solve --json P": (["solve", "{P}", "--quiet", "-o", "{D}/o.csv", "--json", "{X}"], "p.yaml"),
     "simulate --profile": (["simulate", "{P}", "--profile", "{X}", "-o", "{X}"], "g.csv"),
@@ -120,7 +120,7 @@ INPUT_INSIDE_OUTDIR = {
     "demo": (["demo", "{IN}", "-o", "{D}"], "report.md"),
     "compare": (["compare", "{IN}", "-o", "{D}"], "compare.md"),
     "simulate": (["simulate", "{IN}", "-o", "{D}"], "report.json"),
-    "export c": (["export", "{G}", "--problem", "{IN}", "--format", "c", "-o", "{D}"], "vic_problem.h"),
+    "export c": (["export", "{IN}", "{G}", "--format", "c", "-o", "{D}"], "vic_problem.h"),
     "sweep": (["sweep", "{IN}", "-o", "{D}"], "sweep.json"),
 }
 
@@ -273,7 +273,7 @@ def test_hostile_problem_name_cannot_reach_the_c_code(tmp_path, name):
 def test_hostile_name_through_the_cli(ws, capsys):
     bad = ws / "bad.yaml"
     bad.write_text(GOOD.replace("name: p", 'name: "demo */ int injected = 1; /*"'))
-    rc, _, err = run_cli(capsys, ["export", ws / "g.csv", "--problem", bad, "--format", "c", "-o", ws / "c"])
+    rc, _, err = run_cli(capsys, ["export", bad, ws / "g.csv", "--format", "c", "-o", ws / "c"])
     assert rc == 0, err
     header = (ws / "c" / "vic_problem.h").read_text()
     comment = header[: header.index("*/") + 2]
@@ -308,7 +308,7 @@ BAD_INPUT = {
                                                       "duration_s: 1": "duration_s: 1e6"})},
                               ["filter", "{ws}/b.yaml"], "5,000,000 samples"),
     "alias bomb": ({"b.yaml": _bomb(9, 9)}, ["filter", "{ws}/b.yaml"], "VICOPT_MAX_YAML_NODES"),
-    "alias bomb, long line": ({"b.yaml": _bomb(6, 30)}, ["check", "{ws}/g.csv", "--problem", "{ws}/b.yaml",
+    "alias bomb, long line": ({"b.yaml": _bomb(6, 30)}, ["check", "{ws}/b.yaml", "{ws}/g.csv",
                                                          "--storage", "v4"], "aliases"),
     "deep nesting": ({"b.yaml": GOOD + "x: " + "[" * 200 + "]" * 200 + "\n"}, ["filter", "{ws}/b.yaml"], "deeper"),
     "duplicate key": ({"b.yaml": GOOD + "beta: 20\n"}, ["filter", "{ws}/b.yaml"], "repeats the key 'beta'"),
@@ -323,35 +323,35 @@ BAD_INPUT = {
                            ["filter", "{ws}/b.yaml"], "at least 3 samples"),
     "k m overflows": ({"b.yaml": _problem(**{"[0.5, 50]]": "[0.5, 1e308]]"})}, ["filter", "{ws}/b.yaml"], "too large"),
     "CSV cell 1_000": ({"c.csv": "t,k_x,d_x\n" + "".join(f"{i / 100!r},1_000,3\n" for i in range(101))},
-                       ["check", "{ws}/c.csv", "--problem", "{ws}/p.yaml", "--storage", "v4"], "'1_000'"),
-    "CSV not UTF-8": ({"c.csv": b"t,k_x,d_x\n0,\xff,1\n"}, ["check", "{ws}/c.csv", "--problem", "{ws}/p.yaml",
+                       ["check", "{ws}/p.yaml", "{ws}/c.csv", "--storage", "v4"], "'1_000'"),
+    "CSV not UTF-8": ({"c.csv": b"t,k_x,d_x\n0,\xff,1\n"}, ["check", "{ws}/p.yaml", "{ws}/c.csv",
                                                           "--storage", "v4"], "not UTF-8"),
-    "CSV UTF-16": ({"c.csv": "t,k_x,d_x\n0,1,1\n".encode("utf-16")}, ["check", "{ws}/c.csv", "--problem",
-                                                                        "{ws}/p.yaml", "--storage", "v4"], "not UTF-8"),
+    "CSV UTF-16": ({"c.csv": "t,k_x,d_x\n0,1,1\n".encode("utf-16")},
+                   ["check", "{ws}/p.yaml", "{ws}/c.csv", "--storage", "v4"], "not UTF-8"),
     "CSV 1e308 spike": ({"c.csv": "t,k_x,d_x\n" + "".join(f"{i / 100!r},{1e308 if i == 50 else 5},3\n"
                                                           for i in range(101))},
-                        ["export", "{ws}/c.csv", "--problem", "{ws}/p.yaml", "--format", "json", "-o", "{ws}/o.json"],
+                        ["export", "{ws}/p.yaml", "{ws}/c.csv", "--format", "json", "-o", "{ws}/o.json"],
                         "too large"),
     "CSV longer than the grid": ({"c.csv": "t,k_x,d_x\n" + "".join(f"{i / 100!r},5,3\n" for i in range(150))},
-                                 ["check", "{ws}/c.csv", "--problem", "{ws}/p.yaml", "--storage", "v4"],
+                                 ["check", "{ws}/p.yaml", "{ws}/c.csv", "--storage", "v4"],
                                  "more than 101 samples"),
     "CSV grid error names the first row": ({"c.csv": "t,k_x,d_x\n" + "".join(
         f"{(i / 100 + (0.001 * i if i >= 10 else 0))!r},5,3\n" for i in range(101))},
-        ["check", "{ws}/c.csv", "--problem", "{ws}/p.yaml", "--storage", "v4"], "row 12: expected t = 0.1 on"),
-    "check --alpha nan": ({}, ["check", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--storage", "v2", "--alpha", "nan"],
+        ["check", "{ws}/p.yaml", "{ws}/c.csv", "--storage", "v4"], "row 12: expected t = 0.1 on"),
+    "check --alpha nan": ({}, ["check", "{ws}/p.yaml", "{ws}/g.csv", "--storage", "v2", "--alpha", "nan"],
                           "--alpha"),
-    "check --alpha -1": ({}, ["check", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--storage", "v2", "--alpha", "-1"],
+    "check --alpha -1": ({}, ["check", "{ws}/p.yaml", "{ws}/g.csv", "--storage", "v2", "--alpha", "-1"],
                          "--alpha"),
-    "check --rtol inf": ({}, ["check", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--storage", "v4", "--rtol", "inf"],
+    "check --rtol inf": ({}, ["check", "{ws}/p.yaml", "{ws}/g.csv", "--storage", "v4", "--rtol", "inf"],
                          "--rtol"),
-    "check --rtol nan": ({}, ["check", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--storage", "v4", "--rtol", "nan"],
+    "check --rtol nan": ({}, ["check", "{ws}/p.yaml", "{ws}/g.csv", "--storage", "v4", "--rtol", "nan"],
                          "--rtol"),
-    "export --start-time 1e20": ({}, ["export", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--format", "ros2-bag",
+    "export --start-time 1e20": ({}, ["export", "{ws}/p.yaml", "{ws}/g.csv", "--format", "ros2-bag",
                                       "-o", "{ws}/bag", "--start-time", "1e20"], "--start-time"),
-    "filter -o a directory": ({}, ["filter", "{ws}/p.yaml", "--storage", "v4", "-o", "{ws}"], "is a directory"),
-    "filter -o below a file": ({}, ["filter", "{ws}/p.yaml", "--storage", "v4", "-o", "{ws}/g.csv/x.csv"],
+    "filter -o a directory": ({}, ["filter", "{ws}/p.yaml", "--method", "v4", "-o", "{ws}"], "is a directory"),
+    "filter -o below a file": ({}, ["filter", "{ws}/p.yaml", "--method", "v4", "-o", "{ws}/g.csv/x.csv"],
                                "not a directory"),
-    "check --json a directory": ({}, ["check", "{ws}/g.csv", "--problem", "{ws}/p.yaml", "--storage", "v4",
+    "check --json a directory": ({}, ["check", "{ws}/p.yaml", "{ws}/g.csv", "--storage", "v4",
                                       "--json", "{ws}"], "is a directory"),
     "simulate -o a file": ({}, ["simulate", "{ws}/p.yaml", "-o", "{ws}/g.csv"], "not a directory"),
     "sweep -o a file": ({"s.yaml": "name: s\nbase: p.yaml\nmethods: [v4]\nparameters:\n  beta: [5]\n"},
@@ -368,7 +368,7 @@ def test_bad_input_gives_one_line_and_exit_2(ws, capsys, case):
     for name, text in files.items():
         (ws / name).write_bytes(text if isinstance(text, bytes) else text.encode())
     if argv[0] == "filter" and "-o" not in argv:
-        argv = argv + ["--storage", "v4", "-o", "{ws}/out.csv"]
+        argv = argv + ["--method", "v4", "-o", "{ws}/out.csv"]
     before = snapshot(ws)
     rc, _, err = run_cli(capsys, [a.replace("{ws}", str(ws)) for a in argv])
     assert_one_line_error(rc, err, contains=(needle,))
@@ -382,16 +382,16 @@ def test_alias_bomb_is_refused_fast(ws, capsys):
 
     (ws / "b.yaml").write_text(_bomb(9, 9))
     t0 = time.perf_counter()
-    rc, _, err = run_cli(capsys, ["filter", ws / "b.yaml", "--storage", "v4", "-o", ws / "o.csv"])
+    rc, _, err = run_cli(capsys, ["filter", ws / "b.yaml", "--method", "v4", "-o", ws / "o.csv"])
     assert rc == 2 and time.perf_counter() - t0 < 2.0, err
 
 
 def test_exponent_numbers_and_raised_grid_limit_are_accepted(ws, capsys):
     (ws / "e.yaml").write_text(_problem(**{"rate_hz: 100": "rate_hz: 1e2", "beta: 10": "beta: 1e1"}))
-    rc, _, err = run_cli(capsys, ["filter", ws / "e.yaml", "--storage", "v4", "-o", ws / "e.csv"])
+    rc, _, err = run_cli(capsys, ["filter", ws / "e.yaml", "--method", "v4", "-o", ws / "e.csv"])
     assert rc == 0, err
     (ws / "l.yaml").write_text(_problem(**{"duration_s: 1": "duration_s: 60"}))  # 6,001 samples
-    base = ["filter", ws / "l.yaml", "--storage", "v4", "-o", ws / "l.csv", "--max-samples"]
+    base = ["filter", ws / "l.yaml", "--method", "v4", "-o", ws / "l.csv", "--max-samples"]
     rc, _, err = run_cli(capsys, base + ["6000"])
     assert_one_line_error(rc, err, contains=("6,000 samples",))
     rc, _, err = run_cli(capsys, base + ["6001"])
@@ -402,7 +402,7 @@ def test_exponent_numbers_and_raised_grid_limit_are_accepted(ws, capsys):
 def test_text_column_in_a_profile_csv_is_ignored(ws, capsys):
     lines = (ws / "g.csv").read_text().splitlines()
     (ws / "n.csv").write_text("\n".join([lines[0] + ",note"] + [ln + ",hello world" for ln in lines[1:]]) + "\n")
-    rc, out, err = run_cli(capsys, ["check", ws / "n.csv", "--problem", ws / "p.yaml", "--storage", "v4"])
+    rc, out, err = run_cli(capsys, ["check", ws / "p.yaml", ws / "n.csv", "--storage", "v4"])
     assert rc == 0, err
 
 
@@ -412,11 +412,11 @@ def test_zero_stiffness_level_is_filtered_without_a_crash(ws, capsys):
     (ws / "z.yaml").write_text("name: z\nrate_hz: 200\nduration_s: 20\nbeta: 10\naxes:\n  x:\n    mass: 10\n"
                                "    stiffness: [[0, 0], [5, 22], [12, 2]]\n    damping_ratio: 0.1\n")
     for method in ("v4-smooth", "v4", "v2"):
-        rc, _, err = run_cli(capsys, ["filter", ws / "z.yaml", "--storage", method, "-o", ws / f"z_{method}.csv"])
+        rc, _, err = run_cli(capsys, ["filter", ws / "z.yaml", "--method", method, "-o", ws / f"z_{method}.csv"])
         assert rc == 0, err
-        rc, _, err = run_cli(capsys, ["check", ws / f"z_{method}.csv", "--problem", ws / "z.yaml", "--storage", "v1"])
+        rc, _, err = run_cli(capsys, ["check", ws / "z.yaml", ws / f"z_{method}.csv", "--storage", "v1"])
         assert rc in (0, 1) and "error" not in err, err  # a valid profile (k, d >= 0, finite)
-    rc, out, err = run_cli(capsys, ["check", ws / "z_v4-smooth.csv", "--problem", ws / "z.yaml", "--storage", "v4"])
+    rc, out, err = run_cli(capsys, ["check", ws / "z.yaml", ws / "z_v4-smooth.csv", "--storage", "v4"])
     assert rc == 0, out
     rc, _, err = run_cli(capsys, ["demo", ws / "z.yaml", "-o", ws / "zd"])
     assert rc == 0, err
@@ -425,7 +425,7 @@ def test_zero_stiffness_level_is_filtered_without_a_crash(ws, capsys):
 def test_check_json_is_strict_json(ws, capsys):
     import json
 
-    rc, _, err = run_cli(capsys, ["check", ws / "g.csv", "--problem", ws / "p.yaml", "--storage", "v4", "--json",
+    rc, _, err = run_cli(capsys, ["check", ws / "p.yaml", ws / "g.csv", "--storage", "v4", "--json",
                                   ws / "m.json"])
     assert rc == 0, err
     json.loads((ws / "m.json").read_text(), parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
@@ -580,7 +580,7 @@ def test_signal_mid_write_keeps_the_previous_output(tmp_path, sig):
     out = tmp_path / "o.csv"
     out.write_text("previous\n")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    proc = subprocess.Popen([PYTHON, "-m", "vicopt", "filter", str(tmp_path / "big.yaml"), "--storage", "v2", "-o",
+    proc = subprocess.Popen([PYTHON, "-m", "vicopt", "filter", str(tmp_path / "big.yaml"), "--method", "v2", "-o",
                              str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     tmp = []
@@ -602,7 +602,7 @@ def test_signal_mid_write_keeps_the_previous_output(tmp_path, sig):
         assert left, "kill -9 cannot clean up; the next run must"
         small = tmp_path / "small.yaml"
         small.write_text(GOOD)
-        r = subprocess.run([PYTHON, "-m", "vicopt", "filter", str(small), "--storage", "v4", "-o",
+        r = subprocess.run([PYTHON, "-m", "vicopt", "filter", str(small), "--method", "v4", "-o",
                             str(tmp_path / "other.csv")], env=env, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
@@ -695,15 +695,15 @@ def mounts():
 
 
 WRITERS = {
-    "filter": lambda ws, o: ["filter", ws / "p.yaml", "--storage", "v4", "-o", o / "o.csv"],
-    "check --json": lambda ws, o: ["check", ws / "g.csv", "--problem", ws / "p.yaml", "--storage", "v4", "--json",
+    "filter": lambda ws, o: ["filter", ws / "p.yaml", "--method", "v4", "-o", o / "o.csv"],
+    "check --json": lambda ws, o: ["check", ws / "p.yaml", ws / "g.csv", "--storage", "v4", "--json",
                                    o / "m.json"],
     "solve": lambda ws, o: ["solve", ws / "p.yaml", "--quiet", "-o", o / "off.csv"],
     "demo": lambda ws, o: ["demo", ws / "p.yaml", "-o", o / "d"],
-    "export json": lambda ws, o: ["export", ws / "g.csv", "--problem", ws / "p.yaml", "--format", "json", "-o",
+    "export json": lambda ws, o: ["export", ws / "p.yaml", ws / "g.csv", "--format", "json", "-o",
                                   o / "e.json"],
-    "export c": lambda ws, o: ["export", ws / "g.csv", "--problem", ws / "p.yaml", "--format", "c", "-o", o / "c"],
-    "export ros2-bag": lambda ws, o: ["export", ws / "g.csv", "--problem", ws / "p.yaml", "--format", "ros2-bag",
+    "export c": lambda ws, o: ["export", ws / "p.yaml", ws / "g.csv", "--format", "c", "-o", o / "c"],
+    "export ros2-bag": lambda ws, o: ["export", ws / "p.yaml", ws / "g.csv", "--format", "ros2-bag",
                                       "-o", o / "bag"],
     "sweep": lambda ws, o: ["sweep", ws / "s.yaml", "-o", o / "sw", "--no-progress", "--workers", "1"],
 }

@@ -295,8 +295,8 @@ def test_cli_check_sampled_exit_codes_and_json(tmp_path):
         return subprocess.run([sys.executable, "-m", "vicopt", *map(str, args)], capture_output=True, text=True)
 
     csv = tmp_path / "c.csv"
-    assert run("filter", prob, "--storage", "v4-smooth", "-o", csv).returncode == 0
-    r = run("check", csv, "--problem", prob, "--storage", "v4", "--sampled", "--json", tmp_path / "c.json")
+    assert run("filter", prob, "--method", "v4-smooth", "-o", csv).returncode == 0
+    r = run("check", prob, csv, "--storage", "v4", "--sampled", "--json", tmp_path / "c.json")
     assert r.returncode == 0, r.stdout + r.stderr
     assert "sampled" in r.stdout and "HOLDS" in r.stdout
     doc = json.loads((tmp_path / "c.json").read_text())
@@ -304,11 +304,11 @@ def test_cli_check_sampled_exit_codes_and_json(tmp_path):
     ramp = tmp_path / "ramp.yaml"
     ramp.write_text(prob.read_text().replace("[[0, 22]]", "[[0, 2], [0.3, 22]]"))
     csv2 = tmp_path / "r.csv"
-    assert run("filter", ramp, "--storage", "v4-smooth", "-o", csv2).returncode == 0
-    assert run("check", csv2, "--problem", ramp, "--storage", "v4").returncode == 0
-    r = run("check", csv2, "--problem", ramp, "--storage", "v4", "--sampled", "--force", "none")
+    assert run("filter", ramp, "--method", "v4-smooth", "-o", csv2).returncode == 0
+    assert run("check", ramp, csv2, "--storage", "v4").returncode == 0
+    r = run("check", ramp, csv2, "--storage", "v4", "--sampled", "--force", "none")
     assert r.returncode == 1 and "FAIL" in r.stdout
-    r = run("check", csv2, "--problem", ramp, "--storage", "v3", "--sampled", "--json", tmp_path / "x.json")
+    r = run("check", ramp, csv2, "--storage", "v3", "--sampled", "--json", tmp_path / "x.json")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "--storage" in r.stderr
     assert not (tmp_path / "x.json").exists()
 

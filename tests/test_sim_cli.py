@@ -45,7 +45,7 @@ def test_method_all_compares_in_one_table(tmp_path):
 
 def test_profile_csv_is_simulated(tmp_path):
     csv = tmp_path / "p.csv"
-    assert main(["filter", INJECTION, "--storage", "v4-smooth", "-o", str(csv)]) == 0
+    assert main(["filter", INJECTION, "--method", "v4-smooth", "-o", str(csv)]) == 0
     out = tmp_path / "csv"
     assert main(["simulate", INJECTION, "--profile", str(csv), "-o", str(out)]) == 0
     rep = json.loads((out / "report.json").read_text())

@@ -6,6 +6,9 @@ capability adds its command without editing this file. Command modules import he
 (matplotlib, casadi, pinocchio, rosbags) inside ``run`` only, so that ``vicopt --help`` and every
 command start fast.
 
+The vocabulary every command shares (the problem first, ``--method`` / ``--storage``, what ``-o``
+names, the old spellings kept for one release) is :mod:`vicopt.cli._vocabulary`.
+
 Exit status: 0 success (for ``check``: every condition holds), 1 a result that does not hold or
 a computation that failed (:class:`~vicopt.errors.SolveError`), 2 bad input
 (:class:`~vicopt.errors.InputError`, bad arguments). Errors are one line on stderr, never a
@@ -25,6 +28,7 @@ from typing import List, Optional
 
 from .. import __version__
 from ..errors import InputError, SolveError
+from . import _vocabulary
 
 #: Longest error line printed [characters]; a longer message is cut with a note of its length.
 MAX_ERROR_LINE = 500
@@ -55,8 +59,10 @@ def _error(command: str, kind: str, text: str) -> None:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str):  # one line, exit 2
-        self.exit(2, one_line(f"{self.prog}: error: {message}") + "\n")
+    def error(self, message: str):  # one line with the usage, exit 2
+        usage = " ".join(self.format_usage().split())
+        usage = usage[len("usage: "):] if usage.startswith("usage: ") else usage
+        self.exit(2, one_line(f"{self.prog}: error: {message} (usage: {usage})") + "\n")
 
 
 def _commands():
@@ -81,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
         mod.add_arguments(p)
         p.add_argument("--max-samples", type=int, default=None, metavar="N",
                        help="largest time grid accepted, in samples (default 5,000,000 or $VICOPT_MAX_SAMPLES)")
-        p.set_defaults(_run=mod.run, _writes=getattr(mod, "WRITES", None))
+        p.set_defaults(_run=mod.run, _writes=getattr(mod, "WRITES", None), _parser=p)
     return parser
 
 
@@ -139,6 +145,7 @@ def _problem_csv_files(path: str) -> List[str]:
 def main(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _vocabulary.normalize(args._parser, args)
     old = {}
     for sig in (signal.SIGTERM, signal.SIGHUP):
         try:
@@ -151,6 +158,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 raise InputError("--max-samples", args.max_samples, "must be an integer >= 3")
             os.environ["VICOPT_MAX_SAMPLES"] = str(args.max_samples)  # sweep workers inherit it
         refuse_input_as_output(args, getattr(args, "_writes", None))
+        _vocabulary.check_output_kind(args)
         return int(args._run(args) or 0)
     except InputError as exc:
         _error(args.command, "error", str(exc))

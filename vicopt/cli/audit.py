@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._vocabulary import add_output
+
 NAME = "audit"
 HELP = "passivity of a recorded run (CSV log or VicControllerState rosbag2): storage balance per axis"
 ORDER = 45
@@ -19,7 +21,7 @@ WRITES = {"output": ["report.json", "report.md", "balance.png", "impedance.png"]
 
 def add_arguments(p) -> None:
     p.add_argument("log", help="CSV log, or rosbag2 directory (sqlite3 or mcap)")
-    p.add_argument("-o", "--output", required=True, help="output directory (new, empty, or an earlier audit's)")
+    add_output(p, "directory", "output directory (new, empty, or an earlier audit's)")
     p.add_argument("--storage", default="v4", choices=("v1", "v2", "v4", "all"),
                    help="storage function of the balance (default v4, as simulate); 'all': passive when one holds")
     p.add_argument("--topic", help="bag topic (default: the only VicControllerState topic)")

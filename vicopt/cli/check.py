@@ -1,4 +1,4 @@
-"""``vicopt check PROFILE.csv --problem PROBLEM.yaml --storage v1|v2|v3|v4 [--sampled]``.
+"""``vicopt check PROBLEM.yaml PROFILE.csv --storage v1|v2|v3|v4 [--sampled]``.
 
 With ``--sampled`` (V2, V4) the verdict and exit status are those of the sampled-data
 certificate of :mod:`vicopt.sampled` (the profile held over each period, as a controller applies
@@ -14,6 +14,7 @@ from ._checks import check_alpha, check_rtol
 from ..conditions import DEFAULT_RTOL, STORAGES, Certificate, check
 from ..problem import load_problem
 from ..profile_io import read_profile_csv, write_text_atomic
+from ._vocabulary import add_problem_and_profile
 
 NAME = "check"
 HELP = "check a profile CSV against the V1, V2, V3 or V4 passivity conditions"
@@ -21,8 +22,7 @@ ORDER = 20
 
 
 def add_arguments(p) -> None:
-    p.add_argument("profile", help="profile CSV (t, k_A, d_A, ...)")
-    p.add_argument("--problem", required=True, help="problem file the profile belongs to")
+    add_problem_and_profile(p)
     p.add_argument("--storage", required=True, choices=list(STORAGES))
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                    help="tolerance relative to each condition's scale (default %(default)g)")

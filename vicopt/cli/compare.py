@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._vocabulary import add_output, add_problem
+
 NAME = "compare"
 HELP = "compare the desired profile, the online filters and the offline designs (table and plots)"
 ORDER = 35
@@ -18,8 +20,8 @@ WRITES = {"output": ["compare.md", "compare.csv", "offline_v4.csv", "offline_v3.
 
 
 def add_arguments(p) -> None:
-    p.add_argument("problem", help="problem file (YAML)")
-    p.add_argument("-o", "--output", required=True, help="output directory")
+    add_problem(p)
+    add_output(p, "directory", "output directory")
     p.add_argument("--no-v3", action="store_true", help="skip the offline V3 design")
     p.add_argument("--tank-energy", type=float, default=1.0, help="tank baseline: initial energy T(0) [J] (default 1)")
     p.add_argument("--tank-threshold", type=float, default=0.01,

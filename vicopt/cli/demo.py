@@ -4,15 +4,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._vocabulary import add_output, add_problem
+
 NAME = "demo"
 HELP = "run the three online filters on a problem; write profiles, a report and Fig. 1-style plots"
 ORDER = 90
-WRITES = {"outdir": ["v2.csv", "v4.csv", "v4-smooth.csv", "fig1_gamma.png", "stiffness_damping.png", "report.md"]}
+WRITES = {"output": ["v2.csv", "v4.csv", "v4-smooth.csv", "fig1_gamma.png", "stiffness_damping.png", "report.md"]}
 
 
 def add_arguments(p) -> None:
-    p.add_argument("problem", help="problem file (YAML)")
-    p.add_argument("-o", "--outdir", required=True, help="output directory")
+    add_problem(p)
+    add_output(p, "directory", "output directory")
 
 
 def run(args) -> int:
@@ -26,7 +28,7 @@ def run(args) -> int:
     from ..profile_io import profile_to_csv_text
 
     problem = load_problem(args.problem)
-    out = Path(args.outdir)
+    out = Path(args.output)
     if out.exists() and not out.is_dir():
         raise OutputError("-o", str(out), "exists and is not a directory")
     desired = problem.desired_profile()

@@ -1,4 +1,4 @@
-"""``vicopt export PROFILE.csv --problem PROBLEM.yaml --format csv|json|ros2-bag|c -o OUT``."""
+"""``vicopt export PROBLEM.yaml PROFILE.csv --format csv|json|ros2-bag|c -o OUT``."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from ..problem import load_problem
 from ..profile import AXIS_ORDER
 from ..profile_io import read_profile_csv
 from ._checks import check_rtol
+from ._vocabulary import add_output, add_problem_and_profile
 
 #: Latest stamp a ROS 2 ``builtin_interfaces/Time`` holds (int32 seconds) [s].
 _MAX_STAMP_S = 2.0**31 - 1
@@ -33,12 +34,17 @@ def _writes(args):
 WRITES = {"output": _writes}
 
 
+def _output_kind(args) -> str:
+    """-o is a file for csv and json, a directory for a bag and the C files."""
+    return "file" if args.format in ("csv", "json") else "directory"
+
+
 def add_arguments(p) -> None:
-    p.add_argument("profile", help="profile CSV (t, k_A, d_A, ...) on the problem's grid")
-    p.add_argument("--problem", required=True, help="problem file the profile belongs to")
+    add_problem_and_profile(p)
     p.add_argument("--format", required=True, choices=list(FORMATS), help="what to write")
-    p.add_argument("-o", "--output", required=True,
-                   help="output file (csv, json) or directory (ros2-bag: new; c: created if missing)")
+    add_output(p, "file", "what the format is: a file (csv, json) or a directory (ros2-bag: new; c: created "
+               "if missing)")
+    p.set_defaults(_output_kind=_output_kind)
     p.add_argument("--storage", default="v4", choices=list(STORAGES),
                    help="storage function of the certificate checked and recorded (default %(default)s)")
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="checker tolerance (default %(default)g)")

@@ -14,6 +14,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+from ._vocabulary import add_output, add_problem
+
 NAME = "simulate"
 HELP = "run a profile in closed loop on the simulated KUKA iiwa 14 (500 Hz task-space impedance)"
 ORDER = 40
@@ -23,7 +25,7 @@ _METHODS = ("raw", "v2", "v4", "v4-smooth", "tank", "offline", "all")
 
 
 def add_arguments(p) -> None:
-    p.add_argument("problem", help="problem file (YAML)")
+    add_problem(p)
     src = p.add_mutually_exclusive_group()
     src.add_argument("--profile", help="profile CSV on the problem grid (time-scheduled)")
     src.add_argument("--method", choices=_METHODS,
@@ -39,7 +41,7 @@ def add_arguments(p) -> None:
                    help="also write each run as OUTDIR/bags/<method>/, a rosbag2 of VicControllerState at the "
                         "control rate, as cartesian_vic_controller publishes it (input of vicopt audit)")
     p.add_argument("--bag-storage", choices=("sqlite3", "mcap"), default="sqlite3", help="storage of --bag")
-    p.add_argument("-o", "--output", required=True, help="output directory")
+    add_output(p, "directory", "output directory")
 
 
 def run(args) -> int:

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ..errors import InputError, SolveError
+from ._vocabulary import add_output, add_problem
 
 if TYPE_CHECKING:  # the designer (casadi) is imported in run() only, to keep start-up fast
     from ..designer import DesignResult
@@ -33,12 +34,12 @@ ORDER = 30
 
 
 def add_arguments(p) -> None:
-    p.add_argument("problem", help="problem file (YAML)")
+    add_problem(p)
     p.add_argument("--storage", choices=["v4", "v2", "v3"], default=None,
                    help="storage function designed for (default: the file's design.storage, else v4)")
     p.add_argument("--objective", choices=["track", "min-time"], default=None,
                    help="track: int ((kbar - k)/dk)^2 dt; min-time: earliest arrival of one transition")
-    p.add_argument("-o", "--output", required=True, help="output profile CSV (the JSON report goes beside it)")
+    add_output(p, "file", "output profile CSV, a file (the JSON report goes beside it)")
     p.add_argument("--json", default=None, help="report path (default: OUT with suffix .json)")
     p.add_argument("--causal", action=argparse.BooleanOptionalAction, default=None,
                    help="no change before each desired switch (default: non-causal)")

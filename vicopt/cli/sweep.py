@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ._vocabulary import add_output
+
 NAME = "sweep"
 HELP = "run a grid or random sweep over problem parameters (filter, solve or simulate), resumable"
 ORDER = 80
@@ -13,12 +15,12 @@ def _writes(args):
     return ["sweep.json", "cases/", args.table]
 
 
-WRITES = {"outdir": _writes}
+WRITES = {"output": _writes}
 
 
 def add_arguments(p) -> None:
     p.add_argument("sweep", help="sweep file (YAML)")
-    p.add_argument("-o", "--outdir", required=True, help="output directory (rerun to resume)")
+    add_output(p, "directory", "output directory (rerun to resume)")
     p.add_argument("--workers", type=int, default=None, help="local worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, help="Dask distributed scheduler address (tcp://host:port)")
     p.add_argument("--table", default="results.csv", help="result table file name (.csv or .parquet)")
@@ -34,7 +36,7 @@ def run(args) -> int:
     if Path(args.table).name != args.table or not args.table.endswith((".csv", ".parquet")):
         raise InputError("--table", args.table, "must be a file name ending in .csv or .parquet (written in OUTDIR)")
     spec = load_sweep(args.sweep)
-    res = run_sweep(spec, args.outdir, workers=args.workers, scheduler=args.scheduler, table=args.table,
+    res = run_sweep(spec, args.output, workers=args.workers, scheduler=args.scheduler, table=args.table,
                     progress=not args.no_progress)
     failed = sum(1 for r in res.rows if r.get("error"))
     redone = f", {res.n_invalid} invalid or failed case files redone" if res.n_invalid else ""
