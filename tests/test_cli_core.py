@@ -145,6 +145,17 @@ def test_demo_writes_report_and_figure(tmp_path):
 def test_csv_text_has_header_and_17_digits(paper_problem):
     text = profile_to_csv_text(filter_problem(paper_problem, "v2"))
     assert text.splitlines()[0] == "t,k_x,d_x,gamma_x"
+    # numbers that need all 17 significant digits to survive a text round trip: 0.1 + 0.2 is
+    # 0.30000000000000004, and 1/3 has 17 significant digits in its shortest exact form
+    from vicopt.profile import AxisProfile, Profile
+
+    k = np.array([0.1 + 0.2, 1.0 / 3.0, 2.0 ** -40])
+    prof = Profile(t=np.array([0.0, 0.01, 0.02]), axes={"x": AxisProfile(k=k, d=np.array([1e-300, 5e300, 7.0]),
+                                                                         mass=1.0)})
+    rows = [line.split(",") for line in profile_to_csv_text(prof).splitlines()[1:]]
+    assert [r[1] for r in rows][:2] == ["0.30000000000000004", "0.33333333333333331"]
+    assert [float(r[1]) for r in rows] == k.tolist()  # exact, not approximately
+    assert [float(r[2]) for r in rows] == [1e-300, 5e300, 7.0]
 
 
 def test_cli_start_up_imports_no_heavy_library():

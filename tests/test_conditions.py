@@ -83,11 +83,12 @@ def test_constant_impedance_passes_every_storage():
 
 
 def test_tells_passive_from_non_passive():
-    """A linear stiffness ramp with constant damping: (30) reads 2 d k / m - c >= 0, so a ramp
-    slope c just under 2 d k0 / m passes V4 and just over fails, at the first interior sample."""
+    """A linear stiffness ramp k = k0 + c t with constant damping: (30) reads 2 d k / m - c >= 0,
+    tightest at the first interior sample (t = dt, the smallest k), so the largest passing slope
+    is c* = (2 d k0 / m) / (1 - 2 d dt / m): 1 % under passes V4, 1 % over fails."""
     m, d, k0, dt, n = 4.0, 3.0, 20.0, 0.002, 500
-    limit = 2 * d * (k0 + 1 * 0) / m  # the worst sample is the first interior one (smallest k)
-    for c, holds in ((0.99 * limit, True), (1.05 * limit, False)):
+    limit = (2 * d * k0 / m) / (1 - 2 * d * dt / m)
+    for c, holds in ((0.99 * limit, True), (1.01 * limit, False)):
         t = np.arange(n) * dt
         prof = Profile(t=t, axes={"x": AxisProfile(k=k0 + c * t, d=np.full(n, d), mass=m)})
         cert = check(prof, "v4")

@@ -107,10 +107,8 @@ def test_compare_table_and_plots(tmp_path, capsys):
     assert set(rows) == {"desired (raw)", "filter (19) V2", "filter (36) V4", "smooth V4 filter", "offline V4",
                          "energy tank"}
     off, f36 = rows["offline V4"], rows["filter (36) V4"]
-    # the tank baseline: same metrics, plus how often it blocked, from its closed-loop run
-    tank = rows["energy tank"]
-    assert 0.0 <= float(tank["tank_blocked_fraction"]) <= 1.0
-    assert float(tank["ise_s"]) >= 0.0
+    # the tank row's figures are checked against their definitions in tests/test_compare.py
+    assert rows["energy tank"]["tank_blocked_fraction"] != ""
     # certified profiles keep V4 from rising in the 1-D closed loop (up to ZOH error), raw does not
     assert float(rows["desired (raw)"]["cl_v4_drawdown_J"]) > 100 * float(rows["smooth V4 filter"]["cl_v4_drawdown_J"])
     assert float(off["ise_s"]) < float(f36["ise_s"])

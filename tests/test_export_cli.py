@@ -3,13 +3,16 @@ nothing written."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from vicopt.cli import main
 from vicopt.filters import filter_problem
 from vicopt.problem import load_problem
-from vicopt.profile_io import profile_to_csv_text, write_profile_csv
+from vicopt.conditions import check
+from vicopt.profile_io import profile_to_csv_text, read_profile_csv, write_profile_csv
 
 PROBLEM = """\
 name: cli-small
@@ -55,11 +58,32 @@ def test_every_format_writes(capsys, files, fmt, name):
     rc, so, se = _run(capsys, ["export", str(prob), str(prof), "--format", fmt, "-o", str(out / name)])
     assert rc == 0 and se == "" and so.startswith(f"wrote {out / name}")
     assert sorted(p.name for p in out.iterdir()) == [name]  # no temporary leftovers
+    problem = load_problem(prob)
+    want = read_profile_csv(prof, problem)
+    n = len(want.t)  # 201 samples of the 2 s, 100 Hz problem
+    assert n == 201
+    if fmt == "csv":  # the same numbers, exactly
+        got = read_profile_csv(out / name, problem)
+        for ax in ("x", "rz"):
+            assert got.axes[ax].k.tolist() == want.axes[ax].k.tolist()
+            assert got.axes[ax].d.tolist() == want.axes[ax].d.tolist()
+    if fmt == "json":  # arrays and the certificate the checker gives
+        doc = json.loads((out / name).read_text())
+        for ax in ("x", "rz"):
+            assert doc["axes"][ax]["k"] == want.axes[ax].k.tolist()
+            assert doc["axes"][ax]["d"] == want.axes[ax].d.tolist()
+        assert doc["t"] == want.t.tolist() and doc["problem"]["n_samples"] == n
+        assert doc["certificate"]["holds"] is check(want, "v4").holds is True
     if fmt == "c":
         assert sorted(p.name for p in (out / name).iterdir()) == ["vic_example.c", "vic_filter.c", "vic_filter.h",
                                                                   "vic_problem.h"]
-    if fmt == "ros2-bag":
-        assert (out / name / "metadata.yaml").is_file()
+        header = (out / name / "vic_problem.h").read_text()
+        assert "100" in header and "cli-small" in header  # the problem's rate and name
+    if fmt == "ros2-bag":  # one message per sample, counted by the bag's own metadata
+        import yaml
+
+        meta = yaml.safe_load((out / name / "metadata.yaml").read_text())
+        assert meta["rosbag2_bagfile_information"]["message_count"] == n
 
 
 def _mutated_csv(prof, how):

@@ -39,8 +39,8 @@ def test_coefficients_match_theory():
         assert s.h3(g) * dk == pytest.approx((2 / m) * k * d / (1 + (2 / m) * sl * d))
         assert s.h2(g) * dd == pytest.approx(k)
         assert s.v2_bound(g) == pytest.approx(s.v2a * g + s.v2b)
-        # (31) with gammaddot = 0 is an equality on h3
-        assert -s.a1 * 0 + (s.a2 + s.a3 * g) * s.h3(g) - (s.a4 * g + s.a5 * g**2 + s.a6) == pytest.approx(0, abs=1e-12)
+        # (31) with gammaddot = 0 (its -a1 gammaddot term vanishes) is an equality on h3
+        assert (s.a2 + s.a3 * g) * s.h3(g) - (s.a4 * g + s.a5 * g**2 + s.a6) == pytest.approx(0, abs=1e-12)
 
 
 def test_h3_rise_closed_form_when_damping_constant():
@@ -53,12 +53,12 @@ def test_h3_rise_closed_form_when_damping_constant():
     k = k0 + gam * (k1 - k0)
     nn = np.arange(n)
     discrete = k0 * (1 + 2 * d0 * dt / m) ** nn
-    branch = k < k1 - (beta / (2 * d0 / m)) ** -1 * 0 - 1e-9  # whole range below the beta handover
+    below_target = k < k1 - 1e-9
     beta_rate = beta * (k1 - k)
     h3_rate = 2 * d0 / m * k
     on_h3 = h3_rate < beta_rate
     assert on_h3[:50].all()
-    np.testing.assert_allclose(k[on_h3 & branch], discrete[on_h3 & branch], rtol=1e-12)
+    np.testing.assert_allclose(k[on_h3 & below_target], discrete[on_h3 & below_target], rtol=1e-12)
     cont = k0 * np.exp(2 * d0 * nn * dt / m)
     assert np.max(np.abs(k[on_h3] - cont[on_h3]) / cont[on_h3]) < 2 * d0 / m * dt * (2 * d0 / m * n * dt)
 

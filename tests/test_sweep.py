@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -92,60 +90,37 @@ def test_sweep_table_matches_direct_runs(tmp_path):
     assert row["v4_holds"] == "True"
 
 
-def _children(pid):
-    """Pids of the live child processes of ``pid`` (from /proc)."""
-    kids = []
-    for d in Path("/proc").iterdir():
-        if d.name.isdigit():
-            try:
-                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            if int(fields[1]) == pid and fields[0] != "Z":
-                kids.append(int(d.name))
-    return kids
-
-
-def _gone(pids, timeout=10.0):
-    """True when none of ``pids`` runs any more (zombies count as gone) within ``timeout`` s."""
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        alive = []
-        for p in pids:
-            try:
-                state = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0]
-            except OSError:
-                continue
-            if state != "Z":
-                alive.append(p)
-        if not alive:
-            return True
-        time.sleep(0.05)
-    return False
-
-
-def test_resume_after_kill_does_not_redo_finished_cases(tmp_path):
-    """Kill a running sweep after some cases have finished; the rerun only runs the rest."""
-    spec_path = write_sweep(tmp_path, beta="[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]", k="[20, 40, 60, 80, 100]")
+def test_resume_does_not_redo_finished_cases(tmp_path):
+    """A sweep that died leaves some case files and maybe a half-written one; the rerun reuses
+    exactly the finished cases (untouched) and runs the rest. Deterministic: the dead run is
+    made by removing case files of a finished sweep and planting a truncated one (killing a
+    live sweep is tests/test_hostile.py::test_killed_sweep_leaves_no_worker_and_resumes)."""
+    spec_path = write_sweep(tmp_path, beta="[1, 2, 3, 4]", k="[20, 60, 100]")  # 12 cases
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "vicopt", "sweep", str(spec_path), "-o", str(out),
-                             "--workers", "1", "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    deadline = time.time() + 60
-    while time.time() < deadline and len(list((out / "cases").glob("*.json"))) < 5:
-        time.sleep(0.05)
-    workers = _children(proc.pid)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert workers and _gone(workers), "a worker outlived the killed sweep"
-    first = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
-    assert 5 <= len(first) < 60, len(first)
     r = subprocess.run([sys.executable, "-m", "vicopt", "sweep", str(spec_path), "-o", str(out), "--no-progress"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert f"{len(first)} reused" in r.stdout and f"{60 - len(first)} run now" in r.stdout
+    files = sorted((out / "cases").glob("*.json"))
+    assert len(files) == 12
+    gone, kept = files[:4], files[4:]
+    truncated = files[4]  # a writer killed halfway: not valid JSON, must be redone
+    for f in gone:
+        f.unlink()
+    truncated.write_text(truncated.read_text()[:20])
+    first = {p.name: p.stat().st_mtime_ns for p in kept[1:]}
+    def results():  # the table without its wall-clock column
+        return [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader((out / "results.csv").open())]
+
+    table_before = results()
+    r = subprocess.run([sys.executable, "-m", "vicopt", "sweep", str(spec_path), "-o", str(out), "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "7 reused" in r.stdout and "5 run now" in r.stdout, r.stdout
     after = {p.name: p.stat().st_mtime_ns for p in (out / "cases").glob("*.json")}
-    assert len(after) == 60
+    assert len(after) == 12
     assert all(after[n] == t for n, t in first.items())  # finished cases untouched
+    json.loads(truncated.read_text())  # rewritten whole
+    assert results() == table_before  # the same results, case for case
     assert json.loads((out / "sweep.json").read_text())["status"] == "complete"
 
 
