@@ -29,30 +29,86 @@ PORT_STORAGES = ("v1", "v2", "v4")
 
 
 def v1(e, edot, k, m):
-    """V1 (3) [J]."""
+    """V1 (3) [J]: 1/2 m edot^2 + 1/2 k e^2.
+
+    Parameters
+    ----------
+    e, edot : array_like, shape (n,)
+        Error e = p_r - p [m] and its rate [m/s].
+    k : array_like, shape (n,)
+        Stiffness [N/m].
+    m : float
+        Mass [kg].
+    """
     return 0.5 * m * edot**2 + 0.5 * k * e**2
 
 
 def v3(e, edot, k, d, m, b, bdot):
-    """V3 (23) [J] for a storage parameter b(t) [N s/m] with rate bdot [N/m]."""
+    """V3 (23) [J] for a storage parameter b(t).
+
+    Parameters
+    ----------
+    e, edot : array_like, shape (n,)
+        Error [m] and its rate [m/s].
+    k, d : array_like, shape (n,)
+        Stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    b, bdot : array_like, shape (n,)
+        Storage parameter b(t) [N s/m] and its rate [N/m].
+    """
     c = k + b * (d - b) / m - bdot
     return 0.5 * m * edot**2 + b * e * edot + 0.5 * (c + b**2 / m) * e**2
 
 
 def v2(e, edot, k, d, m, alpha):
-    """V2 (10) [J]; alpha [1/s] constant."""
+    """V2 (10) [J] of Kronander and Billard.
+
+    Parameters
+    ----------
+    e, edot : array_like, shape (n,)
+        Error [m] and its rate [m/s].
+    k, d : array_like, shape (n,)
+        Stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    alpha : float
+        The constant alpha [1/s].
+    """
     r = edot + alpha * e
     c = k + alpha * d - alpha**2 * m
     return 0.5 * m * r**2 + 0.5 * c * e**2
 
 
 def v4(e, edot, k, d, m, ddot):
-    """V4 (28) [J]; ddot [N/m] is the damping rate."""
+    """V4 (28) [J] (V3 with b = d).
+
+    Parameters
+    ----------
+    e, edot : array_like, shape (n,)
+        Error [m] and its rate [m/s].
+    k, d : array_like, shape (n,)
+        Stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    ddot : array_like, shape (n,)
+        Damping rate [N/m].
+    """
     return 0.5 * m * edot**2 + d * e * edot + 0.5 * (k + d**2 / m - ddot) * e**2
 
 
 def port_variable(e, edot, b, m):
-    """r = edot + (b/m) e [m/s] (paper (20)); b = alpha m for V2, b = d for V4, b = 0 for V1."""
+    """r = edot + (b/m) e [m/s] (paper (20)), paired with f_ext in (14).
+
+    Parameters
+    ----------
+    e, edot : array_like, shape (n,)
+        Error [m] and its rate [m/s].
+    b : array_like or float
+        Storage parameter [N s/m]: alpha m for V2, d for V4, 0 for V1 (:func:`port_b`).
+    m : float
+        Mass [kg].
+    """
     return edot + (b / m) * e
 
 
@@ -117,8 +173,21 @@ def storage_value(storage: str, e, edot, k, d, m: float, alpha: float, ddot) -> 
 def storage_balance(t, r, f_ext, V):
     """int_0^t r f_ext dtau - (V(t) - V(0)) at every sample [J] (trapezoidal rule).
 
-    ``r`` [m/s] and ``f_ext`` [N] may be arrays of shape (n,) or (n, axes); the supplied power
-    is summed over axes. ``V`` [J] has shape (n,).
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times [s].
+    r : array_like, shape (n,) or (n, axes)
+        Port variable [m/s].
+    f_ext : array_like, same shape as ``r``
+        External force [N]; the supplied power r f_ext is summed over axes.
+    V : array_like, shape (n,)
+        Storage value [J].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The balance; >= 0 for a passive run up to integration error.
     """
     t = np.asarray(t, float)
     p = np.asarray(r, float) * np.asarray(f_ext, float)
