@@ -225,7 +225,19 @@ class TankVIC:
 
 
 def make_tank(problem: Problem, axis: str, params: TankParams, k_min: Optional[float] = None) -> TankVIC:
-    """A :class:`TankVIC` for one axis of a problem; k_min defaults to the lowest desired stiffness."""
+    """A :class:`TankVIC` for one axis of a problem.
+
+    Parameters
+    ----------
+    problem : Problem
+        Mass, control period and desired stiffness of the axis.
+    axis : str
+        The axis.
+    params : TankParams
+        T(0), threshold, T_max, hard cap.
+    k_min : float, optional
+        Constant part of the stiffness [N/m]; default the lowest desired stiffness of the axis.
+    """
     if axis not in problem.axes:
         raise InputError("axis", axis, f"is not an axis of the problem ({', '.join(problem.axis_names)})")
     des = problem.desired_axis(axis)

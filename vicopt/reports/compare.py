@@ -48,6 +48,23 @@ def v2_certificate(prof: Profile, desired: Profile):
 
 
 def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Dict[str, object]:
+    """One row of the table: ISE, time to 90 % of each step, minimum relative margin per storage.
+
+    Parameters
+    ----------
+    label : str
+        The row's name (the method).
+    prof, desired : Profile
+        The row's profile and the desired one, on the same grid.
+    seconds : float
+        Compute time of the profile [s].
+
+    Returns
+    -------
+    dict
+        ``method``, ``ise_s`` [s], ``t90_s`` (text), ``min_rel_<storage>``, ``holds_<storage>``,
+        ``compute_s``.
+    """
     row: Dict[str, object] = {"method": label, "ise_s": ise(prof, desired)}
     steps = step_time_summary(step_times(prof, desired))
     row["t90_s"] = steps.pop("text")  # one entry per switch up to MAX_LISTED per axis, a summary beyond
@@ -73,6 +90,7 @@ def _num(v):
 
 
 def markdown(rows: List[Dict[str, object]], title: str) -> str:
+    """The rows (with their closed-loop figures) as a Markdown table under ``title``."""
     head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
             + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES]
             + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "tank blocked",
@@ -107,6 +125,7 @@ def markdown(rows: List[Dict[str, object]], title: str) -> str:
 
 
 def csv_text(rows: List[Dict[str, object]]) -> str:
+    """The rows as CSV text, one column per key of the first row."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(rows[0]))
     w.writeheader()
@@ -118,7 +137,23 @@ def csv_text(rows: List[Dict[str, object]]) -> str:
 def closed_loop(problem, profile: Profile = None, tank_params=None):
     """Replay a profile (or run the tank) per axis in the 1-D simulation.
 
-    Returns the applied profile and the closed-loop figures (V4 balance, drawdown, tank blocking).
+    Parameters
+    ----------
+    problem : Problem
+        Grid, masses and desired profile; each axis is simulated on its own from rest under the
+        paper's reference p_r = 10 sin(0.1 t) m, without external force.
+    profile : Profile, optional
+        The profile to replay (ignored when ``tank_params`` is given).
+    tank_params : TankParams, optional
+        Run the energy tank instead (state dependent, so only in closed loop).
+
+    Returns
+    -------
+    applied : Profile
+        The impedance applied in the runs.
+    figures : dict
+        ``cl_v4_balance_min_J``, ``cl_v4_drawdown_J`` [J]; for the tank also
+        ``tank_blocked_fraction`` and ``cl_tank_storage_drawdown_J`` (H + T) [J].
     """
     axes, bal, draw, blocked, own = {}, [], [], [], []
     for name in problem.axes:

@@ -31,7 +31,21 @@ def save_figure(fig, path: str | Path) -> None:
 
 def plot_gamma(profiles: Mapping[str, Profile], desired: Profile, axis: str, path: str | Path,
                title: str = "") -> None:
-    """gamma of each profile against gammabar on one axis (the paper's Fig. 1)."""
+    """gamma of each profile against gammabar on one axis (the paper's Fig. 1).
+
+    Parameters
+    ----------
+    profiles : mapping of str to Profile
+        Curves by label.
+    desired : Profile
+        The desired profile; gamma = (k - k_min) / (k_max - k_min) of its levels.
+    axis : str
+        Axis to draw.
+    path : str or Path
+        PNG file written.
+    title : str
+        Figure title (default: the axis).
+    """
     des = desired.axes[axis].k
     lo, hi = float(des.min()), float(des.max())
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -48,7 +62,17 @@ def plot_gamma(profiles: Mapping[str, Profile], desired: Profile, axis: str, pat
 
 
 def plot_stiffness(profiles: Mapping[str, Profile], desired: Profile, path: str | Path) -> None:
-    """k(t) and d(t) of each profile, one row per axis."""
+    """k(t) [N/m] and d(t) [N s/m] of each profile, one row per axis.
+
+    Parameters
+    ----------
+    profiles : mapping of str to Profile
+        Curves by label.
+    desired : Profile
+        Drawn dashed; its axes are the rows.
+    path : str or Path
+        PNG file written.
+    """
     names = list(desired.axes)
     fig, axs = plt.subplots(len(names), 2, figsize=(11, 2.8 * len(names)), squeeze=False)
     for i, name in enumerate(names):

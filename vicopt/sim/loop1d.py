@@ -96,9 +96,11 @@ class ConstantReference:
     value: float = 0.0
 
     def position(self, t: float) -> float:
+        """p_r(t) [m]."""
         return self.value
 
     def velocity(self, t: float) -> float:
+        """p_r'(t) = 0 [m/s]."""
         return 0.0
 
 
