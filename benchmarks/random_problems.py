@@ -179,7 +179,7 @@ MODES = ("v4", "v2", "v3", "v4-free")
 
 def run_one(data: Dict, mode: str) -> Dict:
     """Design one problem in one mode ("v4", "v2", "v3", "v4-free") and judge it independently:
-    the checker's certificate (what ``vicopt check`` computes; V2 with the profile's own alpha)
+    the checker's certificate (what ``vicopt check`` computes; V2 with the design's alpha)
     and ISE against the online filter whose output is a feasible point of the design."""
     import time
 
@@ -203,7 +203,7 @@ def run_one(data: Dict, mode: str) -> Dict:
     rec["wall_s"] = time.perf_counter() - t0
     desired = problem.desired_profile()
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
-    cert = check(res.profile, storage)
+    cert = check(res.profile, storage, alpha=res.alpha)  # V2: the design's alpha (what solve reports)
     rec.update(valid=True, success=bool(res.success), status=res.status.value, kkt=res.kkt_error,
                holds=cert.holds, ise=res.ise, ise_filter=ise(filt, desired), detail=res.detail[:300])
     rec["no_worse"] = rec["ise"] <= rec["ise_filter"]

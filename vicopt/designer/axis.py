@@ -51,6 +51,7 @@ IPM_MU_MIN_V3_FREE = 1e-8
 #: Largest window (variables) handed to IPOPT when the banded interior point fails on it
 #: (IPOPT took 90-150 s on 48,000-sample windows; beyond this the axis falls back to the filter).
 IPOPT_FALLBACK_MAX_VARS = 12000
+IPOPT_FALLBACK_MAX_ITER = 200
 
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
@@ -143,17 +144,26 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
         if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
-            first = res.status
-            fb = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
-            detail = f"ipm: {first}; ipopt: {fb.status}"
+            fb = ipopt.solve(nlp, x0, tol=SOLVER_TOL, max_iter=IPOPT_FALLBACK_MAX_ITER)
+            detail = f"ipm: {res.status}; ipopt: {fb.status}"
             if fb.success:
                 return fb, SolveStatus.FALLBACK, detail
+            if _feasible(res):
+                return res, SolveStatus.FEASIBLE, detail
             return fb, SolveStatus.FAILED, detail
     if not res.success:
+        if _feasible(res) and arrive is None:
+            return res, SolveStatus.FEASIBLE, f"{res.solver}: {res.status}"
         return res, SolveStatus.FAILED, f"{res.solver}: {res.status}"
     if res.acceptable:
         return res, SolveStatus.ACCEPTABLE, f"{res.solver}: {res.status}"
     return res, SolveStatus.CONVERGED, ""
+
+
+def _feasible(res: SolverResult) -> bool:
+    """The last iterate satisfies every designed constraint (the interior point keeps its
+    iterates feasible once they are); the certificate step checks it independently."""
+    return res.solver == "ipm" and np.isfinite(res.f) and res.primal_infeasibility == 0.0
 
 
 def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: DesignOptions, alpha: float,

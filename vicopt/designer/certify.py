@@ -72,6 +72,12 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         if not reason:
             continue
         fcert = axis_certificate(t, name, fax, storage, alpha)
+        if reason.startswith("ISE") and not fcert.holds:
+            # the filter's output is no feasible point here (it fails the certificate): the
+            # certified design stands
+            out[name] = replace(rep, detail="; ".join(x for x in (rep.detail, f"{reason}, but the filter's output "
+                                                                   f"fails the certificate: {failed_rows(fcert)}") if x))
+            continue
         if not_admissible:
             out[name] = replace(rep, status=SolveStatus.FAILED, detail=f"{reason}; no fallback: {not_admissible}")
         elif fcert.holds:

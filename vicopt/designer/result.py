@@ -19,6 +19,9 @@ class SolveStatus(str, enum.Enum):
     - ``acceptable``: it stopped at the acceptable tolerance (feasible, KKT error <= 1e-4 and
       no longer decreasing, see :mod:`vicopt.designer.ipm`);
     - ``fallback``: the interior point failed and IPOPT, the fallback solver, converged;
+    - ``feasible``: no solver converged, but the interior point's last iterate satisfies every
+      designed constraint (it keeps its iterates feasible once they are); kept when it holds
+      the certificate and tracks at least as well as the filter;
     - ``filter``: no solver produced a certified profile at least as good as the online filter
       on that axis, so the axis is the filter's output (smooth V4 filter for V4, V3 and free
       damping; filter (19) for V2), which is certified and a feasible point of the design;
@@ -30,6 +33,7 @@ class SolveStatus(str, enum.Enum):
     CONVERGED = "converged"
     ACCEPTABLE = "acceptable"
     FALLBACK = "fallback"
+    FEASIBLE = "feasible"
     FILTER = "filter"
     FAILED = "failed"
 
@@ -52,6 +56,7 @@ class SolveStatus(str, enum.Enum):
 _DESCRIBE = {SolveStatus.CONVERGED: "converged",
              SolveStatus.ACCEPTABLE: "converged to the acceptable tolerance",
              SolveStatus.FALLBACK: "finished by the fallback solver (IPOPT)",
+             SolveStatus.FEASIBLE: "not converged: a certified feasible iterate",
              SolveStatus.FILTER: "not optimised: the online filter's output",
              SolveStatus.FAILED: "failed"}
 

@@ -120,16 +120,18 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
     prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt,
                                  desired)
-    cert = check(prof, storage)
-    if not cert.holds:  # the axes hold with the design's alpha but not with the profile's own
+    # V2 (and V3's b = alpha m) with the design's alpha: any alpha <= min d / max m makes (12) hold
+    cert_alpha = alpha if storage in ("v2", "v3") else None
+    cert = check(prof, storage, alpha=cert_alpha)
+    if not cert.holds:  # every axis holds on its own: not expected
         reason = "certificate fails: " + failed_rows(cert)
-        if check(filt, storage).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
-                                                  for n, a in filt.axes.items()):
+        if check(filt, storage, alpha=cert_alpha).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
+                                                                    for n, a in filt.axes.items()):
             prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
             reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
         else:
             reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
-        cert = check(prof, storage)
+        cert = check(prof, storage, alpha=cert_alpha)
     status = SolveStatus.worst([r.status for r in reports.values()])
     detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
     kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])

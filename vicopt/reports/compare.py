@@ -267,6 +267,8 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
             raise SolveError(f"offline {storage} design: {res.summary}; nothing written")
         if res.status.value == "filter":
             label += " (filter output)"  # the optimiser did not beat the online filter
+        elif res.status.value == "feasible":
+            label += " (not converged)"  # a certified iterate, not proven optimal
         profiles[label] = res.profile
         times[label] = time.perf_counter() - t0
         offline[storage] = res.profile
