@@ -28,10 +28,31 @@ import os
 import re
 import secrets
 import shutil
+import signal
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Literal, Optional, Sequence, Tuple, Union
 
-from .errors import InputError
+from .errors import InputError, raise_if_signalled
+
+#: Signals held back while a commit renames files into place (delivered right after it).
+_COMMIT_SIGNALS = {signal.SIGTERM, signal.SIGHUP, signal.SIGINT}
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Block the termination signals for the few renames of a commit, so that a commit is
+    never cut half way by a signal's exception; a signal already received (recorded by the
+    CLI even when a library swallowed its exception) refuses the commit instead."""
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, _COMMIT_SIGNALS)
+    except (AttributeError, OSError, ValueError):  # pragma: no cover (no pthread_sigmask)
+        old = None
+    try:
+        raise_if_signalled()
+        yield
+    finally:
+        if old is not None:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 PathLike = Union[str, Path]
 
@@ -228,10 +249,11 @@ def atomic_path(path: PathLike, option: str = "-o") -> Iterator[Path]:
     try:
         yield tmp
         _check_file_dest(dest, option)
-        try:
-            os.replace(tmp, dest)
-        except OSError as exc:
-            raise _as_output_error(dest, exc, option) from None
+        with _signals_held():
+            try:
+                os.replace(tmp, dest)
+            except OSError as exc:
+                raise _as_output_error(dest, exc, option) from None
     except OSError as exc:
         _remove(tmp)
         _remove_created(created)
@@ -340,7 +362,12 @@ class OutputSet:
         self._created.clear()
 
     def commit(self) -> None:
-        """Rename every staged output into place, or none of them."""
+        """Rename every staged output into place, or none of them (none once a termination
+        signal was received: :func:`vicopt.errors.raise_if_signalled`)."""
+        with _signals_held():
+            self._commit()
+
+    def _commit(self) -> None:
         items = list(self._staged.items())
         for dest, (tmp, kind, option) in items:  # every check before the first rename
             refuse_overwriting_inputs(self.inputs, [(option, dest)])

@@ -45,3 +45,47 @@ class InputError(ValueError):
 class SolveError(RuntimeError):
     """A computation that could not produce a valid result (infeasible, unconverged,
     a certificate that does not hold). The CLI prints it on one line and exits with status 1."""
+
+
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP received: unwinds like KeyboardInterrupt, so staged outputs are removed."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The first termination signal (SIGTERM, SIGHUP, SIGINT) this process received, or None.
+#: Recorded by the CLI's handler besides raising, because a library that runs Python callbacks
+#: (CasADi during IPOPT) can catch the raised exception and carry on; every output commit
+#: (:mod:`vicopt.atomic`) and the CLI's exit path consult this record, so an interrupted
+#: command never puts an output in place whatever happened to the exception.
+_received_signal = None
+
+
+def note_signal(signum: int) -> None:
+    global _received_signal
+    if _received_signal is None:
+        _received_signal = int(signum)
+
+
+def received_signal():
+    """The recorded termination signal number, or None."""
+    return _received_signal
+
+
+def clear_signal() -> None:
+    global _received_signal
+    _received_signal = None
+
+
+def raise_if_signalled() -> None:
+    """Raise KeyboardInterrupt (SIGINT) or :class:`Terminated` when a signal was recorded."""
+    sig = _received_signal
+    if sig is None:
+        return
+    import signal
+
+    if sig == signal.SIGINT:
+        raise KeyboardInterrupt
+    raise Terminated(sig)

@@ -27,23 +27,33 @@ import sys
 from typing import List, Optional
 
 from .. import __version__
-from ..errors import InputError, SolveError
+from ..errors import InputError, SolveError, Terminated, clear_signal, note_signal, received_signal
 from . import _vocabulary
 
 #: Longest error line printed [characters]; a longer message is cut with a note of its length.
 MAX_ERROR_LINE = 500
 
 
-class Terminated(BaseException):
-    """SIGTERM or SIGHUP received: unwinds like KeyboardInterrupt, so staged outputs are removed."""
-
-    def __init__(self, signum: int):
-        super().__init__(signum)
-        self.signum = signum
-
-
 def _on_signal(signum, frame):
+    """Record the signal (see :func:`vicopt.errors.note_signal`), then unwind."""
+    note_signal(signum)
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
+
+
+def _signal_exit(command: str) -> Optional[int]:
+    """The exit status 128 + signum (after its one line) when a termination signal was
+    received, else None. Checked on every way out of a command, so that an exception a
+    library swallowed (or turned into another error) still ends the run as interrupted."""
+    sig = received_signal()
+    if sig is None:
+        return None
+    if sig == signal.SIGINT:
+        _error(command, "interrupted", "no partial output left")
+    else:
+        _error(command, "terminated", f"signal {signal.Signals(sig).name}; no partial output left")
+    return 128 + sig
 
 
 def one_line(text: str, limit: int = MAX_ERROR_LINE) -> str:
@@ -146,12 +156,37 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     _vocabulary.normalize(args._parser, args)
+    clear_signal()
     old = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
+    for sig in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
         try:
+            if signal.getsignal(sig) == signal.SIG_IGN:  # nohup, a background job: stays ignored
+                continue
             old[sig] = signal.signal(sig, _on_signal)
         except (ValueError, OSError):  # not the main thread
             pass
+    try:
+        code = _dispatch(args)
+        interrupted = _signal_exit(args.command)
+        return code if interrupted is None else interrupted
+    except (KeyboardInterrupt, Terminated):  # a second signal while reporting the first
+        return 128 + (received_signal() or signal.SIGINT)
+    finally:
+        for sig, handler in old.items():
+            with contextlib.suppress(ValueError, OSError, TypeError):
+                signal.signal(sig, handler)
+        clear_signal()
+
+
+def _dispatch(args) -> int:
+    """Run the command; errors become their one line and exit status. When a termination
+    signal was recorded nothing is printed here: :func:`main` reports the signal instead."""
+
+    def report(kind: str, text: str, code: int) -> int:
+        if received_signal() is None:
+            _error(args.command, kind, text)
+        return code
+
     try:
         if getattr(args, "max_samples", None) is not None:
             if args.max_samples < 3:
@@ -161,38 +196,26 @@ def main(argv: Optional[List[str]] = None) -> int:
         _vocabulary.check_output_kind(args)
         return int(args._run(args) or 0)
     except InputError as exc:
-        _error(args.command, "error", str(exc))
-        return 2
+        return report("error", str(exc), 2)
     except SolveError as exc:
-        _error(args.command, "failed", str(exc))
-        return 1
+        return report("failed", str(exc), 1)
     except KeyboardInterrupt:
-        _error(args.command, "interrupted", "no partial output left")
+        note_signal(signal.SIGINT)  # the default handler's (a caller's own signal setup)
         return 130
     except Terminated as exc:
-        _error(args.command, "terminated", f"signal {signal.Signals(exc.signum).name}; no partial output left")
+        note_signal(exc.signum)
         return 128 + exc.signum
     except MemoryError:
-        _error(args.command, "error",
-               "out of memory (a smaller problem, or a lower limit, see the README's limit table)")
-        return 2
+        return report("error", "out of memory (a smaller problem, or a lower limit, see the README's limit table)", 2)
     except RecursionError:
-        _error(args.command, "error", "input nested too deeply")
-        return 2
+        return report("error", "input nested too deeply", 2)
     except OSError as exc:
         where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
-        _error(args.command, "error", f"{exc.strerror or exc}{where}")
-        return 2
+        return report("error", f"{exc.strerror or exc}{where}", 2)
     except Exception as exc:
-        if os.environ.get("VICOPT_DEBUG"):
+        if os.environ.get("VICOPT_DEBUG") and received_signal() is None:
             raise
-        _error(args.command, "failed",
-               f"internal error {type(exc).__name__}: {exc} (VICOPT_DEBUG=1 shows the traceback)")
-        return 1
-    finally:
-        for sig, handler in old.items():
-            with contextlib.suppress(ValueError, OSError, TypeError):
-                signal.signal(sig, handler)
+        return report("failed", f"internal error {type(exc).__name__}: {exc} (VICOPT_DEBUG=1 shows the traceback)", 1)
 
 
 if __name__ == "__main__":  # pragma: no cover
