@@ -64,6 +64,7 @@ _received_signal = None
 
 
 def note_signal(signum: int) -> None:
+    """Record ``signum`` as received (the first one recorded is kept)."""
     global _received_signal
     if _received_signal is None:
         _received_signal = int(signum)
@@ -75,6 +76,7 @@ def received_signal():
 
 
 def clear_signal() -> None:
+    """Forget a recorded signal (the CLI does so at the start and end of each command)."""
     global _received_signal
     _received_signal = None
 
