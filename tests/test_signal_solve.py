@@ -99,3 +99,18 @@ def test_sigterm_during_ipopt_writes_nothing(tmp_path):
     assert "Traceback" not in err
     assert (tmp_path / "off.csv").read_bytes() == previous
     assert _listing(tmp_path) == ["off.csv", "z.yaml"]  # no off.json, no temporaries
+
+
+def test_sampled_nan_margin_never_passes():
+    """A non-finite per-period or storage margin counts as a violation (was: 'HOLDS, worst nan')."""
+    import numpy as np
+
+    from vicopt.sampled import SampledAxis
+
+    t = np.arange(3) * 0.01
+    ok = SampledAxis("x", "v4", "f", t, np.array([0.1, 0.2, 0.3]), 1e-9, t, np.ones(3), 1e-9)
+    assert ok.holds
+    bad = SampledAxis("x", "v4", "f", t, np.array([0.1, np.nan, 0.3]), 1e-9, t, np.ones(3), 1e-9)
+    assert not bad.holds and bad.n_violations == 1
+    bad_s = SampledAxis("x", "v4", "f", t, np.ones(3), 1e-9, t, np.array([1.0, np.inf, np.nan]), 1e-9)
+    assert not bad_s.holds and bad_s.n_storage_violations == 2

@@ -367,8 +367,8 @@ class SampledAxis:
 
     @property
     def n_violations(self) -> int:
-        """Periods whose margin is below -tolerance."""
-        return int(np.sum(self.margin < -self.tolerance))
+        """Periods whose margin is below -tolerance or not finite (a NaN margin never passes)."""
+        return int(np.sum(~(np.isfinite(self.margin) & (self.margin >= -self.tolerance))))
 
     @property
     def min_storage_margin(self) -> float:
@@ -376,7 +376,7 @@ class SampledAxis:
 
     @property
     def n_storage_violations(self) -> int:
-        return int(np.sum(self.storage_margin < -self.rtol))
+        return int(np.sum(~(np.isfinite(self.storage_margin) & (self.storage_margin >= -self.rtol))))
 
     @property
     def holds(self) -> bool:
