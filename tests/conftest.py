@@ -56,7 +56,8 @@ def random_problems(draw, max_axes=3, explicit_damping=True, damping_follows_sti
         ts = sorted(draw(st.lists(st.floats(0.05, duration - 0.05), min_size=n - 1, max_size=n - 1,
                                   unique=True)))
         ts = [0.0] + [float(np.round(t, 4)) for t in ts]
-        if len(set(ts)) != len(ts):
+        # a breakpoint applies from the first sample at or after it: two on one sample are refused
+        if len({int(np.ceil(t * rate - 1e-9)) for t in ts}) != len(ts):
             ts = [0.0] + [duration * (i + 1) / (n + 1) for i in range(n - 1)]
         ax = {"mass": float(np.round(draw(st.floats(0.5, 50.0)), 3)),
               "stiffness": [[t, k] for t, k in zip(ts, ks, strict=True)]}
