@@ -1,4 +1,4 @@
-# The paper's needle-insertion experiment (Section IV-B; docs/theory.md §6) on the simulated
+# The paper's needle-insertion experiment (Section IV-B; docs/conditions-and-filters.md §6) on the simulated
 # KUKA iiwa 14 (vicopt simulate, docs/simulation.md): translational impedance m = 5 kg, damping
 # ratio 1, desired stiffness by layer (1000 N/m before the phantom, skin 3500, fat 3000,
 # muscle 4000, liver 3000, extraction 3000 N/m), beta = 50, 500 Hz.

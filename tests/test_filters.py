@@ -1,4 +1,4 @@
-"""The online filters against the paper (docs/theory.md §3): coefficients, closed forms, an independent
+"""The online filters against the paper (docs/conditions-and-filters.md §3): coefficients, closed forms, an independent
 implementation, streaming = batch, the paper's Fig. 1 claim and the section 4 fact."""
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def test_coefficients_match_theory():
         4 / m**2 * dk * (m / 2 * d0 * dk + m / 2 * k0 * dd + d0**2 * dd))
     for g in (0.0, 0.3, 1.0):
         k, d, sl = k0 + g * dk, d0 + g * dd, dd / dk
-        # intrinsic form (docs/theory.md §3): h3 is kdot <= (2/m) k d / (1 + (2/m) s d), h2 is ddot <= k
+        # intrinsic form (docs/conditions-and-filters.md §3): h3 is kdot <= (2/m) k d / (1 + (2/m) s d), h2 is ddot <= k
         assert s.h3(g) * dk == pytest.approx((2 / m) * k * d / (1 + (2 / m) * sl * d))
         assert s.h2(g) * dd == pytest.approx(k)
         assert s.v2_bound(g) == pytest.approx(s.v2a * g + s.v2b)
@@ -65,7 +65,7 @@ def test_h3_rise_closed_form_when_damping_constant():
 
 # ------------------------------------------------------------- independent reference
 def reference_filter(law, kbar, dbar, m, beta, dt, alpha=0.0):
-    """Independent re-implementation in the intrinsic (k, d) form of docs/theory.md §3.
+    """Independent re-implementation in the intrinsic (k, d) form of docs/conditions-and-filters.md §3.
 
     On each segment (re-anchored at each level change) d moves along the line of slope
     s = dd/dk and k moves towards its target with direction sigma = sign(dk) at a speed r >= 0;
@@ -182,7 +182,7 @@ def test_section4_fact_v4_check_fails_on_filter36_and_passes_on_smooth(paper_pro
     dd = des.d.max() - des.d.min()
     assert c30.t_min == pytest.approx(40.002, abs=2e-3)
     assert c30.min_margin == pytest.approx(-paper_problem.beta * dd / paper_problem.dt, rel=0.05)
-    # the h3 -> beta handover of the rise fails too (measured, docs/theory.md §4)
+    # the h3 -> beta handover of the rise fails too (measured, docs/conditions-and-filters.md §4)
     rise = c30.t < 39
     assert np.min(c30.relative[rise]) < -0.5
     smooth = filter_problem(paper_problem, "v4-smooth")

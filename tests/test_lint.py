@@ -29,11 +29,11 @@ def test_ruff_would_see_a_defect(tmp_path):
 
 
 def test_no_file_points_outside_the_repository():
-    # facts the project relies on live in docs/ (docs/theory.md, docs/robot-parameters.md)
+    # facts the project relies on live in docs/ (docs/conditions-and-filters.md, docs/robot-parameters.md)
     import re
 
     outside = re.compile(r"(/work/|(?<![\w.-])\.\./shared|(?<![\w/.-])shared/(robots|interfaces|paper)|"
-                         r"(?<![\w/(\[-])(?<!docs/)theory\.md)")
+                         r"theory\.md)")
     hits = []
     for top in ("vicopt", "tests", "docs", "notebooks", "problems", "sweeps", "robots", "benchmarks"):
         for path in sorted((ROOT / top).rglob("*")):
@@ -41,7 +41,7 @@ def test_no_file_points_outside_the_repository():
             if not text_file or path == Path(__file__):
                 continue
             for n, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
-                if outside.search(line) and not (path.parent.name == "docs" and "(theory.md)" in line):
+                if outside.search(line):
                     hits.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()[:100]}")
     for name in ("README.md", "Makefile", "pyproject.toml"):
         for n, line in enumerate((ROOT / name).read_text().splitlines(), 1):

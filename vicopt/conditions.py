@@ -24,7 +24,7 @@ three-point difference (x_{n+1} - 2 x_n + x_{n-1}) / dt^2, both at the interior 
 n = 1 .. N-1, the only ones where central differences exist. cdot in (27) is formed from these
 (cdot = kdot + [bdot (d - b) + b (ddot - bdot)]/m - bddot), so that V3 with b = d gives exactly
 half of (30) and V3 with b = alpha m gives half of (13). The d-double-dot term of (30) is kept:
-this is what catches the paper's filter (36) on stiffness decreases (docs/theory.md §4).
+this is what catches the paper's filter (36) on stiffness decreases (docs/conditions-and-filters.md §4).
 
 Tolerance: a condition holds at sample n when ``margin_n >= -rtol * s_n``, with s_n the scale in
 the table above floored at 1e-6 of its largest value on the axis (so that a zero scale, e.g.

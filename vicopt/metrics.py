@@ -2,7 +2,7 @@
 
 - ISE: sum over axes of int ((kbar - k) / (max kbar - min kbar))^2 dt [s], the trapezoidal rule
   on the grid. For a two-level profile this is int (gammabar - gamma)^2 dt, the cost of
-  docs/theory.md §5.
+  docs/conditions-and-filters.md §5.
 - Step times: for every change of the desired stiffness of an axis, the time [s] from the switch
   sample until k first covers ``fraction`` of the step (before the next switch); NaN when it
   never does.

@@ -1,6 +1,6 @@
 """The paper's online passivity filters (19) (V2) and (36) (V4), as steppers.
 
-Discrete time, as on the controller (docs/theory.md §3): forward Euler at the control period
+Discrete time, as on the controller (docs/conditions-and-filters.md §3): forward Euler at the control period
 dt [s],
 
     gamma[n+1] = clip(gamma[n] + dt * rate(gamma[n], gammabar[n]), 0, 1),
@@ -15,7 +15,7 @@ Two forms:
   (the paper's form, Section III, with dk > 0).
 - :class:`MultiLevelFilter`: input the desired (kbar[n], dbar[n]); at each change of the desired
   level the transition is re-anchored at the current (k, d) with gamma = 0 and target gammabar = 1
-  (docs/theory.md §3: by the intrinsic form of h2, h3 both give the same trajectory).
+  (docs/conditions-and-filters.md §3: by the intrinsic form of h2, h3 both give the same trajectory).
 
 Each ``step`` takes the desired value at t_n, returns the output (k[n], d[n]) [N/m, N s/m] that
 the controller applies at t_n, and advances the state to t_{n+1}. :func:`run` applies a stepper

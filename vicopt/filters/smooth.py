@@ -1,7 +1,7 @@
 """The smooth V4 filter (``v4-smooth``): second order, valid through increases and decreases.
 
 Why: filter (36) is first order; on a decrease it jumps gammadot from about 0 to -beta in one
-sample, so d-double-dot is an impulse and condition (30) fails (docs/theory.md §4); at the end
+sample, so d-double-dot is an impulse and condition (30) fails (docs/conditions-and-filters.md §4); at the end
 of a rise, where the h3 branch hands over to the beta branch, gammaddot jumps to
 -beta gammadot while gammadot = h3, and (30) fails again. The exact condition (31) keeps the
 gammaddot term:

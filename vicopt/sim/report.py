@@ -1,6 +1,6 @@
 """Closed-loop passivity and performance figures of a :class:`~vicopt.sim.run.SimResult`.
 
-Storage balance (docs/theory.md §2, paper (14)): per translation axis, with e = p_r - p [m],
+Storage balance (docs/conditions-and-filters.md §2, paper (14)): per translation axis, with e = p_r - p [m],
 edot = pdot_r - pdot [m/s] (the exact simulated states at t_n), the applied k_n, d_n, the
 measured force f_n of the robot on the environment [N] and the storage V (v1, v2 or v4 from
 :mod:`vicopt.storage`; ddot of V4 by the checker's :func:`~vicopt.conditions.held_rate`), the
