@@ -148,12 +148,24 @@ def refuse_overwriting_inputs(inputs: Iterable[Optional[PathLike]], outputs: Ite
                               directories: Iterable[Tuple[str, Optional[PathLike], Sequence[str]]] = ()) -> None:
     """Raise :class:`OutputError` when an output is an input.
 
-    ``inputs``: paths read by the command (None entries ignored). ``outputs``: (option, path)
-    of the files it writes. ``directories``: (option, directory, names) of the directories it
-    writes into with the file names it will put there (a trailing ``*`` matches any name with
-    that prefix, for outputs whose names depend on the run; a trailing ``/`` any path below that
-    subdirectory). Two paths are the same when they
-    resolve to the same path or to the same file (device and inode: symbolic and hard links).
+    Two paths are the same when they resolve to the same path or to the same file (device and
+    inode: symbolic and hard links).
+
+    Parameters
+    ----------
+    inputs : iterable of path or None
+        Paths read by the command (None entries ignored).
+    outputs : iterable of (str, path or None)
+        (option, path) of the files it writes.
+    directories : iterable of (str, path or None, sequence of str), optional
+        (option, directory, names) of the directories it writes into with the file names it will
+        put there (a trailing ``*`` matches any name with that prefix, for outputs whose names
+        depend on the run; a trailing ``/`` any path below that subdirectory).
+
+    Raises
+    ------
+    OutputError
+        Naming the option and the path.
     """
     ins = []
     for p in inputs:
@@ -265,6 +277,22 @@ def atomic_path(path: PathLike, option: str = "-o") -> Iterator[Path]:
 
 
 def write_text_atomic(path: PathLike, text: str, option: str = "-o") -> None:
+    """Write text to a file through a staged temporary renamed into place.
+
+    Parameters
+    ----------
+    path : str or Path
+        Destination file.
+    text : str
+        Content, written as UTF-8.
+    option : str, optional
+        The command-line option named in errors.
+
+    Raises
+    ------
+    OutputError
+        The destination cannot be written; ``path`` keeps its old content.
+    """
     with atomic_path(path, option) as tmp:
         tmp.write_text(text, encoding="utf-8")
 
@@ -318,6 +346,22 @@ class OutputSet:
         return tmp
 
     def write_text(self, dest: PathLike, text: str, option: str = "-o") -> Path:
+        """Stage text for the file ``dest``.
+
+        Parameters
+        ----------
+        dest : str or Path
+            Destination file, renamed into place by :meth:`commit`.
+        text : str
+            Content, written as UTF-8.
+        option : str, optional
+            The command-line option named in errors.
+
+        Returns
+        -------
+        Path
+            The staged temporary.
+        """
         tmp = self.file(dest, option)
         try:
             tmp.write_text(text, encoding="utf-8")
@@ -354,6 +398,7 @@ class OutputSet:
         self._scratch.clear()
 
     def discard(self) -> None:
+        """Remove every staged output, scratch directory and created parent: nothing is committed."""
         for tmp, _, _ in self._staged.values():
             _remove(tmp)
         self._staged.clear()

@@ -64,7 +64,23 @@ class Signal:
 
 
 def resample(sig: Signal, rate_hz: float, n_intervals: int) -> np.ndarray:
-    """Values of ``sig`` at t_n = n / rate_hz, n = 0 .. n_intervals (a new float array)."""
+    """Values of a signal on the controller grid.
+
+    Parameters
+    ----------
+    sig : Signal
+        The desired signal; ``previous`` holds each value from the first sample t_n >= t_i (to
+        ``GRID_EPS`` of a sample), ``linear`` interpolates, ``grid`` is already sampled.
+    rate_hz : float
+        Controller rate [Hz]; t_n = n / rate_hz [s].
+    n_intervals : int
+        N: the grid has N + 1 samples.
+
+    Returns
+    -------
+    ndarray, shape (N + 1,)
+        A new float array in the signal's unit (N/m or N s/m).
+    """
     if sig.t is None:
         return np.array(sig.v, dtype=float)
     n = np.arange(n_intervals + 1)
@@ -108,7 +124,29 @@ def _check_times(t: np.ndarray, where: str, row0: int = 0) -> None:
 
 def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duration_s: float,
                      where: str = "breakpoints") -> Signal:
-    """Breakpoints (t [s], v): first at t = 0, strictly increasing, inside [0, duration_s]."""
+    """A signal given by breakpoints (t [s], v).
+
+    Parameters
+    ----------
+    bps : sequence of (float, float)
+        Breakpoints; times strictly increasing, the first at t = 0, all within [0, duration_s].
+    interpolation : {"previous", "linear"}
+        Piecewise constant (right-continuous) or straight lines between breakpoints.
+    duration_s : float
+        Horizon of the problem [s].
+    where : str, optional
+        Field suffix named in errors.
+
+    Returns
+    -------
+    Signal
+
+    Raises
+    ------
+    SignalError
+        Empty list, times not finite or not increasing, first time not 0, a time after
+        ``duration_s``, or a value that is not finite and >= 0.
+    """
     if len(bps) == 0:
         raise SignalError(where, [], "needs at least one (time, value) breakpoint")
     arr = np.asarray(bps, dtype=float).reshape(-1, 2)
@@ -123,7 +161,27 @@ def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duratio
 
 
 def from_grid(values: np.ndarray, n_intervals: int, where: str = "samples") -> Signal:
-    """Values already on the grid: exactly n_intervals + 1 of them."""
+    """A signal given by its values on the grid, one per sample.
+
+    Parameters
+    ----------
+    values : array_like, shape (N + 1,)
+        Values [N/m or N s/m], finite and >= 0.
+    n_intervals : int
+        N, the number of grid intervals.
+    where : str, optional
+        Field suffix named in errors.
+
+    Returns
+    -------
+    Signal
+        ``interpolation == "grid"``, holding a read-only copy of the values.
+
+    Raises
+    ------
+    SignalError
+        Wrong shape, or a value that is not finite and >= 0.
+    """
     v = np.asarray(values, dtype=float)
     if v.ndim != 1 or v.size != n_intervals + 1:
         raise SignalError(where, f"shape {v.shape}", f"needs one value per grid sample, "
@@ -167,8 +225,33 @@ def _read_columns(path: Path, column: str) -> Tuple[np.ndarray, np.ndarray]:
 
 def from_csv(path: Path, column: str, interpolation: str, duration_s: float, dt: float,
              cache: Optional[Dict[Tuple[str, str], Tuple[np.ndarray, np.ndarray]]] = None) -> Signal:
-    """A CSV column: times strictly increasing, covering [0, duration_s] (to COVER_RTOL of a
-    sample period), values finite and >= 0. ``cache`` shares a parse between fields."""
+    """A signal read from a column of a CSV file with a time column ``t`` [s].
+
+    Parameters
+    ----------
+    path : Path
+        The CSV file (header row, then numbers).
+    column : str
+        Name of the value column.
+    interpolation : {"previous", "linear"}
+        How the rows are interpolated onto the grid.
+    duration_s : float
+        Horizon [s]; the times must cover [0, duration_s] to ``COVER_RTOL`` of a sample period.
+    dt : float
+        Sample period [s] of the grid.
+    cache : dict, optional
+        Parses keyed by (path, column), shared between the fields of one problem.
+
+    Returns
+    -------
+    Signal
+
+    Raises
+    ------
+    SignalError
+        Unreadable file, missing column, a row that does not parse, times not increasing or not
+        covering the horizon, or a value that is not finite and >= 0 (with its row number).
+    """
     key = (str(path), column)
     if cache is not None and key in cache:
         t, v = cache[key]

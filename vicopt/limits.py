@@ -54,12 +54,27 @@ MAX_DERIVED = 1e300
 
 
 def derived_overflow(k, d, mass: float, dt: float) -> str:
-    """Why stiffness ``k`` [N/m] and damping ``d`` [N s/m] (arrays) with mass [kg] and period
-    ``dt`` [s] would overflow a quantity the filters or the checker compute, or "" if none does.
+    """Why a profile's values would overflow a quantity the filters or the checker compute.
 
     The quantities are the scales of the paper's conditions and of the filters: k m, d^2,
     2 d k / m (V4 (30)), d^2 / m, k / dt and d / dt^2 (differences on the grid). Each must stay
     below :data:`MAX_DERIVED`; otherwise a NaN or infinity would appear in an output.
+
+    Parameters
+    ----------
+    k : array_like
+        Stiffness samples [N/m].
+    d : array_like
+        Damping samples [N s/m].
+    mass : float
+        Mass [kg].
+    dt : float
+        Sample period [s].
+
+    Returns
+    -------
+    str
+        A reason naming the quantity and the values, or "" when none overflows.
     """
     import numpy as np
 

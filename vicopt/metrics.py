@@ -44,7 +44,23 @@ def ise(profile: Profile, desired: Profile) -> float:
 
 
 def step_times(profile: Profile, desired: Profile, fraction: float = 0.9) -> List[StepTime]:
-    """Time to reach ``fraction`` of each desired stiffness step, per axis."""
+    """Time to reach ``fraction`` of each desired stiffness step, per axis.
+
+    Parameters
+    ----------
+    profile : Profile
+        The profile judged (filtered or designed).
+    desired : Profile
+        The desired profile on the same grid; each change of its k is a step.
+    fraction : float, optional
+        Fraction of the step to reach, in (0, 1]; 0.9 gives the time to 90 %.
+
+    Returns
+    -------
+    list of StepTime
+        One per step and axis; ``time`` [s] from the step to the first sample at or beyond the
+        target before the next step, NaN when not reached.
+    """
     out: List[StepTime] = []
     t = profile.t
     for name, des in desired.axes.items():
@@ -86,8 +102,26 @@ def summarise(values: Sequence[float], times: Optional[Sequence[float]] = None) 
 
 def per_switch_text(values: Sequence[float], times: Sequence[float], label: str = "", limit: int = MAX_LISTED,
                     fmt: str = ".3f") -> str:
-    """One axis's per-switch figures as text: ``{label}@{t_switch}s: value`` for each switch up
-    to ``limit`` switches, else ``{label}: `` and the :func:`summarise` figures in one phrase."""
+    """One axis's per-switch figures as one line of text.
+
+    Parameters
+    ----------
+    values : sequence of float
+        One figure per switch [s] (NaN: not reached).
+    times : sequence of float
+        Switch times [s], same length.
+    label : str, optional
+        Prefix naming the figure.
+    limit : int, optional
+        Up to this many switches each is listed as ``{label}@{t_switch}s: value``; beyond, the
+        :func:`summarise` figures in one phrase.
+    fmt : str, optional
+        Format specification of the values.
+
+    Returns
+    -------
+    str
+    """
     if len(values) <= limit:
         return "; ".join(f"{label}@{t:g}s: " + ("n/a" if not np.isfinite(v) else format(v, fmt))
                          for t, v in zip(times, values, strict=True))

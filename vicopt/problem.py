@@ -412,10 +412,27 @@ def _short_value(value: object) -> object:
 
 
 def problem_from_dict(data: object, source: str = "problem", base_dir: str | Path | None = None) -> Problem:
-    """Validate a mapping into a :class:`Problem`; raise :class:`InputError` on the first bad field.
+    """Validate a mapping into a :class:`Problem`.
 
-    ``base_dir`` is the directory CSV files of desired signals are relative to (default: the
-    working directory; :func:`load_problem` passes the problem file's directory)."""
+    Parameters
+    ----------
+    data : object
+        The parsed problem file (must be a mapping).
+    source : str, optional
+        Field name used when ``data`` is not a mapping.
+    base_dir : str or Path, optional
+        Directory CSV files of desired signals are relative to (default: the working directory;
+        :func:`load_problem` passes the problem file's directory).
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    InputError
+        On the first bad field, naming the field and the value.
+    """
     if not isinstance(data, dict):
         raise InputError(source, type(data).__name__, "a problem file must be a YAML mapping")
     try:

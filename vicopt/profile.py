@@ -78,16 +78,30 @@ class Profile:
         return len(self.t)
 
     def axis(self, name: str) -> AxisProfile:
+        """The :class:`AxisProfile` of axis ``name`` (KeyError if the profile has no such axis)."""
         return self.axes[name]
 
     def with_meta(self, **meta: object) -> "Profile":
+        """A copy of the profile with ``meta`` updated by the keyword arguments (arrays shared)."""
         return replace(self, meta={**self.meta, **meta})
 
     def gamma(self, name: str, k_lo: Optional[float] = None, k_hi: Optional[float] = None) -> np.ndarray:
         """The paper's switching variable of one axis, gamma = (k - k_lo) / (k_hi - k_lo).
 
         With the default bounds (min and max of this axis's k) this is the two-level gamma of
-        paper (15) for a profile between two levels; zeros where k is constant.
+        paper (15) for a profile between two levels.
+
+        Parameters
+        ----------
+        name : str
+            Axis name.
+        k_lo, k_hi : float, optional
+            Stiffness of gamma = 0 and gamma = 1 [N/m]; default the axis's min and max.
+
+        Returns
+        -------
+        ndarray, shape (N + 1,)
+            gamma [-]; zeros where k_hi <= k_lo (constant stiffness).
         """
         k = self.axes[name].k
         lo = float(np.min(k)) if k_lo is None else k_lo

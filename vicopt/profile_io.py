@@ -54,6 +54,13 @@ def _csv_table(profile: Profile):
 
 
 def profile_to_csv_text(profile: Profile) -> str:
+    """The profile CSV as text: header ``t,k_A,d_A,...`` and 17 significant digits per value.
+
+    Raises
+    ------
+    SolveError
+        A value is NaN or infinite (an overflow upstream): nothing is returned.
+    """
     header, data = _csv_table(profile)
     buf = io.StringIO()
     buf.write(header)
@@ -62,7 +69,24 @@ def profile_to_csv_text(profile: Profile) -> str:
 
 
 def write_profile_csv(profile: Profile, path: str | Path, option: str = "-o") -> None:
-    """Write a profile CSV atomically, streamed to its temporary (no copy of the text in memory)."""
+    """Write a profile CSV atomically, streamed to its temporary (no copy of the text in memory).
+
+    Parameters
+    ----------
+    profile : Profile
+        Written as ``t`` [s], then ``k_A`` [N/m], ``d_A`` [N s/m] and extra series per axis.
+    path : str or Path
+        Destination file.
+    option : str, optional
+        The command-line option named in errors.
+
+    Raises
+    ------
+    SolveError
+        A value is NaN or infinite; nothing is written.
+    OutputError
+        The destination cannot be written.
+    """
     header, data = _csv_table(profile)
     with atomic_path(path, option) as tmp, open(tmp, "w", encoding="utf-8", newline="") as f:
         f.write(header)

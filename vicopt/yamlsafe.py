@@ -80,10 +80,12 @@ class StrictLoader(yaml.SafeLoader):
     """
 
     def construct_document(self, node):
+        """Refuse a document whose alias expansion exceeds the node or depth limits, then construct it."""
         _expanded_size(node, limit("VICOPT_MAX_YAML_NODES"), limit("VICOPT_MAX_YAML_DEPTH"))
         return super().construct_document(node)
 
     def construct_mapping(self, node, deep=False):
+        """Refuse a mapping that repeats a key (merge keys excepted), then construct it."""
         if isinstance(node, MappingNode):
             seen = {}
             for key_node, _ in node.value:
@@ -114,7 +116,27 @@ def load_yaml(path: str | Path, what: str = "problem file") -> object:
 
 
 def loads_yaml(raw: bytes, source: str = "<text>", what: str = "problem file") -> object:
-    """:func:`load_yaml` of bytes already read."""
+    """:func:`load_yaml` of bytes already read.
+
+    Parameters
+    ----------
+    raw : bytes
+        The file's content (a UTF-8 byte-order mark is dropped).
+    source : str, optional
+        Name of the file, for errors.
+    what : str, optional
+        What the file is (``problem file``, ``sweep file``), the field named in errors.
+
+    Returns
+    -------
+    object
+        The parsed document.
+
+    Raises
+    ------
+    InputError
+        Not UTF-8, not valid YAML, a repeated key, nesting too deep or too many nodes.
+    """
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     try:

@@ -38,7 +38,26 @@ PORTS = ("v1", "v2", "v4")
 
 
 def admittance(m: float, d: float, k: float, b: float = 0.0) -> control.TransferFunction:
-    """Y_b(s) = r(s) / f_ext(s) = (s + b/m) / (m s^2 + d s + k) of a frozen level [m/(N s)]."""
+    """Admittance of a frozen level at the port r = e' + (b/m) e.
+
+    Y_b(s) = r(s) / f_ext(s) = (s + b/m) / (m s^2 + d s + k), paper (2) with (k, d) held.
+
+    Parameters
+    ----------
+    m : float
+        Mass [kg].
+    d : float
+        Damping [N s/m].
+    k : float
+        Stiffness [N/m].
+    b : float, optional
+        Port coefficient [N s/m]: 0 (V1), alpha m (V2) or d (V4).
+
+    Returns
+    -------
+    control.TransferFunction
+        SISO, from f_ext [N] to r [m/s], unit [m/(N s)].
+    """
     return control.tf([1.0, b / m], [m, d, k])
 
 
@@ -179,9 +198,22 @@ def level_models(problem: Problem, alpha: Optional[float] = None,
                  max_levels: Optional[int] = None) -> List[LevelModel]:
     """Frozen-time models of every distinct desired level of every axis, in time order.
 
-    With ``max_levels``, an axis with more distinct levels (a continuous profile has one per
-    sample) is represented by ``max_levels`` of them evenly spaced in time order, its first and
-    last included."""
+    Parameters
+    ----------
+    problem : Problem
+        Its desired profiles are read (:meth:`Problem.desired_axis`).
+    alpha : float, optional
+        alpha of the V2 port [1/s]; default the problem's (:meth:`Problem.alpha`).
+    max_levels : int, optional
+        With it, an axis with more distinct levels (a continuous profile has one per sample) is
+        represented by ``max_levels`` of them evenly spaced in time order, its first and last
+        included.
+
+    Returns
+    -------
+    list of LevelModel
+        One per level kept, axes in the problem's order.
+    """
     a = problem.alpha() if alpha is None else float(alpha)
     t = problem.times()
     out: List[LevelModel] = []
@@ -203,9 +235,23 @@ def level_models(problem: Problem, alpha: Optional[float] = None,
 
 
 def levels_report(problem: Problem, alpha: Optional[float] = None, max_levels: int = 20) -> str:
-    """Markdown table of the frozen levels: omega_n, zeta and passivity per port. An axis with
-    more than ``max_levels`` distinct levels shows that many, evenly spaced, and a line with its
-    count and the ranges of k and zeta over all of them."""
+    """Markdown table of the frozen levels: omega_n, zeta and passivity per port.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose desired levels are tabulated.
+    alpha : float, optional
+        alpha of the V2 port [1/s]; default the problem's.
+    max_levels : int, optional
+        An axis with more distinct levels shows this many, evenly spaced, and a line with its
+        count and the ranges of k [N/m] and zeta [-] over all of them.
+
+    Returns
+    -------
+    str
+        The table, ending in a newline.
+    """
     a = problem.alpha() if alpha is None else float(alpha)
     models = level_models(problem, a, max_levels=max_levels)
     method = models[0].method if models else ""
