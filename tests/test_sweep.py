@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import PROBLEMS
@@ -179,3 +180,51 @@ def test_parquet_table(tmp_path):
     t = pq.read_table(res.table).to_pylist()
     assert len(t) == 4 and {r["method"] for r in t} == {"v4", "v4-smooth"}
     assert all(isinstance(r["ise_s"], float) for r in t)
+
+
+LOOP_BASE = """name: loop
+rate_hz: 200
+duration_s: 3
+beta: 10
+axes:
+  x: {mass: 2, stiffness: [[0, 5], [0.5, 50], [2, 5]], damping_ratio: 0.3}
+loop1d:
+  reference: {breakpoints: [[0, 0.3]], interpolation: linear}
+  initial_position_m: 0.3
+  force: {csv: force.csv, column: f, interpolation: previous}
+  environment: {stiffness_n_per_m: 0, position_m: 0.25, contact: bilateral}
+  tank: {initial_energy_j: 1.0, max_energy_j: 5.0, hard_cap: false}
+"""
+
+
+def test_sweep_parameters_reach_the_loop1d_section(tmp_path):
+    """Dotted paths set the 1-D loop's fields (environment, tank, the force's CSV), every case is
+    validated with them, its CSV is carried as an absolute path, and the loop the case describes
+    is the one its values say (the spring changes the run, the tank settings reach the tank)."""
+    import yaml
+
+    from vicopt.problem import problem_from_dict
+    from vicopt.reports.compare import tank_settings
+    from vicopt.sim.loop1d import loop_inputs, simulate_1d
+
+    (tmp_path / "force.csv").write_text("t,f\n0,1.5\n3,1.5\n")
+    (tmp_path / "base.yaml").write_text(LOOP_BASE)
+    (tmp_path / "sweep.yaml").write_text(
+        "name: loop\nbase: base.yaml\ntask: filter\nmethods: [v4]\nparameters:\n"
+        "  loop1d.environment.stiffness_n_per_m: [0, 40]\n  loop1d.tank.hard_cap: [false, true]\n")
+    spec = load_sweep(tmp_path / "sweep.yaml")
+    cases = expand(spec, yaml.safe_load(spec.base_path.read_text()), base_dir=tmp_path)
+    assert len(cases) == 4
+    for c in cases:
+        assert Path(c.problem["loop1d"]["force"]["csv"]) == (tmp_path / "force.csv").resolve()
+        pb = problem_from_dict(c.problem)
+        assert pb.loop1d_spec.environment.stiffness_n_per_m == c.values["loop1d.environment.stiffness_n_per_m"]
+        assert tank_settings(pb).hard_cap is c.values["loop1d.tank.hard_cap"]
+        run = simulate_1d(pb, **loop_inputs(pb).kwargs())
+        ke = c.values["loop1d.environment.stiffness_n_per_m"]
+        # f_ext = the CSV's 1.5 N plus the attached spring's k_e (p - 0.25)
+        np.testing.assert_allclose(run.f_ext, 1.5 + ke * (run.p - 0.25), rtol=1e-12, atol=1e-12)
+        assert (run.p.min() < 0.3 - 0.2) == (ke == 0)  # alone, 1.5 N pushes the 5 N/m spring 0.3 m back
+    bad = spec.model_copy(update={"parameters": {"loop1d.environment.stiffness_n_per_m": [-1.0]}})
+    with pytest.raises(InputError, match=r"case 0 .*loop1d\.environment\.stiffness_n_per_m"):
+        expand(bad, yaml.safe_load(spec.base_path.read_text()), base_dir=tmp_path)

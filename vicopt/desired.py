@@ -91,13 +91,17 @@ def resample(sig: Signal, rate_hz: float, n_intervals: int) -> np.ndarray:
     return np.interp(n / rate_hz, sig.t, sig.v)
 
 
-def _check_values(t: Optional[np.ndarray], v: np.ndarray, where: str, row0: int = 0, unit: str = "") -> None:
-    """Finite and >= 0; ``row0`` converts an index into a CSV row number (header = row 1)."""
+def _check_values(t: Optional[np.ndarray], v: np.ndarray, where: str, row0: int = 0, unit: str = "",
+                  nonnegative: bool = True) -> None:
+    """Finite (and >= 0 unless ``nonnegative`` is False); ``row0`` converts an index into a CSV
+    row number (header = row 1)."""
     bad = np.flatnonzero(~np.isfinite(v))
     if bad.size:
         i = int(bad[0])
         at = f" at t = {float(t[i])!r}" if t is not None and np.isfinite(t[i]) else f" at sample {i}"
         raise SignalError(where, float(v[i]), f"values must be finite{_row(i, row0)}{at}")
+    if not nonnegative:
+        return
     neg = np.flatnonzero(v < 0)
     if neg.size:
         i = int(neg[0])
@@ -123,7 +127,7 @@ def _check_times(t: np.ndarray, where: str, row0: int = 0) -> None:
 
 
 def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duration_s: float,
-                     where: str = "breakpoints") -> Signal:
+                     where: str = "breakpoints", nonnegative: bool = True) -> Signal:
     """A signal given by breakpoints (t [s], v).
 
     Parameters
@@ -136,6 +140,9 @@ def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duratio
         Horizon of the problem [s].
     where : str, optional
         Field suffix named in errors.
+    nonnegative : bool, optional
+        Refuse negative values (default; stiffness and damping). False for a position or a force
+        (the ``loop1d`` reference and force).
 
     Returns
     -------
@@ -145,7 +152,7 @@ def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duratio
     ------
     SignalError
         Empty list, times not finite or not increasing, first time not 0, a time after
-        ``duration_s``, or a value that is not finite and >= 0.
+        ``duration_s``, or a value that is not finite (or, with ``nonnegative``, negative).
     """
     if len(bps) == 0:
         raise SignalError(where, [], "needs at least one (time, value) breakpoint")
@@ -156,21 +163,25 @@ def from_breakpoints(bps: List[Tuple[float, float]], interpolation: str, duratio
         raise SignalError(where, float(t[0]), "first breakpoint time must be 0 s")
     if t[-1] > duration_s:
         raise SignalError(where, float(t[-1]), f"breakpoint time is after duration_s = {duration_s!r}")
-    _check_values(t, v, where)
+    _check_values(t, v, where, nonnegative=nonnegative)
     return Signal(t=t, v=v, interpolation=interpolation)
 
 
-def from_grid(values: np.ndarray, n_intervals: int, where: str = "samples") -> Signal:
+def from_grid(values: np.ndarray, n_intervals: int, where: str = "samples", nonnegative: bool = True) -> Signal:
     """A signal given by its values on the grid, one per sample.
 
     Parameters
     ----------
     values : array_like, shape (N + 1,)
-        Values [N/m or N s/m], finite and >= 0.
+        Values [N/m or N s/m; m or N for the ``loop1d`` signals], finite (and >= 0 unless
+        ``nonnegative`` is False).
     n_intervals : int
         N, the number of grid intervals.
     where : str, optional
         Field suffix named in errors.
+    nonnegative : bool, optional
+        Refuse negative values (default; stiffness and damping). False for a position or a force
+        (the ``loop1d`` reference and force).
 
     Returns
     -------
@@ -180,13 +191,13 @@ def from_grid(values: np.ndarray, n_intervals: int, where: str = "samples") -> S
     Raises
     ------
     SignalError
-        Wrong shape, or a value that is not finite and >= 0.
+        Wrong shape, or a value that is not finite (or, with ``nonnegative``, negative).
     """
     v = np.asarray(values, dtype=float)
     if v.ndim != 1 or v.size != n_intervals + 1:
         raise SignalError(where, f"shape {v.shape}", f"needs one value per grid sample, "
                           f"{n_intervals + 1} (duration_s * rate_hz + 1)")
-    _check_values(None, v, where)
+    _check_values(None, v, where, nonnegative=nonnegative)
     v = v.copy()
     v.setflags(write=False)
     return Signal(t=None, v=v, interpolation="grid")
@@ -224,7 +235,8 @@ def _read_columns(path: Path, column: str) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def from_csv(path: Path, column: str, interpolation: str, duration_s: float, dt: float,
-             cache: Optional[Dict[Tuple[str, str], Tuple[np.ndarray, np.ndarray]]] = None) -> Signal:
+             cache: Optional[Dict[Tuple[str, str], Tuple[np.ndarray, np.ndarray]]] = None,
+             nonnegative: bool = True) -> Signal:
     """A signal read from a column of a CSV file with a time column ``t`` [s].
 
     Parameters
@@ -241,6 +253,9 @@ def from_csv(path: Path, column: str, interpolation: str, duration_s: float, dt:
         Sample period [s] of the grid.
     cache : dict, optional
         Parses keyed by (path, column), shared between the fields of one problem.
+    nonnegative : bool, optional
+        Refuse negative values (default; stiffness and damping). False for a position or a force
+        (the ``loop1d`` reference and force).
 
     Returns
     -------
@@ -250,7 +265,8 @@ def from_csv(path: Path, column: str, interpolation: str, duration_s: float, dt:
     ------
     SignalError
         Unreadable file, missing column, a row that does not parse, times not increasing or not
-        covering the horizon, or a value that is not finite and >= 0 (with its row number).
+        covering the horizon, or a value that is not finite (or, with ``nonnegative``, negative;
+        with its row number).
     """
     key = (str(path), column)
     if cache is not None and key in cache:
@@ -265,5 +281,5 @@ def from_csv(path: Path, column: str, interpolation: str, duration_s: float, dt:
         raise SignalError("csv", float(t[0]), f"times of {path.name} must start at or before 0 s")
     if t[-1] < duration_s - tol:
         raise SignalError("csv", float(t[-1]), f"times of {path.name} must reach duration_s = {duration_s!r}")
-    _check_values(t, v, "column", row0=2)
+    _check_values(t, v, "column", row0=2, nonnegative=nonnegative)
     return Signal(t=t, v=v, interpolation=interpolation)

@@ -167,6 +167,94 @@ class DesignOptions(_Strict):
                                                       "(O(N)); ipopt, fatrop: CasADi references")
 
 
+class SineReferenceSpec(_Strict):
+    """``sine: {amplitude_m, omega_rad_s, offset_m}``: p_r(t) = amplitude sin(omega t) + offset."""
+
+    amplitude_m: Real = Field(description="amplitude [m] (rad on a rotation axis)")
+    omega_rad_s: Real = Field(ge=0, description="angular frequency omega [rad/s]")
+    offset_m: Real = Field(default=0.0, description="offset [m] (rad on a rotation axis)")
+
+
+class SineReferenceForm(_Strict):
+    """``{sine: {...}}``: the sinusoidal reference form of ``loop1d.reference``."""
+
+    sine: SineReferenceSpec
+
+
+def _reference_form(value: Any) -> Optional[str]:
+    if isinstance(value, SineReferenceForm) or (isinstance(value, dict) and "sine" in value):
+        return _FORM + "sine"
+    if isinstance(value, (list, tuple)):
+        return _FORM + "list"
+    return _signal_form(value)
+
+
+ReferenceSignal = Annotated[
+    Union[Annotated[SineReferenceForm, Tag(_FORM + "sine")],
+          Annotated[Breakpoints, Tag(_FORM + "list")],
+          Annotated[BreakpointSignal, Tag(_FORM + "breakpoints")],
+          Annotated[CsvSignal, Tag(_FORM + "csv")],
+          Annotated[GridSignal, Tag(_FORM + "samples")]],
+    Discriminator(_reference_form, custom_error_type="reference_form",
+                  custom_error_message="must be a mapping with 'sine', 'breakpoints', 'csv' or 'samples'")]
+
+
+class EnvironmentSpring(_Strict):
+    """``loop1d.environment``: a spring of stiffness k_e [N/m] that the end effector contacts.
+
+    The end effector pushes on it with f = k_e (p - position_m) (the f_ext of paper (2)): while
+    p > position_m only (``unilateral``, a wall on the +p side), or always (``bilateral``, a
+    spring attached to the end effector whose rest position is ``position_m``)."""
+
+    stiffness_n_per_m: Real = Field(ge=0, description="k_e [N/m] (N m/rad on a rotation axis)")
+    position_m: Real = Field(default=0.0, description="contact surface / rest position [m]")
+    contact: Literal["unilateral", "bilateral"] = Field(default="unilateral",
+                                                        description="unilateral: only while p > position_m")
+
+
+class Loop1DTank(_Strict):
+    """``loop1d.tank``: the energy-tank baseline in the 1-D loop (:mod:`vicopt.baselines.tank`).
+
+    The defaults are the values ``vicopt compare`` has always used: T(0) = 1 J, epsilon = 0.01 J,
+    no T_max."""
+
+    initial_energy_j: Real = Field(default=1.0, ge=0, description="T(0) [J]")
+    threshold_j: Real = Field(default=0.01, gt=0, description="epsilon [J]: the variation is blocked below it")
+    max_energy_j: Optional[Real] = Field(default=None, gt=0, description="T_max [J]; none: no maximum")
+    hard_cap: Annotated[bool, Strict()] = Field(default=False, description="false: above T_max dissipated "
+                                                "energy is no longer stored; true: T is also clipped to T_max")
+
+    def check(self, where: str = "loop1d.tank") -> None:
+        """The checks across fields (T_max >= epsilon; a hard cap needs T_max >= T(0)); raises
+        :class:`InputError` naming the field under ``where``."""
+        if self.max_energy_j is not None and self.max_energy_j < self.threshold_j:
+            raise InputError(f"{where}.max_energy_j", self.max_energy_j,
+                             f"must be >= threshold_j = {self.threshold_j!r} [J]")
+        if self.hard_cap and self.max_energy_j is None:
+            raise InputError(f"{where}.max_energy_j", None, "must be given with hard_cap: true "
+                             "(the tank energy is clipped at T_max)")
+        if self.hard_cap and self.max_energy_j is not None and self.initial_energy_j > self.max_energy_j:
+            raise InputError(f"{where}.initial_energy_j", self.initial_energy_j,
+                             f"must be <= max_energy_j = {self.max_energy_j!r} [J] with hard_cap: true")
+
+
+class Loop1DSpec(_Strict):
+    """Optional ``loop1d:`` section: the 1-D closed loop of ``vicopt compare`` (paper (2), every
+    axis on its own). The defaults are the paper's Section IV-A case: p_r = 10 sin(0.1 t) m, the
+    mass at rest at the origin, no external force, no environment, a tank of T(0) = 1 J."""
+
+    reference: ReferenceSignal = Field(default_factory=lambda: SineReferenceForm(
+        sine=SineReferenceSpec(amplitude_m=10.0, omega_rad_s=0.1)),
+        description="p_r(t) [m]: {sine: ...}, or breakpoints / csv / samples with linear interpolation")
+    initial_position_m: Real = Field(default=0.0, description="p(0) [m]")
+    initial_velocity_m_s: Real = Field(default=0.0, description="p'(0) [m/s]")
+    force: Optional[DesiredSignal] = Field(default=None, description="f_ext(t) [N] of (2): the force the end "
+                                           "effector applies on its environment (any form of a desired signal)")
+    environment: Optional[EnvironmentSpring] = Field(default=None, description="a spring the end effector contacts")
+    tank: Loop1DTank = Field(default_factory=Loop1DTank, description="energy-tank settings")
+    substeps: Annotated[int, Strict()] = Field(default=4, ge=1, le=64, description="RK4 steps per control period")
+
+
 class Problem(_Strict):
     """A validated problem file (schema version 1)."""
 
@@ -181,6 +269,7 @@ class Problem(_Strict):
     environment: Optional[EnvironmentSpec] = Field(default=None, description="simulated environment")
     trajectory: Optional[TrajectorySpec] = Field(default=None, description="simulation reference trajectory")
     simulation: Optional[SimulationSpec] = Field(default=None, description="vicopt simulate settings")
+    loop1d: Optional[Loop1DSpec] = Field(default=None, description="the 1-D closed loop of vicopt compare")
 
     @field_validator("version")
     @classmethod
@@ -201,8 +290,10 @@ class Problem(_Strict):
     _signals: Dict[Tuple[str, str], Signal] = PrivateAttr(default_factory=dict)
     #: Desired (kbar, dbar) on the grid per axis, keyed with the grid they were sampled on.
     _grid_cache: Dict[str, Tuple[float, int, np.ndarray, np.ndarray]] = PrivateAttr(default_factory=dict)
-    #: Resolved CSV files read by the desired signals.
+    #: Resolved CSV files read by the desired signals (and the ``loop1d`` reference and force).
     _csv_paths: List[Path] = PrivateAttr(default_factory=list)
+    #: Signals of the ``loop1d`` section by key (``reference`` unless a sine, ``force``).
+    _loop_signals: Dict[str, Signal] = PrivateAttr(default_factory=dict)
 
     @model_validator(mode="after")
     def _times_inside(self, info: ValidationInfo) -> "Problem":
@@ -223,6 +314,10 @@ class Problem(_Strict):
         signals: Dict[Tuple[str, str], Signal] = {}
         self._csv_paths = [_resolve(spec.csv, base) for ax in self.axes.values()
                            for spec in (ax.stiffness, ax.damping) if isinstance(spec, CsvSignal)]
+        if self.loop1d is not None:
+            self._csv_paths += [_resolve(spec.csv, base) for spec in (self.loop1d.reference, self.loop1d.force)
+                                if isinstance(spec, CsvSignal)]
+            self._csv_paths = list(dict.fromkeys(self._csv_paths))
         for name, ax in self.axes.items():
             for key in ("stiffness", "damping"):
                 spec = getattr(ax, key)
@@ -253,17 +348,47 @@ class Problem(_Strict):
             if why:
                 raise _FieldError(f"axes.{name}", "{...}", why)
         self._signals = signals
+        self._loop_signals = self._loop1d_signals(base, cache)
         return self
 
-    def _signal(self, spec: Any, base: Path, cache: dict) -> Signal:
+    def _loop1d_signals(self, base: Path, cache: dict) -> Dict[str, Signal]:
+        """The reference and force signals of the ``loop1d`` section (any sign; the reference
+        continuous, so only linear interpolation)."""
+        out: Dict[str, Signal] = {}
+        if self.loop1d is None:
+            return out
+        try:
+            self.loop1d.tank.check()
+        except InputError as exc:
+            raise _FieldError(exc.field, exc.value, exc.reason) from None
+        for key in ("reference", "force"):
+            spec = getattr(self.loop1d, key)
+            if spec is None or isinstance(spec, SineReferenceForm):
+                continue
+            field = f"loop1d.{key}"
+            stepped = isinstance(spec, list) or getattr(spec, "interpolation", "linear") == "previous"
+            if key == "reference" and stepped:
+                raise _FieldError(field if isinstance(spec, list) else field + ".interpolation", "previous",
+                                  "the reference must be continuous: give {breakpoints: ..., interpolation: linear} "
+                                  "(a step of p_r would move the mass in no time)")
+            try:
+                out[key] = self._signal(spec, base, cache, nonnegative=False)
+            except SignalError as exc:
+                sub = "" if isinstance(spec, list) else f".{exc.where}"
+                raise _FieldError(field + sub, exc.value, exc.reason) from None
+        return out
+
+    def _signal(self, spec: Any, base: Path, cache: dict, nonnegative: bool = True) -> Signal:
         if isinstance(spec, list):
-            return _desired.from_breakpoints(spec, "previous", self.duration_s)
+            return _desired.from_breakpoints(spec, "previous", self.duration_s, nonnegative=nonnegative)
         if isinstance(spec, BreakpointSignal):
-            return _desired.from_breakpoints(spec.breakpoints, spec.interpolation, self.duration_s)
+            return _desired.from_breakpoints(spec.breakpoints, spec.interpolation, self.duration_s,
+                                             nonnegative=nonnegative)
         if isinstance(spec, CsvSignal):
             path = _resolve(spec.csv, base)
-            return _desired.from_csv(path, spec.column, spec.interpolation, self.duration_s, self.dt, cache)
-        return _desired.from_grid(spec.samples, self.n_intervals)
+            return _desired.from_csv(path, spec.column, spec.interpolation, self.duration_s, self.dt, cache,
+                                     nonnegative=nonnegative)
+        return _desired.from_grid(spec.samples, self.n_intervals, nonnegative=nonnegative)
 
     def input_files(self) -> List[Path]:
         """The files the problem reads besides itself: the CSV files of its desired signals
@@ -335,6 +460,17 @@ class Problem(_Strict):
         :meth:`desired_switches` the level is constant. False for ``linear`` and ``samples``."""
         keys = ("stiffness",) if self.axes[name].damping_ratio is not None else ("stiffness", "damping")
         return all(self._signals[(name, key)].piecewise_constant for key in keys)
+
+    # ---------------------------------------------------------- 1-D closed loop
+    @property
+    def loop1d_spec(self) -> "Loop1DSpec":
+        """The ``loop1d`` section, or its defaults (the paper's Section IV-A loop) without one."""
+        return self.loop1d if self.loop1d is not None else Loop1DSpec()
+
+    def loop1d_signal(self, key: str) -> Optional[Signal]:
+        """The checked ``loop1d`` signal ``reference`` or ``force`` (None for a sine reference or no
+        force); :func:`vicopt.desired.resample` puts it on the grid."""
+        return self._loop_signals.get(key)
 
     def alpha(self) -> float:
         """The scalar alpha of V2 [1/s]: min over axes and time of dbar / max over axes of m
@@ -452,15 +588,30 @@ def problem_from_dict(data: object, source: str = "problem", base_dir: str | Pat
         raise InputError(_field_name(loc), _short_value(value), msg) from None
 
 
-def csv_files(data: object) -> List[Path]:
-    """The CSV paths of the desired signals of a problem mapping (as written, each once)."""
-    out: List[Path] = []
-    axes = data.get("axes") if isinstance(data, dict) else None
+def _signal_holders(data: object) -> List[Tuple[dict, str]]:
+    """(mapping, key) of every place a problem mapping may hold a signal with a ``csv`` file: the
+    axes' stiffness and damping, the ``loop1d`` reference and force."""
+    out: List[Tuple[dict, str]] = []
+    if not isinstance(data, dict):
+        return out
+    axes = data.get("axes")
     for ax in (axes.values() if isinstance(axes, dict) else []):
-        for key in ("stiffness", "damping"):
-            sig = ax.get(key) if isinstance(ax, dict) else None
-            if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
-                out.append(Path(sig["csv"]))
+        if isinstance(ax, dict):
+            out += [(ax, "stiffness"), (ax, "damping")]
+    loop = data.get("loop1d")
+    if isinstance(loop, dict):
+        out += [(loop, "reference"), (loop, "force")]
+    return out
+
+
+def csv_files(data: object) -> List[Path]:
+    """The CSV paths of the signals of a problem mapping (desired profiles, ``loop1d`` reference
+    and force; as written, each once)."""
+    out: List[Path] = []
+    for holder, key in _signal_holders(data):
+        sig = holder.get(key)
+        if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
+            out.append(Path(sig["csv"]))
     return list(dict.fromkeys(out))
 
 
@@ -469,17 +620,12 @@ def absolute_csv_paths(data: dict, base_dir: str | Path) -> dict:
     (relative ones taken from ``base_dir``): for code that validates the mapping elsewhere, such
     as the sweep's worker processes."""
     out = copy.deepcopy(data)
-    axes = out.get("axes") if isinstance(out, dict) else None
-    if isinstance(axes, dict):
-        for ax in axes.values():
-            if not isinstance(ax, dict):
-                continue
-            for key in ("stiffness", "damping"):
-                sig = ax.get(key)
-                if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
-                    path = Path(sig["csv"])
-                    if not path.is_absolute():
-                        sig["csv"] = str((Path(base_dir) / path).resolve())
+    for holder, key in _signal_holders(out):
+        sig = holder.get(key)
+        if isinstance(sig, dict) and isinstance(sig.get("csv"), str) and sig["csv"]:
+            path = Path(sig["csv"])
+            if not path.is_absolute():
+                sig["csv"] = str((Path(base_dir) / path).resolve())
     return out
 
 

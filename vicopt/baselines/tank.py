@@ -105,6 +105,14 @@ class TankParams:
             raise InputError("tank.initial_energy", self.initial_energy,
                              "must be <= tank.max_energy with tank.hard_cap")
 
+    def describe(self) -> str:
+        """The settings in one line: ``T(0) = 1 J, epsilon = 0.01 J, no T_max``."""
+        text = f"T(0) = {self.initial_energy:g} J, epsilon = {self.threshold:g} J, "
+        if not math.isfinite(self.max_energy):
+            return text + "no T_max"
+        how = "clipped at it (hard cap)" if self.hard_cap else "no storing above it"
+        return text + f"T_max = {self.max_energy:g} J, {how}"
+
 
 class TankVIC:
     """Online tank-based variable stiffness for one axis (state-dependent stepper).

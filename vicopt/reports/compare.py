@@ -7,23 +7,27 @@ baseline (Ferraguti et al. 2013, :mod:`vicopt.baselines.tank`). Columns: ISE
 the minimum relative margin under each storage V1..V4 (:func:`vicopt.conditions.check`, V2 with
 each profile's own alpha) and compute time.
 
-Closed loop (1-D, :func:`vicopt.sim.loop1d.simulate_1d`, each axis on its own, no external force, the
-paper's reference p_r = 10 sin(0.1 t) m of Section IV-A): every profile is replayed and the
-columns ``cl_v4_balance_min_J`` (min over t of -(V4(t) - V4(0)), paper (14) with f_ext = 0) and
-``cl_v4_drawdown_J`` (largest rise of V4 between any two times) give what the certificate
-means in closed loop. The tank is state-dependent, so it exists only in closed loop: its row's
-profile is the stiffness it applied in that run, and ``tank_blocked_fraction`` says how often
-it blocked the variation.
+Closed loop (1-D, :func:`vicopt.sim.loop1d.simulate_1d`, each axis on its own, driven as the
+problem's ``loop1d`` section says (:func:`vicopt.sim.loop1d.loop_inputs`; without one the paper's
+Section IV-A loop: p_r = 10 sin(0.1 t) m, no external force, no environment): every profile is
+replayed and the columns ``cl_v4_balance_min_J`` (min over t of the storage balance (14),
+int r f_ext - (V4(t) - V4(0)); with f_ext = 0 it is -(V4(t) - V4(0))) and ``cl_v4_drawdown_J``
+(largest decrease of that balance between any two times) give what the certificate means in
+closed loop. The tank is state-dependent, so it exists only in closed loop: its row's profile is
+the stiffness it applied in that run, ``tank_blocked_fraction`` says how often it blocked the
+variation, ``tank_energy_max_J`` and ``tank_clipped_J`` what T_max and the hard cap did
+(settings: ``loop1d.tank``, :func:`tank_settings`).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 from ..baselines.tank import TankParams, make_tank
 from ..conditions import STORAGES, check, profile_alpha
@@ -32,7 +36,7 @@ from ..errors import SolveError
 from ..metrics import MAX_LISTED, ise, step_time_summary, step_times
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
-from ..sim.loop1d import paper_reference, simulate_1d
+from ..sim.loop1d import loop_inputs, simulate_1d
 
 
 def v2_certificate(prof: Profile, desired: Profile):
@@ -89,8 +93,26 @@ def _num(v):
     return float("nan") if v is None else v
 
 
-def markdown(rows: List[Dict[str, object]], title: str) -> str:
-    """The rows (with their closed-loop figures) as a Markdown table under ``title``."""
+def markdown(rows: List[Dict[str, object]], title: str,
+             loop: str = "no external force, p_r = 10 sin(0.1 t) m", tank: str = "") -> str:
+    """The rows (with their closed-loop figures) as a Markdown table.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Table rows (:func:`table_row` plus the closed-loop figures).
+    title : str
+        Heading of the table.
+    loop : str
+        What drives the 1-D loop (:attr:`vicopt.sim.loop1d.LoopInputs.description`).
+    tank : str
+        The tank's settings (:meth:`vicopt.baselines.tank.TankParams.describe`); empty: not stated.
+
+    Returns
+    -------
+    str
+        The Markdown text, ending in a newline.
+    """
     head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
             + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES]
             + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "tank blocked",
@@ -117,10 +139,11 @@ def markdown(rows: List[Dict[str, object]], title: str) -> str:
               "before the next one.",
               "sampled: the zero-order-hold certificate (vicopt check --sampled, docs/sampled.md), worst "
               "one-period margin over states and held forces as a fraction of the storage's scale.",
-              "1-D columns: each axis replayed in the 1-D impedance simulation (no external force, "
-              "p_r = 10 sin(0.1 t) m); balance min = min over t of -(V4(t) - V4(0)) >= 0 when passive, "
-              "drawdown = largest rise of V4. The tank row is the stiffness the tank applied in that run "
-              "(it certifies robot + tank, H + T with H = m edot^2/2 + k_min e^2/2, not V4: see its last column)."]
+              f"1-D columns: each axis replayed in the 1-D impedance simulation ({loop}); balance min = "
+              "min over t of int r f_ext - (V4(t) - V4(0)) >= 0 when passive, "
+              "drawdown = its largest decrease. The tank row is the stiffness the tank applied in that run "
+              "(it certifies robot + tank, H + T with H = m edot^2/2 + k_min e^2/2, not V4: see its last column)"
+              + (f"; tank settings: {tank}." if tank else ".")]
     return "\n".join(lines) + "\n"
 
 
@@ -134,14 +157,45 @@ def csv_text(rows: List[Dict[str, object]]) -> str:
     return buf.getvalue()
 
 
+def tank_settings(problem: Problem, initial_energy: Optional[float] = None,
+                threshold: Optional[float] = None) -> TankParams:
+    """The tank settings of the problem's ``loop1d.tank``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem; without a ``loop1d`` section the defaults T(0) = 1 J, epsilon = 0.01 J, no
+        T_max, no hard cap.
+    initial_energy, threshold : float, optional
+        T(0) [J] and epsilon [J] overriding the file's (``vicopt compare --tank-energy``,
+        ``--tank-threshold``).
+
+    Returns
+    -------
+    TankParams
+
+    Raises
+    ------
+    InputError
+        An override out of range or inconsistent with the file's T_max and hard cap (field
+        ``tank.initial_energy`` or ``tank.threshold``, ``tank.max_energy`` for a threshold above T_max).
+    """
+    spec = problem.loop1d_spec.tank
+    return TankParams(initial_energy=float(spec.initial_energy_j if initial_energy is None else initial_energy),
+                      threshold=float(spec.threshold_j if threshold is None else threshold),
+                      max_energy=math.inf if spec.max_energy_j is None else float(spec.max_energy_j),
+                      hard_cap=bool(spec.hard_cap))
+
+
 def closed_loop(problem, profile: Profile = None, tank_params=None):
     """Replay a profile (or run the tank) per axis in the 1-D simulation.
 
     Parameters
     ----------
     problem : Problem
-        Grid, masses and desired profile; each axis is simulated on its own from rest under the
-        paper's reference p_r = 10 sin(0.1 t) m, without external force.
+        Grid, masses and desired profile; each axis is simulated on its own, driven as the
+        problem's ``loop1d`` section says (:func:`vicopt.sim.loop1d.loop_inputs`: reference,
+        initial state, external force, environment spring).
     profile : Profile, optional
         The profile to replay (ignored when ``tank_params`` is given).
     tank_params : TankParams, optional
@@ -153,24 +207,32 @@ def closed_loop(problem, profile: Profile = None, tank_params=None):
         The impedance applied in the runs.
     figures : dict
         ``cl_v4_balance_min_J``, ``cl_v4_drawdown_J`` [J]; for the tank also
-        ``tank_blocked_fraction`` and ``cl_tank_storage_drawdown_J`` (H + T) [J].
+        ``tank_blocked_fraction``, ``cl_tank_storage_drawdown_J`` (H + T), ``tank_energy_max_J``
+        (largest T over the run) and ``tank_clipped_J`` (energy the hard cap discarded) [J],
+        worst over the axes; empty strings for a replayed profile.
     """
-    axes, bal, draw, blocked, own = {}, [], [], [], []
+    inputs = loop_inputs(problem).kwargs()
+    axes, bal, draw, blocked, own, tmax, clipped = {}, [], [], [], [], [], []
     for name in problem.axes:
         if tank_params is None:
-            run = simulate_1d(problem, name, profile=profile, reference=paper_reference())
+            run = simulate_1d(problem, name, profile=profile, **inputs)
         else:
             tank = make_tank(problem, name, tank_params)
-            run = simulate_1d(problem, name, stepper=tank, reference=paper_reference())
-            blocked.append(tank.counters()["tank_blocked_fraction"])
+            run = simulate_1d(problem, name, stepper=tank, **inputs)
+            counters = tank.counters()
+            blocked.append(counters["tank_blocked_fraction"])
             own.append(run.storages["tank"].max_drawdown)  # robot + tank, H + T: what the tank certifies
+            tmax.append(float(run.extra["tank_energy"].max()))
+            clipped.append(counters["tank_clipped_J"])
         axes[name] = AxisProfile(k=run.k, d=run.d, mass=run.mass)
         bal.append(run.storages["v4"].min_balance)
         draw.append(run.storages["v4"].max_drawdown)
     applied = Profile(t=problem.times(), axes=axes, meta={"method": "tank" if tank_params else "replay"})
     figures = {"cl_v4_balance_min_J": min(bal), "cl_v4_drawdown_J": max(draw),
                "tank_blocked_fraction": max(blocked) if blocked else "",
-               "cl_tank_storage_drawdown_J": max(own) if own else ""}
+               "cl_tank_storage_drawdown_J": max(own) if own else "",
+               "tank_energy_max_J": max(tmax) if tmax else "",
+               "tank_clipped_J": max(clipped) if clipped else ""}
     return applied, figures
 
 
@@ -233,8 +295,8 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
     include_v3 : bool
         Also design under V3 (the slowest row).
     tank_params : TankParams, optional
-        Energy-tank settings; default :class:`~vicopt.baselines.tank.TankParams` (T(0) = 1 J,
-        threshold 0.01 J).
+        Energy-tank settings; default the problem's ``loop1d.tank`` (:func:`tank_settings`: T(0) =
+        1 J, threshold 0.01 J, no T_max without one).
 
     Returns
     -------
@@ -249,7 +311,7 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
     from ..filters import filter_problem
 
     if tank_params is None:
-        tank_params = TankParams(initial_energy=1.0, threshold=0.01)
+        tank_params = tank_settings(problem)
     desired = problem.desired_profile()
     profiles: Dict[str, Profile] = {}
     times: Dict[str, float] = {"desired (raw)": 0.0}
@@ -284,4 +346,5 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
     rows.append(row)
     profiles["energy tank"] = tank_profile
     return Comparison(rows=rows, profiles=profiles, offline=offline,
-                      markdown=markdown(rows, f"vicopt compare: {problem.name}"))
+                      markdown=markdown(rows, f"vicopt compare: {problem.name}", loop_inputs(problem).description,
+                                        tank_params.describe()))

@@ -45,6 +45,7 @@ early dissipation).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Dict, Mapping, Optional, Tuple
@@ -102,6 +103,100 @@ class ConstantReference:
     def velocity(self, t: float) -> float:
         """p_r'(t) = 0 [m/s]."""
         return 0.0
+
+
+@dataclass(frozen=True)
+class PiecewiseLinearReference:
+    """p_r(t) through the points (t_i, p_i), straight lines between them, the first value held
+    before t_0 and the last after t_-1 (a ``loop1d.reference`` given as breakpoints, a CSV column
+    or grid samples, all with linear interpolation).
+
+    Attributes
+    ----------
+    t : tuple of float
+        Strictly increasing times [s].
+    p : tuple of float
+        Positions [m] at those times.
+    """
+
+    t: Tuple[float, ...]
+    p: Tuple[float, ...]
+
+    def _segment(self, t: float) -> int:
+        """Index i of the segment [t_i, t_{i+1}) holding t (right-continuous), -1 before t_0."""
+        return bisect.bisect_right(self.t, t) - 1
+
+    def position(self, t: float) -> float:
+        """p_r(t) [m]."""
+        i = self._segment(t)
+        if i < 0:
+            return self.p[0]
+        if i >= len(self.t) - 1:
+            return self.p[-1]
+        t0, t1 = self.t[i], self.t[i + 1]
+        return self.p[i] + (self.p[i + 1] - self.p[i]) * ((t - t0) / (t1 - t0))
+
+    def velocity(self, t: float) -> float:
+        """p_r'(t) [m/s]: the slope of the segment that starts at or before t (0 outside)."""
+        i = self._segment(t)
+        if i < 0 or i >= len(self.t) - 1:
+            return 0.0
+        return (self.p[i + 1] - self.p[i]) / (self.t[i + 1] - self.t[i])
+
+
+@dataclass(frozen=True)
+class ContactSpring:
+    """A spring of the environment that the end effector pushes on.
+
+    The force the end effector applies on it (a part of f_ext in paper (2)) is
+    f = stiffness (p - position) while p > position (``bilateral`` False: a wall on the +p side
+    that only pushes back), or at every p (``bilateral`` True: a spring attached to the end
+    effector, at rest at ``position``).
+
+    Attributes
+    ----------
+    stiffness : float
+        k_e [N/m] (N m/rad on a rotation axis), >= 0.
+    position : float
+        Contact surface or rest position [m].
+    bilateral : bool
+        Whether the spring also pulls (p < position).
+    """
+
+    stiffness: float
+    position: float = 0.0
+    bilateral: bool = False
+
+    def force(self, p: float) -> float:
+        """f [N] the end effector applies on the spring at position p [m]."""
+        x = p - self.position
+        if not self.bilateral and x <= 0.0:
+            return 0.0
+        return self.stiffness * x
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """An external force given on the controller grid, f_ext [N] of paper (2).
+
+    Attributes
+    ----------
+    values : ndarray, shape (N + 1,)
+        f_n [N] at t_n.
+    hold : bool
+        True (``previous`` interpolation): f_n is held over [t_n, t_{n+1}); False (``linear``):
+        f goes linearly from f_n to f_{n+1} over the period.
+    """
+
+    values: np.ndarray
+    hold: bool = True
+
+    def period(self, n: int, dt: float) -> Tuple[float, float]:
+        """(f_n [N], slope [N/s]) over [t_n, t_{n+1})."""
+        f0 = float(self.values[n])
+        if self.hold or n + 1 >= len(self.values):
+            return f0, 0.0
+        return f0, (float(self.values[n + 1]) - f0) / dt
 
 
 # ---------------------------------------------------------------------- results
@@ -240,11 +335,15 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
 
 # ---------------------------------------------------------------------- integrator
 def _rk4_period(e: float, v: float, t0: float, dt: float, substeps: int, k: float, d: float,
-                m: float, ref, force: Optional[ExternalForce]) -> Tuple[float, float]:
-    """Integrate m e'' + d e' + k e = f_ext over [t0, t0 + dt] with k, d held; returns (e, e')."""
+                m: float, ref, force: Optional[ExternalForce], f0: float = 0.0, f1: float = 0.0,
+                spring: Optional[ContactSpring] = None) -> Tuple[float, float]:
+    """Integrate m e'' + d e' + k e = f_ext over [t0, t0 + dt] with k, d held; returns (e, e').
+
+    f_ext(t0 + tau) = f0 + f1 tau (a grid force profile) + ``spring.force(p)`` + ``force(t, p, p')``
+    with p = p_r - e, p' = p_r' - e'."""
     h = dt / substeps
     inv_m = 1.0 / m
-    if force is None:
+    if force is None and spring is None and f0 == 0.0 and f1 == 0.0:
         for _ in range(substeps):
             a1 = -(d * v + k * e) * inv_m
             e2, v2_ = e + 0.5 * h * v, v + 0.5 * h * a1
@@ -259,7 +358,11 @@ def _rk4_period(e: float, v: float, t0: float, dt: float, substeps: int, k: floa
     pos, vel = ref.position, ref.velocity
 
     def acc(tt: float, ee: float, vv: float) -> float:
-        f = force(tt, pos(tt) - ee, vel(tt) - vv)
+        f = f0 + f1 * (tt - t0)
+        if spring is not None:
+            f += spring.force(pos(tt) - ee)
+        if force is not None:
+            f += force(tt, pos(tt) - ee, vel(tt) - vv)
         return (f - d * vv - k * ee) * inv_m
 
     tt = t0
@@ -281,7 +384,8 @@ def _rk4_period(e: float, v: float, t0: float, dt: float, substeps: int, k: floa
 def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Optional[Profile] = None,
                 stepper=None, reference=None, external_force: Optional[ExternalForce] = None,
                 p0: float = 0.0, v0: float = 0.0, substeps: int = 4,
-                alpha: Optional[float] = None) -> Sim1DResult:
+                alpha: Optional[float] = None, force_profile: Optional[ForceProfile] = None,
+                spring: Optional[ContactSpring] = None) -> Sim1DResult:
     """Simulate one impedance axis of a problem (paper (2)) at the controller rate.
 
     Parameters
@@ -301,6 +405,10 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
         :class:`ConstantReference`); default p_r = 0.
     external_force : callable, optional
         f_ext(t [s], p [m], p' [m/s]) -> [N]; default no external force.
+    force_profile : ForceProfile, optional
+        An external force on the grid (held or linear over each period), added to f_ext.
+    spring : ContactSpring, optional
+        A spring of the environment the end effector pushes on; its force is added to f_ext.
     p0, v0 : float
         Initial position [m] and velocity [m/s] of the mass (the paper: at rest at the origin).
     substeps : int
@@ -320,6 +428,9 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
         raise InputError("driver", "profile and stepper", "give at most one of profile and stepper")
     if int(substeps) < 1:
         raise InputError("substeps", substeps, "must be >= 1")
+    if force_profile is not None and len(force_profile.values) != len(problem.times()):
+        raise InputError("force_profile", f"{len(force_profile.values)} samples",
+                         f"must be on the problem's grid of {len(problem.times())} samples")
     substeps = int(substeps)
     t = problem.times()
     n = len(t)
@@ -362,16 +473,19 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
         else:
             k, d = step(kd_list[i], dd_list[i])
         e_arr[i], v_arr[i], k_arr[i], d_arr[i] = e, v, k, d
+        f0, f1 = force_profile.period(i, dt) if force_profile is not None else (0.0, 0.0)
+        fi = f0
+        if spring is not None:
+            fi += spring.force(ref.position(ti) - e)
         if external_force is not None:
-            f_arr[i] = external_force(ti, ref.position(ti) - e, ref.velocity(ti) - v)
-        else:
-            f_arr[i] = 0.0
+            fi += external_force(ti, ref.position(ti) - e, ref.velocity(ti) - v)
+        f_arr[i] = fi
         if own is not None:
             own[i] = own_storage(e, v)
         if tank is not None:
             tank[i] = float(stepper.energy)
         if i + 1 < n:
-            e, v = _rk4_period(e, v, ti, dt, substeps, float(k), float(d), m, ref, external_force)
+            e, v = _rk4_period(e, v, ti, dt, substeps, float(k), float(d), m, ref, external_force, f0, f1, spring)
 
     p_ref = np.array([ref.position(x) for x in t.tolist()])
     storages = storages_along(t, e_arr, v_arr, k_arr, d_arr, m, a, f_arr)
@@ -391,6 +505,87 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
 def paper_reference() -> SineReference:
     """The reference of the paper's Section IV-A: p_r = 10 sin(0.1 t) [m]."""
     return SineReference(amplitude=10.0, omega=0.1)
+
+
+@dataclass(frozen=True)
+class LoopInputs:
+    """What drives the 1-D loop of a problem (its ``loop1d`` section, or the paper's defaults).
+
+    Attributes
+    ----------
+    reference : SineReference or PiecewiseLinearReference
+        p_r(t) [m].
+    p0, v0 : float
+        Initial position [m] and velocity [m/s] of the mass.
+    force_profile : ForceProfile or None
+        External force on the grid [N].
+    spring : ContactSpring or None
+        Environment spring.
+    substeps : int
+        RK4 steps per control period.
+    description : str
+        One line for reports (``p_r = 10 sin(0.1 t) m, no external force`` ...).
+    """
+
+    reference: object
+    p0: float
+    v0: float
+    force_profile: Optional[ForceProfile]
+    spring: Optional[ContactSpring]
+    substeps: int
+    description: str
+
+    def kwargs(self) -> Dict[str, object]:
+        """Keyword arguments of :func:`simulate_1d` for this loop."""
+        return {"reference": self.reference, "p0": self.p0, "v0": self.v0, "force_profile": self.force_profile,
+                "spring": self.spring, "substeps": self.substeps}
+
+
+def loop_inputs(problem: Problem) -> LoopInputs:
+    """The reference, initial state, force and environment of ``problem.loop1d_spec``.
+
+    Without a ``loop1d`` section this is the paper's Section IV-A loop, exactly what
+    ``vicopt compare`` has always run: p_r = 10 sin(0.1 t) m, the mass at rest at the origin,
+    no external force, no environment, 4 RK4 steps per period.
+    """
+    from ..desired import resample
+
+    spec = problem.loop1d_spec
+    parts = []
+    ref_sig = problem.loop1d_signal("reference")
+    if ref_sig is None:
+        sine = spec.reference.sine  # type: ignore[union-attr]
+        reference: object = SineReference(amplitude=float(sine.amplitude_m), omega=float(sine.omega_rad_s),
+                                          offset=float(sine.offset_m))
+        ref_text = f"p_r = {sine.amplitude_m:g} sin({sine.omega_rad_s:g} t)"
+        ref_text += f" + {sine.offset_m:g} m" if sine.offset_m else " m"
+    else:
+        if ref_sig.t is None:  # samples on the grid
+            t, p = problem.times(), np.asarray(ref_sig.v, float)
+        else:
+            t, p = np.asarray(ref_sig.t, float), np.asarray(ref_sig.v, float)
+        reference = PiecewiseLinearReference(t=tuple(t.tolist()), p=tuple(p.tolist()))
+        ref_text = "p_r from loop1d.reference"
+    force_sig = problem.loop1d_signal("force")
+    force = None
+    if force_sig is not None:
+        values = resample(force_sig, problem.rate_hz, problem.n_intervals)
+        values.setflags(write=False)
+        force = ForceProfile(values=values, hold=force_sig.interpolation != "linear")
+    parts.append("no external force" if force is None else "f_ext from loop1d.force")
+    parts.append(ref_text)
+    env = spec.environment
+    spring = None
+    if env is not None:
+        spring = ContactSpring(stiffness=float(env.stiffness_n_per_m), position=float(env.position_m),
+                               bilateral=env.contact == "bilateral")
+        parts.append(f"{env.contact} environment spring k_e = {env.stiffness_n_per_m:g} N/m at "
+                     f"p = {env.position_m:g} m")
+    p0, v0 = float(spec.initial_position_m), float(spec.initial_velocity_m_s)
+    if p0 or v0:
+        parts.append(f"p(0) = {p0:g} m, p'(0) = {v0:g} m/s")
+    return LoopInputs(reference=reference, p0=p0, v0=v0, force_profile=force, spring=spring,
+                      substeps=int(spec.substeps), description=", ".join(parts))
 
 
 def summary(result: Sim1DResult, names: Optional[Mapping[str, str]] = None) -> Dict[str, float]:
