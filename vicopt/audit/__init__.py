@@ -145,7 +145,22 @@ def run_audit(log: str | Path, storage: str = "v4", axes: Optional[Sequence[str]
 
 
 def findings(report: Dict[str, object], quality_lines, info) -> list:
-    """The report's data-quality and convention lines (one finding per line)."""
+    """The report's data-quality and convention lines (one finding per line).
+
+    Parameters
+    ----------
+    report : dict
+        The audit report being built (its ``checker`` entry is read).
+    quality_lines : list of str
+        :meth:`Quality.lines` of the cleaning stage.
+    info : SourceInfo
+        What the reader saw: dropped-message counts, ignored topics, where each impedance came
+        from (rendered or desired fields), off-diagonal magnitudes, notes.
+
+    Returns
+    -------
+    list of str
+    """
     lines = list(quality_lines)
     for key, n in info.counts.items():
         lines.append(f"{n} message(s): {key}; dropped")

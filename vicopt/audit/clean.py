@@ -70,6 +70,8 @@ class Quality:
             self.first_times[key] = float(t)
 
     def jitter(self) -> Dict[str, float]:
+        """Statistics of the intervals between kept stamps: count, min, max, mean and standard deviation [s], and
+        how many are off the nominal period by more than ``JITTER_FRACTION``."""
         n = self.dt_count
         if n == 0:
             return {"intervals": 0}
@@ -115,6 +117,7 @@ class Quality:
         return out
 
     def as_dict(self) -> Dict[str, object]:
+        """The counts, gaps, segments and jitter as a JSON-ready dict (times in seconds)."""
         return {"rows": self.rows, "kept": self.kept, "dropped_by_reader": self.dropped_reader,
                 "nonfinite": self.nonfinite, "nonfinite_by_quantity": dict(self.nonfinite_by),
                 "nonpositive_mass": self.nonpositive_mass, "duplicates_identical": self.dup_identical,

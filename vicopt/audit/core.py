@@ -63,6 +63,8 @@ class Envelope:
         self._cnt = 0
 
     def add(self, t: np.ndarray, y: np.ndarray) -> None:
+        """Append samples ``t`` [s] and ``y`` (arrays of one length) to the envelope, halving its resolution
+        whenever it holds more than 2 x ``buckets`` buckets."""
         i = 0
         n = len(y)
         if self._cnt and n:  # fill the open bucket
@@ -100,6 +102,8 @@ class Envelope:
         self._cnt = 0
 
     def arrays(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t, lo, hi): bucket start times [s] and the min and max of the series in each bucket, arrays of one
+        length."""
         return np.array(self.t), np.array(self.lo), np.array(self.hi)
 
 
@@ -112,6 +116,8 @@ class Interval:
     size_j: float
 
     def as_dict(self, scale: float) -> Dict[str, object]:
+        """The interval as a JSON-ready dict; ``size_relative`` is ``size_j / scale`` (``scale``: the storage's max
+        V [J]; None when it is 0)."""
         return {"t_start_s": self.t_start_s, "t_end_s": self.t_end_s, "t_worst_s": self.t_worst_s,
                 "size_j": self.size_j, "size_relative": self.size_j / scale if scale > 0 else None,
                 "recovered": self.t_end_s is not None}
@@ -141,7 +147,17 @@ class Drawdowns:
                 del self.items[MAX_INTERVALS:]
 
     def feed(self, t: np.ndarray, B: np.ndarray, thr: float) -> None:
-        """Advance over samples (t, B); intervals larger than ``thr`` are kept."""
+        """Advance over the next samples of the series.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Sample times [s], continuing the previous call's.
+        B : ndarray, shape (n,)
+            The balance B [J] at those times.
+        thr : float
+            Size [J] above which an interval is kept (rtol times the storage's max V so far).
+        """
         n = len(B)
         if not n:
             return
@@ -195,6 +211,9 @@ class Drawdowns:
             self.open = None
 
     def finish(self, thr_final: float) -> Tuple[List[Interval], int, float, Optional[Interval]]:
+        """Close an interval still open at the end of the log and return ``(intervals, count, worst,
+        worst_interval)``: the at most ``MAX_INTERVALS`` intervals larger than ``thr_final`` [J] in time order,
+        how many there were, the largest fall [J] and its interval (None if the balance never fell)."""
         if self.open is not None:
             self._record(self.open, thr_final)
             self.open = None
@@ -225,6 +244,24 @@ class Rates:
         self.seg_first = True
 
     def push(self, t: np.ndarray, q: Dict[str, np.ndarray], new_segment: bool) -> List[Block]:
+        """Add the next samples of a segment and return the blocks now final.
+
+        Each block carries the damping rate ddot [N/m] by central differences on the actual stamps;
+        the last sample is held back until its right neighbour arrives.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Sample times [s].
+        q : dict of str to ndarray, shape (n, A)
+            ``e``, ``edot``, ``f``, ``k``, ``d``, ``m`` per audited axis.
+        new_segment : bool
+            The samples start a new segment (after a gap): the current one is ended first.
+
+        Returns
+        -------
+        list of Block
+        """
         out = []
         if new_segment:
             out += self.end_segment()
@@ -251,6 +288,8 @@ class Rates:
         return out
 
     def end_segment(self) -> List[Block]:
+        """Emit the samples held back at the end of a segment (its last rate one-sided, the segment held constant
+        beyond its end) and start a new segment."""
         out = []
         if self.pend_q is not None and len(self.pend_t):
             t, q = self.pend_t, self.pend_q
@@ -308,6 +347,8 @@ class StorageTrack:
         return V, stg.port_variable(e, ed, b, m)
 
     def consume(self, blk: Block) -> None:
+        """Integrate one block: storage V [J], port variable r [m/s] and balance B = int r f - (V - V(0)) [J] per
+        axis and in total, carried across blocks (across a gap only the storage jump is recorded)."""
         V, r = self._values(blk)
         f = blk.q["f"]
         t = blk.t
@@ -351,6 +392,8 @@ class StorageTrack:
             self.env_Vax[a].add(t, V[:, a])
 
     def result(self) -> Dict[str, object]:
+        """The JSON-ready balance of this storage: per series (total and each axis) max, initial and final V,
+        supplied energy, min and final balance [J], the intervals where it fell beyond rtol max V, and ``holds``."""
         out: Dict[str, object] = {"storage": self.storage, "alpha": self.alpha if self.storage == "v2" else None}
         per = {}
         for s, name in enumerate(self.series):
@@ -414,6 +457,8 @@ class CheckerWindows:
         self.unchecked = 0
 
     def push(self, blk: Block) -> None:
+        """Add a block of applied k, d, m; every ``CHECK_WINDOW`` samples the checker runs on a window (two samples
+        overlap between windows, so every interior sample gets its central differences)."""
         if blk.first:
             self.end_segment()
         self.buf.append((blk.t, {k: blk.q[k] for k in ("k", "d", "m")}))
@@ -433,6 +478,8 @@ class CheckerWindows:
         return t[:n], {k: v[:n] for k, v in q.items()}
 
     def end_segment(self) -> None:
+        """Check what is buffered of the current segment (fewer than three samples: counted as not checked) and
+        empty the buffer."""
         if self.nbuf:
             t, q = self._take(self.nbuf)
             if len(t) >= 3:
@@ -470,6 +517,8 @@ class CheckerWindows:
                 cur["holds"] = cur["holds"] and mg.holds
 
     def result(self) -> Dict[str, object]:
+        """The checker's verdict merged over the windows: per storage, per axis and condition the minimum margin,
+        where it occurs and the violation count, with ``holds``."""
         self.end_segment()
         out = {}
         for s in self.storages:
@@ -516,10 +565,25 @@ class Audit:
                 self.env_d[i].add(blk.t, blk.q["d"][:, i])
 
     def feed(self, t: np.ndarray, q: Dict[str, np.ndarray], new_segment: bool) -> None:
+        """Advance over the next kept samples.
+
+        Parameters
+        ----------
+        t : ndarray, shape (n,)
+            Sample times [s].
+        q : dict of str to ndarray, shape (n, A)
+            ``e`` [m], ``edot`` [m/s], ``f`` [N], ``k`` [N/m], ``d`` [N s/m], ``m`` [kg] per audited
+            axis.
+        new_segment : bool
+            The samples are the first after a gap.
+        """
         self._blocks(self.rates.push(t, q, new_segment))
 
     def finish(self) -> None:
+        """Flush the last segment's held-back samples into every track and the checker."""
         self._blocks(self.rates.end_segment())
 
     def result(self) -> Dict[str, object]:
+        """``{"storages": ..., "checker": ...}``: :meth:`StorageTrack.result` per storage and
+        :meth:`CheckerWindows.result`."""
         return {"storages": {tr.storage: tr.result() for tr in self.tracks}, "checker": self.checker.result()}

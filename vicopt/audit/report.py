@@ -68,6 +68,8 @@ def _fmt(x, spec=".4g") -> str:
 
 
 def markdown(rep: Dict[str, object]) -> str:
+    """The audit report (the dict of :func:`vicopt.audit.run_audit`) as the Markdown of ``report.md``: verdict, log,
+    data quality, balance per storage, intervals, checker rows."""
     log = rep["log"]
     v = rep["verdict"]
     L: List[str] = [f"# Passivity audit of `{Path(log['path']).name}`", ""]
@@ -156,6 +158,8 @@ def markdown(rep: Dict[str, object]) -> str:
 
 
 def plot(outcome: AuditOutcome, outdir: Path) -> None:
+    """Write ``balance.png`` (per storage: V(t) [J] and the balance [J], intervals red, gaps grey) and
+    ``impedance.png`` (applied k and d per axis, min/max envelopes) into ``outdir``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -220,8 +224,26 @@ def plot(outcome: AuditOutcome, outdir: Path) -> None:
 
 
 def write_outputs(outcome: AuditOutcome, out: Path, log: Path) -> None:
-    """Write the four files into ``out``, all or nothing (:class:`vicopt.atomic.OutputSet`: a
-    staged directory that replaces ``out`` as a whole)."""
+    """Write report.json, report.md and the two figures into ``out``, all or nothing.
+
+    Parameters
+    ----------
+    outcome : AuditOutcome
+        The audit's report and its streamed state (for the figures).
+    out : Path
+        Output directory; a staged directory replaces it as a whole
+        (:class:`vicopt.atomic.OutputSet`).
+    log : Path
+        The audited log, refused as an output.
+
+    Raises
+    ------
+    InputError
+        ``out`` is the log or inside it, is not a directory, or holds files that are not an
+        earlier audit's output.
+    OutputError
+        ``out`` cannot be written.
+    """
     from ..atomic import OutputSet
 
     out, log = Path(out), Path(log)

@@ -145,9 +145,12 @@ class CsvSource:
         self.info.impedance_source["log columns k, d, m"] = 0
 
     def close(self) -> None:
+        """Close the CSV file."""
         self._fh.close()
 
     def chunks(self) -> Iterator[Chunk]:
+        """Yield the log as :class:`Chunk` s of at most ``CHUNK`` data rows (rows that do not parse are marked
+        invalid, blank lines skipped)."""
         width = len(self.header)
         line = 1
         row_no = 0
@@ -402,6 +405,7 @@ class BagSource:
         return conns, store
 
     def close(self) -> None:
+        """Close the bag reader (again is a no-op)."""
         if self.reader is None:
             return
         try:
@@ -433,6 +437,8 @@ class BagSource:
                 con.close()
 
     def chunks(self) -> Iterator[Chunk]:
+        """Yield the topic's messages as :class:`Chunk` s of at most ``CHUNK`` messages, decoded in batches
+        (straight from the sqlite3 files of an uncompressed bag, else through rosbags)."""
         if self._sqlite_files:
             n_done = 0
             try:
@@ -561,7 +567,27 @@ class BagSource:
 
 
 def open_source(path: str | Path, axes: Optional[Sequence[str]], topic: Optional[str] = None):
-    """A :class:`CsvSource` for a file, a :class:`BagSource` for a directory (rosbag2)."""
+    """Open a recorded run for reading.
+
+    Parameters
+    ----------
+    path : str or Path
+        A CSV log (a file) or a rosbag2 directory.
+    axes : sequence of str, optional
+        Axes to audit; default x, y, z.
+    topic : str, optional
+        Topic of a bag (default: the only topic of the controller-state type); refused for a CSV.
+
+    Returns
+    -------
+    CsvSource or BagSource
+
+    Raises
+    ------
+    InputError
+        The path does not exist, is a bag's storage file rather than its directory, or ``topic``
+        is given for a CSV.
+    """
     p = Path(path)
     if not p.exists():
         raise InputError("LOG", str(path), "does not exist")

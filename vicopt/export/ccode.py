@@ -102,8 +102,23 @@ def _c_identifier(s: str) -> str:
 
 
 def axis_parameters(problem: Problem, axis: str, method: str) -> Tuple[float, float, float, float, float, float]:
-    """(mass, beta, dt, k_init, d_init, alpha) of one axis's filter, exactly as
-    :func:`vicopt.filters.make_stepper` builds it."""
+    """The scalar parameters of one axis's filter, exactly as :func:`vicopt.filters.make_stepper` builds it.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem whose desired profile is filtered.
+    axis : str
+        Axis name.
+    method : {"v2", "v4", "v4-smooth"}
+        The filter; only ``v2`` uses alpha.
+
+    Returns
+    -------
+    tuple of 6 float
+        (mass [kg], beta [1/s], dt [s], k_init [N/m], d_init [N s/m], alpha [1/s]); alpha is the
+        problem's for ``v2`` and 0 otherwise.
+    """
     des = problem.desired_axis(axis)
     alpha = problem.alpha() if method == "v2" else 0.0
     return (float(des.mass), float(problem.beta), float(problem.dt), float(des.k[0]), float(des.d[0]),
@@ -124,7 +139,26 @@ def desired_levels(problem: Problem, axis: str) -> Tuple[List[int], List[float],
 
 
 def problem_header(problem: Problem, method: str, problem_sha256: str = "") -> str:
-    """Text of ``vic_problem.h``: the filter configuration of every axis of ``problem``."""
+    """Text of ``vic_problem.h``: the filter configuration of every axis of ``problem``.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its desired levels (:func:`desired_levels`) and filter parameters are written.
+    method : {"v2", "v4", "v4-smooth"}
+        The filter law of every axis.
+    problem_sha256 : str, optional
+        Digest of the problem file, named in the header comment.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    InputError
+        ``method`` is not a law of the C filters.
+    """
     if method not in LAWS:
         raise InputError("--method", method, f"must be one of {', '.join(LAWS)}")
     lines = [
@@ -165,7 +199,22 @@ def problem_header(problem: Problem, method: str, problem_sha256: str = "") -> s
 
 
 def c_files(problem: Problem, method: str, problem_sha256: str = "") -> Dict[str, str]:
-    """All files of the C export, name -> text."""
+    """All files of the C export: the shipped sources and ``vic_problem.h``.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem written into ``vic_problem.h``.
+    method : {"v2", "v4", "v4-smooth"}
+        The filter law.
+    problem_sha256 : str, optional
+        Digest of the problem file, named in the header comment.
+
+    Returns
+    -------
+    dict of str to str
+        File name to text.
+    """
     files = {name: source_text(name) for name in SOURCES}
     files["vic_problem.h"] = problem_header(problem, method, problem_sha256)
     return files
@@ -176,6 +225,22 @@ def write_c_dir(out_dir: str | Path, files: Dict[str, str], inputs=()) -> None:
 
     A missing directory is staged whole and renamed into place; into an existing directory the
     files are staged beside their destinations and renamed together (other files there stay).
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Destination directory.
+    files : dict of str to str
+        File name to text (:func:`c_files`).
+    inputs : iterable of path, optional
+        Files the command read, refused as destinations.
+
+    Raises
+    ------
+    InputError
+        ``out_dir`` exists and is not a directory.
+    OutputError
+        A file cannot be written, or would overwrite an input.
     """
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -200,10 +265,30 @@ def find_cc() -> Optional[str]:
 
 
 def compile_c(sources: List[Path], output: Path, shared: bool = False, extra: Tuple[str, ...] = ()) -> Path:
-    """Compile C sources with :data:`CFLAGS` into ``output`` (an executable, with ``shared`` a
-    shared library, with ``-c`` in ``extra`` an object file).
+    """Compile C sources with :data:`CFLAGS`.
 
-    Raises :class:`SolveError` with the compiler's first error line."""
+    Parameters
+    ----------
+    sources : list of Path
+        C files.
+    output : Path
+        What to build: an executable, with ``shared`` a shared library, with ``-c`` in ``extra``
+        an object file.
+    shared : bool, optional
+        Build a shared library (``-fPIC -shared``).
+    extra : tuple of str, optional
+        Further compiler flags.
+
+    Returns
+    -------
+    Path
+        ``output``.
+
+    Raises
+    ------
+    SolveError
+        No C compiler found, or the compilation failed (with the compiler's first error line).
+    """
     cc = find_cc()
     if cc is None:
         raise SolveError("no C compiler found (set CC, or install gcc)")
@@ -248,16 +333,80 @@ class CFilterLibrary:
 
     def init(self, state, law: str, mass: float, beta: float, dt: float, k_init: float, d_init: float,
              alpha: float = 0.0) -> int:
+        """Initialise a filter state (``vic_filter_init``).
+
+        Parameters
+        ----------
+        state : ctypes buffer
+            From :meth:`new_state`.
+        law : {"v2", "v4", "v4-smooth"}
+            The filter law.
+        mass : float
+            m [kg].
+        beta : float
+            Filter gain beta [1/s].
+        dt : float
+            Sample period [s].
+        k_init, d_init : float
+            Initial stiffness [N/m] and damping [N s/m].
+        alpha : float, optional
+            alpha of V2 [1/s] (``v2`` only).
+
+        Returns
+        -------
+        int
+            0 when accepted, -1 when the C code refuses the parameters.
+        """
         return int(self._lib.vic_filter_init(state, LAWS[law], mass, beta, dt, k_init, d_init, alpha))
 
     def step(self, state, k_des: float, d_des: float) -> Tuple[float, float]:
+        """One filter step (``vic_filter_step``).
+
+        Parameters
+        ----------
+        state : ctypes buffer
+            An initialised state (:meth:`init`), advanced in place.
+        k_des : float
+            Desired stiffness of this sample [N/m].
+        d_des : float
+            Desired damping of this sample [N s/m].
+
+        Returns
+        -------
+        k, d : float
+            The filtered stiffness [N/m] and damping [N s/m] of this sample.
+        """
         k, d = ctypes.c_double(), ctypes.c_double()
         self._lib.vic_filter_step(state, k_des, d_des, ctypes.byref(k), ctypes.byref(d))
         return k.value, d.value
 
     def run(self, law: str, params: Tuple[float, float, float, float, float, float],
             k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray, int]:
-        """Filter whole desired arrays [N/m], [N s/m]; returns (k, d, conflicts)."""
+        """Filter whole desired arrays in C (``vic_filter_run``).
+
+        Parameters
+        ----------
+        law : {"v2", "v4", "v4-smooth"}
+            The filter law.
+        params : tuple of 6 float
+            (mass, beta, dt, k_init, d_init, alpha) as :func:`axis_parameters` returns them.
+        k_des : ndarray, shape (N + 1,)
+            Desired stiffness [N/m].
+        d_des : ndarray, shape (N + 1,)
+            Desired damping [N s/m].
+
+        Returns
+        -------
+        k, d : ndarray, shape (N + 1,)
+            Filtered stiffness [N/m] and damping [N s/m].
+        conflicts : int
+            Samples where (29)-(30) left no admissible rate (the smooth filter; 0 for the others).
+
+        Raises
+        ------
+        InputError
+            ``vic_filter_init`` refused the parameters.
+        """
         state = self.new_state()
         if self.init(state, law, *params) != 0:
             raise InputError("filter parameters", params, "rejected by vic_filter_init")
@@ -270,8 +419,25 @@ class CFilterLibrary:
         return k, d, int(conflicts)
 
     def filter_axis(self, problem: Problem, axis: str, method: str) -> Tuple[np.ndarray, np.ndarray, int]:
-        """The C filter over one axis of the problem's desired profile (as
-        :func:`vicopt.filters.filter_problem` does in Python)."""
+        """The C filter over one axis of the problem's desired profile (as :func:`vicopt.filters.filter_problem` does
+        in Python).
+
+        Parameters
+        ----------
+        problem : Problem
+            Its desired profile of ``axis`` is filtered.
+        axis : str
+            Axis name.
+        method : {"v2", "v4", "v4-smooth"}
+            The filter law.
+
+        Returns
+        -------
+        k, d : ndarray, shape (N + 1,)
+            Filtered stiffness [N/m] and damping [N s/m].
+        conflicts : int
+            As :meth:`run`.
+        """
         des = problem.desired_axis(axis)
         return self.run(method, axis_parameters(problem, axis, method), des.k, des.d)
 

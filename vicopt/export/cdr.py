@@ -59,7 +59,21 @@ def _float_struct_width(store, typename: str) -> Optional[int]:
 
 
 def has_field(store, typename: str, path: str) -> bool:
-    """Whether the dotted ``path`` names a field of ``typename``."""
+    """Whether a dotted field path names a field of a message type.
+
+    Parameters
+    ----------
+    store : rosbags Typestore
+        The typestore holding the message definitions.
+    typename : str
+        Message type, e.g. ``cartesian_control_msgs/msg/VicControllerState``.
+    path : str
+        Dotted field path, e.g. ``header.stamp``; nested types are followed.
+
+    Returns
+    -------
+    bool
+    """
     fields = store.fielddefs.get(typename)
     head, _, rest = path.partition(".")
     if fields is None:

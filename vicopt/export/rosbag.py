@@ -139,6 +139,22 @@ def reference_motion(problem: Problem, t: np.ndarray, pose: Optional[Tuple[float
                      ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reference pose, twist and acceleration at each sample.
 
+    With a ``trajectory`` section: the reference of ``vicopt simulate``
+    (:func:`vicopt.sim.reference.reference_path`: ``p_ref``, ``v_ref``, ``a_ref`` along the
+    environment direction, and the constant tool orientation of
+    :func:`vicopt.sim.scenario.reference_rotation`, in the robot model's base frame; angular
+    rates zero). Only that orientation loads the robot model (one forward-kinematics call).
+    Without one: the constant ``pose`` (identity by default), zero twist and acceleration.
+
+    Parameters
+    ----------
+    problem : Problem
+        Its ``trajectory`` section, if any, defines the motion.
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    pose : tuple of 7 float, optional
+        Constant pose (x, y, z [m], quaternion x, y, z, w) when the problem has no trajectory.
+
     Returns
     -------
     poses : ndarray, shape (N + 1, 7)
@@ -146,12 +162,10 @@ def reference_motion(problem: Problem, t: np.ndarray, pose: Optional[Tuple[float
     twists, accels : ndarray, shape (N + 1, 6)
         Linear [m/s, m/s^2] then angular [rad/s, rad/s^2] parts.
 
-    With a ``trajectory`` section: the reference of ``vicopt simulate``
-    (:func:`vicopt.sim.reference.reference_path`: ``p_ref``, ``v_ref``, ``a_ref`` along the
-    environment direction, and the constant tool orientation of
-    :func:`vicopt.sim.scenario.reference_rotation`, in the robot model's base frame; angular
-    rates zero). Only that orientation loads the robot model (one forward-kinematics call).
-    Without one: the constant ``pose`` (identity by default), zero twist and acceleration.
+    Raises
+    ------
+    InputError
+        ``pose`` is given for a problem with a trajectory section.
     """
     n = len(t)
     traj = getattr(problem, "trajectory", None)

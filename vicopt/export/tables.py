@@ -74,7 +74,26 @@ def certificate_dict(cert: Certificate) -> dict:
 
 def export_dict(profile: Profile, problem: Problem, cert: Certificate, problem_path: str | Path,
                 profile_path: Optional[str | Path] = None) -> dict:
-    """The JSON export as a dict (see the module docstring for the layout)."""
+    """The JSON export as a dict (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    profile : Profile
+        The exported profile: ``t`` [s], per axis mass [kg], k [N/m], d [N s/m] and extra series.
+    problem : Problem
+        Its name, rate [Hz], duration [s] and beta [1/s] are recorded.
+    cert : Certificate
+        The profile's certificate (:func:`vicopt.conditions.check`), recorded with its margins.
+    problem_path : str or Path
+        The problem file, named with its sha256.
+    profile_path : str or Path, optional
+        The profile file, named with its sha256.
+
+    Returns
+    -------
+    dict
+        JSON-ready, non-finite numbers replaced by None.
+    """
     cols = profile_columns(profile)
     axes: Dict[str, dict] = {}
     for name, ax in profile.axes.items():

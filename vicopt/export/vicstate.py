@@ -83,7 +83,23 @@ def _template(store, rendered: bool, frame_id: str, control_mode: str):
 
 
 def state_encoder(store, rendered: bool, frame_id: str = "", control_mode: str = "impedance"):
-    """The :class:`~vicopt.export.cdr.TemplateEncoder` of the messages :func:`write_state_bag` writes."""
+    """The :class:`~vicopt.export.cdr.TemplateEncoder` of the messages :func:`write_state_bag` writes.
+
+    Parameters
+    ----------
+    store : rosbags Typestore
+        Typestore with the ``cartesian_control_msgs`` definitions.
+    rendered : bool
+        Whether the rendered inertia, damping and stiffness fields are written per message.
+    frame_id : str, optional
+        ``header.frame_id`` of every message.
+    control_mode : str, optional
+        The message's control mode string.
+
+    Returns
+    -------
+    TemplateEncoder
+    """
     from .cdr import TemplateEncoder
 
     wanted = {"header.stamp.sec": 0, "header.stamp.nanosec": 0}
@@ -142,8 +158,39 @@ def write_state_batches(out: str | Path, batches: Iterable[Tuple[np.ndarray, Map
                         topic: str = DEFAULT_STATE_TOPIC, frame_id: str = "", control_mode: str = "impedance",
                         storage: str = "sqlite3", distro: str = DEFAULT_DISTRO,
                         custom_data: Optional[Mapping[str, str]] = None) -> int:
-    """:func:`write_state_bag` from batches of (stamps, rows), so a long log is never held whole
-    (the benchmark's 300,000-message bag). Stamps must increase across batches."""
+    """:func:`write_state_bag` from batches of (stamps, rows), so a long log is never held whole (the benchmark's
+    300,000-message bag).
+
+    Parameters
+    ----------
+    out : str or Path
+        The rosbag2 directory to create (must not exist); staged and renamed into place.
+    batches : iterable of (ndarray, mapping)
+        (stamps [ns since the epoch], rows) as :func:`write_state_bag` takes them; stamps must
+        increase across batches.
+    topic : str, optional
+        Topic of the messages.
+    frame_id : str, optional
+        ``header.frame_id`` of every message.
+    control_mode : str, optional
+        The message's control mode string.
+    storage : {"sqlite3", "mcap"}, optional
+        The bag's storage plugin.
+    distro : str, optional
+        ROS 2 distribution whose message definitions are stored.
+    custom_data : mapping of str to str, optional
+        Key-value pairs written into the bag's metadata.
+
+    Returns
+    -------
+    int
+        Number of messages written.
+
+    Raises
+    ------
+    InputError
+        Bad topic or storage, ``out`` exists, or a batch whose stamps or rows are malformed.
+    """
     check_topic(topic)
     if storage not in BAG_STORAGES:
         raise InputError("--bag-storage", storage, f"must be one of {', '.join(BAG_STORAGES)}")
@@ -266,7 +313,26 @@ def sim_state_rows(res, scenario) -> Dict[str, np.ndarray]:
 
 
 def write_sim_bag(out: str | Path, res, scenario, storage: str = "sqlite3", start_ns: int = DEFAULT_START_NS) -> int:
-    """Write a simulated run as the controller's ``~/status`` bag (:func:`sim_state_rows`)."""
+    """Write a simulated run as the controller's ``~/status`` bag (:func:`sim_state_rows`).
+
+    Parameters
+    ----------
+    out : str or Path
+        The rosbag2 directory to create.
+    res : SimResult
+        The run (:class:`vicopt.sim.run.SimResult`); times [s] from 0.
+    scenario : Scenario
+        Its problem name is recorded; the rows use its model.
+    storage : {"sqlite3", "mcap"}, optional
+        The bag's storage plugin.
+    start_ns : int, optional
+        Stamp of t = 0 [ns since the epoch].
+
+    Returns
+    -------
+    int
+        Number of messages written.
+    """
     stamps = int(start_ns) + np.rint(np.asarray(res.t) * 1e9).astype(np.int64)
     custom = {"vicopt.method": str(res.method), "vicopt.trigger": str(res.trigger),
               "vicopt.problem": str(scenario.problem.name)}

@@ -27,7 +27,27 @@ __all__ = ["METHODS", "MultiLevelFilter", "TwoLevelFilter", "SmoothV4Filter", "f
 
 
 def make_stepper(problem: Problem, axis: str, method: str):
-    """Streaming filter of one axis, initialised at the problem's kbar(0), dbar(0)."""
+    """Streaming filter of one axis, initialised at the problem's kbar(0), dbar(0).
+
+    Parameters
+    ----------
+    problem : Problem
+        Its mass, beta [1/s], dt [s] and, for ``v2``, alpha [1/s] configure the filter.
+    axis : str
+        Axis name.
+    method : {"v2", "v4", "v4-smooth"}
+        Filter (19), filter (36), or the smooth second-order V4 filter.
+
+    Returns
+    -------
+    MultiLevelFilter or SmoothV4Filter
+        ``step(kbar, dbar)`` returns the next (k [N/m], d [N s/m]).
+
+    Raises
+    ------
+    InputError
+        ``method`` is not one of :data:`METHODS`.
+    """
     if method not in METHODS:
         raise InputError("storage", method, f"must be one of {', '.join(METHODS)}")
     des = problem.desired_axis(axis)

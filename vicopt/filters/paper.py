@@ -157,7 +157,22 @@ class MultiLevelFilter:
 
 
 def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Batch form: apply a multi-level stepper over whole desired arrays; returns (k, d)."""
+    """Batch form: apply a stepper over whole desired arrays, one :meth:`step` per sample.
+
+    Parameters
+    ----------
+    stepper : MultiLevelFilter or SmoothV4Filter
+        A fresh stepper (:func:`vicopt.filters.make_stepper`).
+    k_des : ndarray, shape (N + 1,)
+        Desired stiffness [N/m].
+    d_des : ndarray, shape (N + 1,)
+        Desired damping [N s/m].
+
+    Returns
+    -------
+    k, d : ndarray, shape (N + 1,)
+        Filtered stiffness [N/m] and damping [N s/m].
+    """
     step = stepper.step
     out = [step(kb, db) for kb, db in zip(k_des.tolist(), d_des.tolist(), strict=True)]
     kd = np.array(out, dtype=float).reshape(-1, 2)

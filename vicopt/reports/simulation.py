@@ -20,7 +20,24 @@ from .plots import plt, save_figure
 
 
 def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir: Path) -> List[str]:
-    """depth.png, force.png, stiffness.png, storage_balance.png in ``outdir``; returns the names."""
+    """Figures of simulated runs: depth.png, force.png, stiffness.png and storage_balance.png.
+
+    Parameters
+    ----------
+    runs : mapping of str to SimResult
+        Runs by label (one line each).
+    sc : Scenario
+        The scenario they ran: reference, layers, environment direction.
+    storage : {"v1", "v2", "v4"}
+        Storage function of the balance plot.
+    outdir : Path
+        Directory the PNGs are written into.
+
+    Returns
+    -------
+    list of str
+        The file names written.
+    """
     alpha = sc.problem.alpha()
     u = np.asarray(sc.env.direction, float)
     names = []
