@@ -65,7 +65,6 @@ def test_v4_balance_equals_storage_module_on_whole_arrays(tmp_path):
     arrays with the checker's held_rate (the formula simulate uses), per axis."""
     log = analytic(n=3001, dt=0.002, k_step=(2.0, 0.5), seed=5)
     log["d"] = log["d"] * (1.0 + 0.3 * np.sin(log["t"]))[:, None]
-    log["f"] = log["m"] * 0 + log["f"]  # keep f; the balance is an identity whatever f is
     out = run_audit(write_csv(tmp_path / "v4.csv", log), storage="v4")
     t = log["t"]
     tot = np.zeros(len(t))

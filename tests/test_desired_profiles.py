@@ -362,8 +362,17 @@ def test_compare_and_solve_reports_stay_small_with_many_switches(tmp_path, capsy
 def test_step_schedules_still_list_each_switch(paper_problem):
     from vicopt.metrics import step_time_summary, step_times
 
+    from test_filters import reference_filter
+
     s = step_time_summary(step_times(filter_problem(paper_problem, "v4"), paper_problem.desired_profile()))
-    assert s["text"].startswith("x@5.002s: 8.80") and "; x@40.002s: " in s["text"] and s["t90_count"] == 2
+    # expected time to 90 % of the 2 -> 22 N/m rise from the independent filter (36) of test_filters
+    des = paper_problem.desired_axis("x")
+    k, _ = reference_filter("v4", des.k, des.d, des.mass, paper_problem.beta, paper_problem.dt)
+    t = paper_problem.times()
+    sw = int(np.flatnonzero(np.diff(des.k) > 0)[0]) + 1
+    t90 = t[sw + int(np.flatnonzero(k[sw:] >= 2.0 + 0.9 * 20.0)[0])] - t[sw]
+    assert s["text"].startswith(f"x@{t[sw]:g}s: {t90:.3f}; x@40.002s: "), s["text"]
+    assert s["t90_count"] == 2
 
 
 # ------------------------------------------------------------------------------ sweep
@@ -418,7 +427,6 @@ def _sine_arrays(rate, duration, period=1.0, lo=700.0, hi=1300.0):
 def test_simulate_with_the_time_trigger_follows_a_continuous_profile():
     """The iiwa loop with the time trigger on a continuous z profile built from arrays: the
     v4-smooth profile is certified and the storage balance (V4, no environment) stays >= 0."""
-    pytest.importorskip("pinocchio")
     from vicopt.sim.session import simulate_problem
 
     k = _sine_arrays(500.0, 1.0)

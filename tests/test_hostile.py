@@ -499,7 +499,7 @@ def test_sweep_identity_ignores_spelling_of_base_and_workers(sweep_ws, capsys):
 
 
 def test_unreachable_scheduler_is_one_line(sweep_ws, capsys, monkeypatch):
-    pytest.importorskip("distributed")
+    import distributed  # noqa: F401  (a test dependency: missing fails, not skips)
     monkeypatch.setenv("VICOPT_SCHEDULER_TIMEOUT", "1")
     before = snapshot(sweep_ws)
     rc, _, err = _sweep(capsys, sweep_ws, "--scheduler", "tcp://127.0.0.1:9")
@@ -771,7 +771,6 @@ def _simulate(tmp_path, cache, out, extra_env=None):
 def warm_cache(tmp_path):
     """A private cache holding the compiled step: copied from the user's cache when it has a
     verified one, else built by a first run."""
-    pytest.importorskip("pinocchio")
     (tmp_path / "sim.yaml").write_text(SIM)
     cache = tmp_path / "cache"
     cache.mkdir(mode=0o700)

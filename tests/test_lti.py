@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import control
@@ -13,7 +12,6 @@ from hypothesis import strategies as st
 
 from vicopt.analysis import lti
 
-HAVE_CVXOPT = importlib.util.find_spec("cvxopt") is not None
 
 
 def test_paper_levels(paper_problem):
@@ -29,8 +27,15 @@ def test_paper_levels(paper_problem):
         wd = m.omega_n * math.sqrt(1 - m.zeta**2)
         np.testing.assert_allclose(poles, np.sort_complex([-m.zeta * m.omega_n - 1j * wd,
                                                            -m.zeta * m.omega_n + 1j * wd]), rtol=1e-9)
+    # the first level's row, its numbers from the closed forms: k = 2 N/m, m = 10 kg, zeta = 0.1
     text = lti.levels_report(paper_problem)
-    assert "| x | 0 | 2 | 0.8944 | 0.4472 | 0.1 | yes | yes | yes |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| x | 0 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    k, m, zeta = 2.0, 10.0, 0.1
+    got = [float(c) for c in cells[2:6]]  # k :g, d and omega_n to 4 digits, zeta to 3
+    assert got == [k, pytest.approx(2 * zeta * math.sqrt(k * m), rel=5e-4),
+                   pytest.approx(math.sqrt(k / m), rel=5e-4), pytest.approx(zeta, rel=5e-3)]
+    assert cells[6:] == ["yes", "yes", "yes"]  # d >= b at every port: frozen-time passive
 
 
 @given(m=st.floats(0.1, 50), k=st.floats(0.0, 5000), d=st.floats(0.0, 500), frac=st.floats(0.0, 3.0))
@@ -53,11 +58,12 @@ def test_positive_real_known_cases():
     assert lti.is_positive_real([1.0, 2.0], [1.0, 1.0])       # (s + 2)/(s + 1)
 
 
-@pytest.mark.skipif(not HAVE_CVXOPT, reason="control.ispassive needs cvxopt")
 @pytest.mark.parametrize("m, d, k, b", [(10, 0.894, 2, 0), (10, 0.894, 2, 0.894), (10, 2.97, 22, 2.97),
                                         (10, 2.97, 22, 4.4), (5, 100, 3000, 50), (5, 100, 3000, 150),
                                         (1, 0.0, 4, 0.0)])
 def test_ispassive_agrees_with_positive_real(m, d, k, b):
+    import cvxopt  # noqa: F401  (a test dependency, control.ispassive needs it: missing fails, not skips)
+
     sys = lti.admittance(m, d, k, b)
     assert control.ispassive(sys) == lti.is_positive_real([1.0, b / m], [m, d, k])
     assert lti.passivity(sys) == (d >= b, "control.ispassive")
