@@ -228,3 +228,32 @@ def test_sweep_parameters_reach_the_loop1d_section(tmp_path):
     bad = spec.model_copy(update={"parameters": {"loop1d.environment.stiffness_n_per_m": [-1.0]}})
     with pytest.raises(InputError, match=r"case 0 .*loop1d\.environment\.stiffness_n_per_m"):
         expand(bad, yaml.safe_load(spec.base_path.read_text()), base_dir=tmp_path)
+
+
+def test_statuses_are_values_of_their_enums(tmp_path):
+    """A case with a failing method is stored as CaseStatus.FAILED, the sweep as
+    SweepStatus.FAILED_CASES; a rerun redoes exactly the failed cases (their stored status is
+    what decides, not a message)."""
+    from vicopt.sweep import CaseStatus, SweepStatus
+
+    base = small_problem(tmp_path)
+    s = tmp_path / "sweep.yaml"
+    s.write_text(SMALL.format(base=base.name, mode="grid", samples=1, beta="[5, 10]", k="[20]")
+                 .replace("methods: [v4, v4-smooth]", "methods: [v4, v9]"))
+    spec = load_sweep(s)
+    res = run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert res.status is SweepStatus.FAILED_CASES and res.n_failed == 2
+    assert json.loads((tmp_path / "out" / "sweep.json").read_text())["status"] == SweepStatus.FAILED_CASES.value
+    records = [json.loads(p.read_text()) for p in sorted((tmp_path / "out" / "cases").glob("*.json"))]
+    assert [CaseStatus(r["status"]) for r in records] == [CaseStatus.FAILED] * 2
+    again = run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert (again.n_reused, again.n_run, again.n_invalid) == (0, 2, 2)
+    # a case file whose status is not a CaseStatus value is not reused either
+    ok = load_sweep(write_sweep(tmp_path, beta="[5]", k="[20]"))
+    first = run_sweep(ok, tmp_path / "ok", workers=1, progress=False)
+    assert first.status is SweepStatus.COMPLETE
+    case = next((tmp_path / "ok" / "cases").glob("*.json"))
+    rec = json.loads(case.read_text())
+    assert rec["status"] == CaseStatus.OK.value
+    case.write_text(json.dumps({**rec, "status": "OK!"}))
+    assert run_sweep(ok, tmp_path / "ok", workers=1, progress=False).n_invalid == 1

@@ -29,7 +29,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ..errors import InputError, SolveError
-    from ..sweep import load_sweep, run_sweep
+    from ..sweep import SweepStatus, load_sweep, run_sweep
 
     if args.workers is not None and args.workers < 1:
         raise InputError("--workers", args.workers, "must be >= 1")
@@ -42,7 +42,7 @@ def run(args) -> int:
     redone = f", {res.n_invalid} invalid or failed case files redone" if res.n_invalid else ""
     print(f"sweep {spec.name}: {res.n_cases} cases ({res.n_run} run now, {res.n_reused} reused{redone}), "
           f"{len(res.rows)} rows, {failed} failed, {res.wall_s:.1f} s -> {res.table}")
-    if res.n_failed:
+    if res.status is SweepStatus.FAILED_CASES:
         first = next(r for r in res.rows if r.get("error"))
         raise SolveError(f"{res.n_failed} of {res.n_cases} cases failed (first: case {first['case_id']} "
                          f"{first['method']}: {first['error']}); rerun the same command to retry them")

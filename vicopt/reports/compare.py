@@ -307,7 +307,7 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
     SolveError
         An offline design that failed without a certified iterate.
     """
-    from ..designer import design, resolve
+    from ..designer import SolveStatus, design, resolve
     from ..filters import filter_problem
 
     if tank_params is None:
@@ -327,9 +327,9 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
         label = f"offline {storage.upper()}"
         if not res.success:
             raise SolveError(f"offline {storage} design: {res.summary}; nothing written")
-        if res.status.value == "filter":
+        if res.status is SolveStatus.FILTER:
             label += " (filter output)"  # the optimiser did not beat the online filter
-        elif res.status.value == "feasible":
+        elif res.status is SolveStatus.FEASIBLE:
             label += " (not converged)"  # a certified iterate, not proven optimal
         profiles[label] = res.profile
         times[label] = time.perf_counter() - t0

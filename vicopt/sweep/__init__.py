@@ -5,7 +5,7 @@ case (filter, solve or simulate), :mod:`.runner` schedules cases on a ``concurre
 executor (local processes, or a Dask cluster) with a progress bar and gathers one table.
 """
 
-from .runner import run_sweep
+from .runner import CaseStatus, SweepStatus, run_sweep
 from .spec import SweepSpec, load_sweep
 
-__all__ = ["SweepSpec", "load_sweep", "run_sweep"]
+__all__ = ["CaseStatus", "SweepSpec", "SweepStatus", "load_sweep", "run_sweep"]

@@ -2,14 +2,14 @@
 
 Layout of the output directory::
 
-    OUTDIR/sweep.json        the sweep as run (spec, counts, timings)
+    OUTDIR/sweep.json        the sweep as run (spec, counts, timings, a SweepStatus)
     OUTDIR/cases/<id>.json   one file per case run (written atomically): its id, index, values,
-                             the sweep's identity, status "ok" or "failed", and its rows
+                             the sweep's identity, a CaseStatus ("ok" or "failed"), and its rows
     OUTDIR/results.csv       one row per case and method (or results.parquet)
 
 A sweep that dies halfway (killed, interrupted, machine lost) is resumed by running the same
 command again. A case is reused only when its file is valid JSON naming the same case id,
-index, parameter values and sweep identity, with a row for every method and status "ok";
+index, parameter values and sweep identity, with a row for every method and status ``ok``;
 anything else (truncated, emptied, another case's file, a failed case) is run again. The sweep's
 identity is a hash of what determines the results: the task, methods, mode, seed, samples,
 parameters and the base problem's bytes (not how ``base`` is spelled, nor ``workers``), so a
@@ -33,6 +33,7 @@ import sys
 import threading
 import time
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import Dict, List, Optional
 
@@ -45,9 +46,51 @@ from .spec import SweepSpec
 from .tasks import run_case
 
 
+class CaseStatus(str, Enum):
+    """State of one case file (``status`` in ``cases/<id>.json``; the values are what is stored).
+
+    Attributes
+    ----------
+    OK
+        Every method of the case ran; the file is reused on a resume.
+    FAILED
+        A method raised (its row has an ``error``); the case is run again on a resume.
+    """
+
+    OK = "ok"
+    FAILED = "failed"
+
+    @classmethod
+    def of(cls, value: object) -> "CaseStatus | None":
+        """The status a case file stores, or None when it stores none that is known."""
+        try:
+            return cls(value)
+        except ValueError:
+            return None
+
+
+class SweepStatus(str, Enum):
+    """State of a sweep (``status`` in ``sweep.json``; the values are what is stored).
+
+    Attributes
+    ----------
+    RUNNING
+        Cases are being run (also what a sweep that died leaves behind).
+    COMPLETE
+        Every case succeeded.
+    FAILED_CASES
+        Finished, some cases failed; the command exits 1 and a rerun retries them.
+    """
+
+    RUNNING = "running"
+    COMPLETE = "complete"
+    FAILED_CASES = "failed_cases"
+
+
 @dataclass(frozen=True)
 class SweepResult:
-    """What a sweep run did: case counts, the table path and its rows."""
+    """What a sweep run did: case counts, the table path and its rows (``status``: a
+    :class:`SweepStatus`)."""
 
     n_cases: int
     n_run: int
@@ -57,6 +100,11 @@ class SweepResult:
     rows: List[Dict[str, object]]
     n_failed: int = 0
     n_invalid: int = 0
+
+    @property
+    def status(self) -> SweepStatus:
+        """:attr:`SweepStatus.COMPLETE` when no case failed, else :attr:`SweepStatus.FAILED_CASES`."""
+        return SweepStatus.COMPLETE if self.n_failed == 0 else SweepStatus.FAILED_CASES
 
 
 #: Fields of the sweep file that do not change results (excluded from its identity).
@@ -135,8 +183,9 @@ def _executor(workers: Optional[int], scheduler: Optional[str]):
 # ------------------------------------------------------------------ case files
 def _case_record(case: Case, digest: str, rows: List[Dict[str, object]]) -> Dict[str, object]:
     failed = any(r.get("error") for r in rows)
+    status = CaseStatus.FAILED if failed else CaseStatus.OK
     return {"case_id": case.case_id, "index": case.index, "values": case.values, "sweep": digest,
-            "status": "failed" if failed else "ok", "rows": rows}
+            "status": status.value, "rows": rows}
 
 
 def _valid_record(path: Path, case: Case, digest: str, methods: List[str]) -> Optional[Dict[str, object]]:
@@ -147,7 +196,7 @@ def _valid_record(path: Path, case: Case, digest: str, methods: List[str]) -> Op
         return None
     if not isinstance(rec, dict) or rec.get("case_id") != case.case_id or rec.get("index") != case.index:
         return None
-    if rec.get("sweep") != digest or rec.get("status") != "ok":
+    if rec.get("sweep") != digest or CaseStatus.of(rec.get("status")) is not CaseStatus.OK:
         return None
     if rec.get("values") != json.loads(json.dumps(case.values, default=float)):
         return None
@@ -254,7 +303,8 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
     try:  # nothing is written before the executor exists (an unreachable scheduler leaves no directory)
         case_dir.mkdir(parents=True, exist_ok=True)
         write_text_atomic(manifest, json.dumps({"hash": digest, "spec": spec.model_dump(mode="json"),
-                                                "n_cases": len(cases), "status": "running"}, indent=2))
+                                                "n_cases": len(cases), "status": SweepStatus.RUNNING.value},
+                                               indent=2))
     except (OSError, InputError) as exc:
         if executor is not None:
             executor.shutdown(wait=False, cancel_futures=True)
@@ -303,17 +353,18 @@ def run_sweep(spec: SweepSpec, outdir: str | Path, workers: Optional[int] = None
     n_failed = 0
     for case in cases:
         rec = records[case.case_id]
-        n_failed += rec.get("status") == "failed"
+        n_failed += CaseStatus.of(rec.get("status")) is CaseStatus.FAILED
         for r in rec["rows"]:
             rows.append({"case_id": case.case_id, "index": case.index, **case.values, "method": r["method"],
                          **{k: v for k, v in r.items() if k != "method"}})
     table_path = out / table
     _table(rows, table_path)
     wall = time.perf_counter() - t0
+    result = SweepResult(len(cases), n_run, len(cases) - len(todo), wall, table_path, rows, n_failed, n_invalid)
     write_text_atomic(manifest, json.dumps({"hash": digest, "spec": spec.model_dump(mode="json"),
                                             "n_cases": len(cases), "n_run": n_run,
                                             "n_reused": len(cases) - len(todo), "n_failed": n_failed,
                                             "n_invalid_redone": n_invalid, "wall_s": wall,
-                                            "status": "complete" if n_failed == 0 else "failed cases",
+                                            "status": result.status.value,
                                             "table": table}, indent=2))
-    return SweepResult(len(cases), n_run, len(cases) - len(todo), wall, table_path, rows, n_failed, n_invalid)
+    return result
