@@ -40,12 +40,15 @@ def test_audit_of_simulated_bag_reproduces_simulate_balance(tmp_path, needle, me
     assert rep["findings"] == [] and rep["quality"]["gaps"] == 0
     assert rep["log"]["nominal_period_s"] == pytest.approx(0.002, rel=1e-12)
     tot = rep["balance"]["v4"]["total"]
-    ref = row["storage_balance_min"]
+    # a log has only the samples: the audit's supply is the trapezoidal rule on them, which simulate
+    # reports as storage_balance_samples_* next to its sub-step balance (docs/audit.md)
+    ref = row["storage_balance_samples_min"]
     assert abs(tot["storage_balance_min"] - ref) <= 1e-6 * abs(ref), (tot["storage_balance_min"], ref)
-    assert tot["storage_balance_min_t_s"] == pytest.approx(row["storage_balance_min_t_s"], abs=1e-9)
+    assert tot["storage_balance_min_t_s"] == pytest.approx(row["storage_balance_samples_min_t_s"], abs=1e-9)
     assert tot["storage_max"] == pytest.approx(row["storage_max"], rel=1e-9)
-    assert tot["storage_balance_final"] == pytest.approx(row["storage_balance_final"], rel=1e-6, abs=1e-12)
-    assert tot["storage_balance_ok"] == row["storage_balance_ok"]
+    assert tot["storage_balance_final"] == pytest.approx(row["storage_balance_samples_final"], rel=1e-6, abs=1e-12)
+    # the two supplies differ by the samples' quadrature error only (largest at the skin puncture)
+    assert abs(row["storage_balance_final"] - row["storage_balance_samples_final"]) <= 1e-2 * row["storage_max"]
     # the checker on the applied k, d of the log agrees with simulate's profile certificate
     assert rep["checker"]["by_storage"]["v4"]["holds"] == row["profile_certificate_holds"]
 
@@ -60,7 +63,7 @@ def test_simulate_bag_cli_then_audit_cli(tmp_path, capsys):
     rep = json.loads((tmp_path / "aud" / "report.json").read_text())
     assert rep["log"]["storage_plugin"] == "mcap"
     got = rep["balance"]["v4"]["total"]["storage_balance_min"]
-    assert abs(got - sim["storage_balance_min"]) <= 1e-6 * abs(sim["storage_balance_min"])
+    assert abs(got - sim["storage_balance_samples_min"]) <= 1e-6 * abs(sim["storage_balance_samples_min"])
     # the raw profile injects energy at the skin puncture: not passive, exit status 1
     assert code == 1 and not rep["verdict"]["passive"]
     assert rep["balance"]["v4"]["total"]["intervals_count"] >= 1

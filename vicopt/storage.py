@@ -20,7 +20,8 @@ import numpy as np
 
 #: Allowance of a storage balance for integration and zero-order-hold error, relative to the
 #: largest storage value: a balance holds when B_min >= -BALANCE_RTOL max V (``vicopt simulate``
-#: and ``vicopt audit``; the shipped problems' certified runs measure -3e-6 of V_max, a constant
+#: and ``vicopt audit``; the shipped problems' certified runs measure -1.4e-8 of V_max at 2
+#: sub-steps and -1.2e-5 converged (docs/simulation.md), a constant
 #: impedance against a 10 kN/m wall -5e-5).
 BALANCE_RTOL = 1e-4
 

@@ -2,17 +2,20 @@
 
 Storage balance (docs/conditions-and-filters.md §2, paper (14)): per translation axis, with e = p_r - p [m],
 edot = pdot_r - pdot [m/s] (the exact simulated states at t_n), the applied k_n, d_n, the
-measured force f_n of the robot on the environment [N] and the storage V (v1, v2 or v4 from
+force f of the robot on the environment [N] and the storage V (v1, v2 or v4 from
 :mod:`vicopt.storage`; ddot of V4 by the checker's :func:`~vicopt.conditions.held_rate`), the
 balance is
 
     B(t_n) = int_0^t_n r f dtau - (V(t_n) - V(0)),   r = edot + (b/m) e,
 
-summed over x, y, z (trapezoidal rule, :func:`vicopt.storage.storage_balance`), with b = d (V4),
-alpha m (V2) or 0 (V1). A passive closed loop keeps B >= 0 up to the integration and
+summed over x, y, z, with b = d (V4), alpha m (V2) or 0 (V1), b held over each period. The
+supply is integrated at the integrator's sub-steps (the step's ``work_v``, ``work_e``,
+:mod:`vicopt.sim.robot`); ``storage_balance_samples_*`` is the same balance with the supply by
+the trapezoidal rule on the samples f_n (:func:`vicopt.storage.storage_balance`), which is what
+:mod:`vicopt.audit` computes from a log. A passive closed loop keeps B >= 0 up to the integration and
 zero-order-hold error; ``storage_max`` (the largest V) is its scale. ``storage_balance_ok`` says
 B_min >= -BALANCE_RTOL storage_max (the allowance for that error: the shipped problems' certified
-runs measure -3e-6 of V_max, a constant impedance against a 10 kN/m wall -5e-5).
+runs measure -1.4e-8 of V_max at 2 sub-steps and -1.2e-5 converged, docs/simulation.md).
 """
 
 from __future__ import annotations
@@ -33,19 +36,33 @@ BALANCE_RTOL = stg.BALANCE_RTOL
 
 
 def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.ndarray]:
-    """V(t) [J], supplied power r f [W] and the balance B(t) [J] of a run (summed over axes)."""
+    """V(t) [J], supplied power r f [W] and the balances [J] of a run (summed over axes).
+
+    ``balance``: the supply int r f dt integrated at the integrator's sub-steps (the step's
+    ``work_v``, ``work_e`` outputs, :mod:`vicopt.sim.robot`: the same quadrature as the dynamics),
+    so that it is exact for the simulated trajectory; ``balance_samples``: the supply by the
+    trapezoidal rule on the controller samples (what :mod:`vicopt.audit` computes from a log,
+    which only has the samples). Their difference is the quadrature error of the samples' rule
+    (it is largest where the force changes fast inside a period: contact onsets, punctures).
+    """
     e = res.p_ref - res.out("p")
     ed = res.v_ref - res.out("v")
     f = res.out("f")[:, 0:3]
     dt = float(res.t[1] - res.t[0])
     V = np.zeros(len(res.t))
     r = np.zeros_like(e)
+    inc = np.zeros(len(res.t) - 1)
+    wv, we = res.out("work_v")[:-1], res.out("work_e")[:-1]   # period n = [t_n, t_n+1)
     for i in range(3):
         m, k, d = float(res.masses[i]), res.k[:, i], res.d[:, i]
         V += stg.storage_value(storage, e[:, i], ed[:, i], k, d, m, alpha, held_rate(d, dt))
-        r[:, i] = stg.port_variable(e[:, i], ed[:, i], stg.port_b(storage, d, m, alpha), m)
-    B = stg.storage_balance(res.t, r, f, V)
-    return {"V": V, "power": (r * f).sum(axis=1), "balance": B}
+        b = stg.port_b(storage, d, m, alpha)
+        r[:, i] = stg.port_variable(e[:, i], ed[:, i], b, m)
+        inc += wv[:, i] + (b[:-1] / m) * we[:, i]             # b held over the period
+    work = np.concatenate(([0.0], np.cumsum(inc)))
+    B = work - (V - V[0])
+    return {"V": V, "power": (r * f).sum(axis=1), "balance": B,
+            "balance_samples": stg.storage_balance(res.t, r, f, V)}
 
 
 def tank_storage_series(res: SimResult) -> Dict[str, np.ndarray]:
@@ -108,6 +125,8 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
     alpha = sc.problem.alpha()
     ser = storage_series(res, storage, alpha)
     B, V = ser["balance"], ser["V"]
+    Bs = ser["balance_samples"]
+    j_min = int(np.argmin(Bs))
     e = res.p_ref - res.out("p")
     f = res.out("f")[:, 0:3]
     n_sat = res.out("n_sat")[:, 0]
@@ -127,6 +146,9 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
         "storage_balance_min": float(B[i_min]),
         "storage_balance_min_t_s": float(res.t[i_min]),
         "storage_balance_final": float(B[-1]),
+        "storage_balance_samples_min": float(Bs[j_min]),
+        "storage_balance_samples_min_t_s": float(res.t[j_min]),
+        "storage_balance_samples_final": float(Bs[-1]),
         "storage_max": float(V.max()),
         "storage_balance_relative_min": float(B[i_min] / V.max()) if V.max() > 0 else 0.0,
         "storage_balance_ok": bool(B[i_min] >= -BALANCE_RTOL * max(float(V.max()), 0.0)),

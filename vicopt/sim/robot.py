@@ -33,6 +33,23 @@ Besides the outputs at t_n the step returns the tool point's position and veloci
 (``p_next``, ``v_next``, from x_next), so that a state-dependent stepper in the loop (the energy
 tank) can read the error at t_n+1 before the next call without any kinematics in Python.
 
+Supply over the period, at the sub-steps (``work_v``, ``work_e``, per translation axis): the
+integrator holds the environment force f_i (robot on environment, evaluated at the start of
+sub-step i) constant over each sub-step, so the supply of the port is integrated with the same
+rule, exactly for the simulated trajectory:
+
+    work_v = int e' f dt = sum_i f_i (e_{i+1} - e_i)              [J]
+    work_e = int e f dt  = sum_i f_i h (e_i + e_{i+1}) / 2         [N m s]
+
+with e_i = p_r(t_n + i h) - p(q_i) the tool-point error at the sub-step boundaries (forward
+kinematics of the integrated q_i; p_r(t_n + s) = p_r + v_r s + a_r s^2 / 2 from the reference
+inputs at t_n). The e' part is exact for a force held on each sub-step (the displacement of the
+tool is its kinematics, whatever the velocity did inside the sub-step); the e part is exact for a
+tool moving linearly in each sub-step, as symplectic Euler's position update moves it. The supply
+of a storage with port r = e' + (b/m) e and b held over the period is work_v + (b_n/m) work_e
+(:func:`vicopt.sim.report.storage_series`), so the balance at the samples no longer depends on
+how the force varied inside a period (a trapezoidal rule on the samples does).
+
 State, input, parameter and output vectors have the named layouts below (:class:`Layout`).
 """
 
@@ -80,7 +97,7 @@ PARAM = Layout([("gravity", 3), ("m", 3), ("R_ref", 9), ("ko", 1), ("do", 1), ("
                 ("top", MAX_LAYERS), ("bot", MAX_LAYERS), ("kt", MAX_LAYERS), ("fp", MAX_LAYERS),
                 ("fc", MAX_LAYERS), ("c", MAX_LAYERS), ("payload", 1)])
 OUTPUT = Layout([("p", 3), ("v", 3), ("f", 6), ("tau", NV), ("n_sat", 1), ("depth", 1), ("e_rot", 3),
-                 ("p_next", 3), ("v_next", 3)])
+                 ("p_next", 3), ("v_next", 3), ("work_v", 3), ("work_e", 3)])
 
 
 @dataclass
@@ -239,16 +256,30 @@ def build_step(chain_model, substeps: int):
         return cholesky_factor(H_p), h_p
 
     h = dt / substeps
+
+    def p_ref_at(s_time):
+        """Reference position at t_n + s_time (second-order Taylor from the inputs at t_n)."""
+        return ref["p"] + ref["v"] * s_time + 0.5 * ref["a"] * s_time**2
+
     qi, vi, sti, fi, envi = q, v, st, f6, env
+    e_i = ref["p"] - st.tool_p
+    work_v = ca.SX.zeros(3)
+    work_e = ca.SX.zeros(3)
+    st_next = None
     for s in range(substeps):
         if s > 0:
-            sti = chain(chain_model, qi, vi, P["gravity"])
+            sti = st_next
             fi, _, envi = environment(sti, envi)
         Li, hi = plant(sti)
         qdd = cholesky_apply(Li, tau - hi - ca.mtimes(sti.J.T, fi))
         vi = vi + h * qdd
         qi = qi + h * vi
+        st_next = chain(chain_model, qi, vi, P["gravity"])
+        e_next = p_ref_at((s + 1) * h) - st_next.tool_p
+        work_v = work_v + fi[0:3] * (e_next - e_i)
+        work_e = work_e + fi[0:3] * (0.5 * h) * (e_i + e_next)
+        e_i = e_next
     x_next = ca.vertcat(qi, vi, envi)
-    st_next = chain(chain_model, qi, vi, P["gravity"])
-    y = ca.vertcat(st.tool_p, st.tool_v[0:3], f6, tau, n_sat, depth, e_rot, st_next.tool_p, st_next.tool_v[0:3])
+    y = ca.vertcat(st.tool_p, st.tool_v[0:3], f6, tau, n_sat, depth, e_rot, st_next.tool_p, st_next.tool_v[0:3],
+                   work_v, work_e)
     return ca.Function("vic_step", [x, u, p, dt], [x_next, y], ["x", "u", "p", "dt"], ["x_next", "y"])
