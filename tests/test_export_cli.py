@@ -115,7 +115,8 @@ def test_bad_profiles_exit_2_and_write_nothing(capsys, files, how, field, fmt):
     prob, prof, out = files
     bad = prof.parent / "bad.csv"
     bad.write_text(_mutated_csv(prof, how))
-    rc, so, se = _run(capsys, ["export", str(prob), str(bad), "--format", fmt, "-o", str(out / "x")])
+    target = out / ("x.json" if fmt == "json" else "x")  # -o: a .json FILE, a bag DIR
+    rc, so, se = _run(capsys, ["export", str(prob), str(bad), "--format", fmt, "-o", str(target)])
     assert rc == 2 and so == ""
     assert se.count("\n") == 1 and se.startswith(f"vicopt export: error: {field}"), se
     assert list(out.iterdir()) == []
@@ -145,7 +146,8 @@ def test_wrong_rate_grid_exit_2(capsys, files):
 ])
 def test_bad_options_exit_2_and_write_nothing(capsys, files, extra, needle):
     prob, prof, out = files
-    rc, so, se = _run(capsys, ["export", str(prob), str(prof), "-o", str(out / "x"), *extra])
+    target = out / ("x.json" if "json" in extra else "x")  # -o: a .json FILE, a bag DIR
+    rc, so, se = _run(capsys, ["export", str(prob), str(prof), "-o", str(target), *extra])
     assert rc == 2 and needle in se and se.count("\n") == 1, se
     assert list(out.iterdir()) == []
 

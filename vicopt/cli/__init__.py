@@ -88,7 +88,9 @@ def _commands():
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="vicopt", description="Guaranteed-passive variable impedance profiles: "
-                     "check, filter, design, simulate, export.")
+                     "check, filter, design, simulate, export.",
+                     epilog="The problem file is the first argument of every command that reads one. "
+                     + _vocabulary.OUTPUT_RULE)
     parser.add_argument("--version", action="version", version=f"vicopt {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True

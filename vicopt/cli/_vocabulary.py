@@ -6,10 +6,13 @@
 - The problem file is the first positional argument of every command that reads one:
   ``vicopt check PROBLEM PROFILE``, ``vicopt export PROBLEM PROFILE``. The old
   ``vicopt check PROFILE --problem PROBLEM`` is accepted.
-- ``-o`` / ``--output`` names what the command writes: a file for the commands that write one
-  file (``filter``, ``solve``, ``export --format csv|json``), a directory for the others. A
-  directory where a file is expected, or a file where a directory is expected, is refused with
-  one line (exit 2). ``--outdir`` (``demo``, ``sweep``) is the old spelling of ``-o``.
+- ``-o`` / ``--output`` follows one rule, :data:`OUTPUT_RULE` (printed by ``vicopt --help``):
+  a FILE for the commands that write one file (``filter``, ``solve``, ``export --format
+  csv|json``; its name ends in the format's suffix, ``.csv`` or ``.json``), a DIR for the
+  commands that write several (the others). The wrong kind is refused with one line (exit 2):
+  an existing directory, a name ending in a separator or without the suffix where a FILE is
+  due; an existing file or a name with a file suffix where a DIR is due. ``--outdir``
+  (``demo``, ``sweep``) is the old spelling of ``-o``.
 
 Old spellings work in vicopt 0.1 and print one deprecation note on stderr; they will be removed
 in 0.2.
@@ -29,6 +32,15 @@ REMOVED_IN = "0.2"
 
 #: Suffixes that mark a path as a file name (refused where a directory is expected).
 FILE_SUFFIXES = (".csv", ".json", ".yaml", ".yml", ".md", ".png", ".txt", ".parquet")
+
+#: The rule ``-o`` follows in every command, as ``vicopt --help`` states it.
+#: ``tests/test_cli_vocabulary.py`` checks it against what each command declares.
+OUTPUT_RULE = ("-o names what a command writes: a FILE where the command writes one file (filter, solve, "
+               "export --format csv|json; the name ends in .csv, or .json for export --format json; solve "
+               "writes its JSON report beside it), a DIR where it writes several (audit, compare, demo, "
+               "simulate, sweep, export --format ros2-bag|c; the names inside are fixed). The other kind is "
+               "refused with one line, exit 2: a directory, or a name without the suffix, where a FILE is "
+               "due; an existing file, or a name with a file suffix, where a DIR is due.")
 
 
 class DeprecatedAlias(argparse.Action):
@@ -57,12 +69,27 @@ def add_problem_and_profile(p) -> None:
     p.add_argument("--problem", dest="_problem_option", default=None, help=argparse.SUPPRESS)
 
 
-def add_output(p, kind: str, help_text: str) -> None:
-    """``-o/--output`` naming a file or a directory (``kind``); ``--outdir`` is the old spelling."""
-    p.add_argument("-o", "--output", default=None, help=help_text)
+def add_output(p, kind, help_text: str, suffix=None) -> None:
+    """``-o/--output`` naming a file or a directory; ``--outdir`` is the old spelling.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The command's parser.
+    kind : {"file", "directory"} or callable
+        What ``-o`` names; a callable of the parsed arguments when it depends on them
+        (``export --format``).
+    help_text : str
+        Help of ``-o``.
+    suffix : str or callable, optional
+        The suffix a FILE must end in (``.csv``), or a callable of the parsed arguments giving
+        it (None: the command writes no file with ``-o`` then).
+    """
+    metavar = {"file": "FILE", "directory": "DIR"}.get(kind, "FILE|DIR") if isinstance(kind, str) else "FILE|DIR"
+    p.add_argument("-o", "--output", default=None, metavar=metavar, help=help_text)
     if kind == "directory":
         p.add_argument("--outdir", dest="output", action=DeprecatedAlias, new="-o", help=argparse.SUPPRESS)
-    p.set_defaults(_output_kind=kind)
+    p.set_defaults(_output_kind=kind, _output_suffix=suffix)
 
 
 def normalize(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
@@ -94,10 +121,16 @@ def check_output_kind(args: argparse.Namespace) -> None:
     if callable(kind):
         kind = kind(args)
     path = str(args.output)
+    suffix = getattr(args, "_output_suffix", None)
+    if callable(suffix):
+        suffix = suffix(args)
     if kind == "file":
-        if os.path.isdir(path) or path.endswith(os.sep):
+        if os.path.isdir(path) or path.endswith((os.sep, "/")):
             raise InputError("-o", path, f"is a directory, not a file; vicopt {args.command} writes one file "
                              "here: give the file's path")
+        if suffix and not path.lower().endswith(suffix):
+            raise InputError("-o", path, f"must be a file name ending in {suffix}: vicopt {args.command} writes "
+                             f"one {suffix} file here (a DIR is -o of the commands that write several files)")
     elif kind == "directory":
         if os.path.isfile(path):
             raise InputError("-o", path, f"is a file, not a directory; vicopt {args.command} writes a directory "

@@ -39,12 +39,16 @@ def _output_kind(args) -> str:
     return "file" if args.format in ("csv", "json") else "directory"
 
 
+def _output_suffix(args) -> Optional[str]:
+    """The suffix -o must end in: .csv or .json (None for the directory formats)."""
+    return f".{args.format}" if args.format in ("csv", "json") else None
+
+
 def add_arguments(p) -> None:
     add_problem_and_profile(p)
     p.add_argument("--format", required=True, choices=list(FORMATS), help="what to write")
-    add_output(p, "file", "what the format is: a file (csv, json) or a directory (ros2-bag: new; c: created "
-               "if missing)")
-    p.set_defaults(_output_kind=_output_kind)
+    add_output(p, _output_kind, "a FILE for csv and json (ending in .csv, .json), a DIR for ros2-bag (new) "
+               "and c (created if missing)", suffix=_output_suffix)
     p.add_argument("--storage", default="v4", choices=list(STORAGES),
                    help="storage function of the certificate checked and recorded (default %(default)s)")
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL, help="checker tolerance (default %(default)g)")

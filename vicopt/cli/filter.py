@@ -21,7 +21,7 @@ def add_arguments(p) -> None:
     p.add_argument("--storage", dest="method", choices=list(METHODS), action=DeprecatedAlias, new="--method",
                    help=argparse.SUPPRESS)
     p.set_defaults(_required=("method",))
-    add_output(p, "file", "output profile CSV (a file)")
+    add_output(p, "file", "the filtered profile, a .csv file", suffix=".csv")
 
 
 def run(args) -> int:

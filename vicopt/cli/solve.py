@@ -39,7 +39,8 @@ def add_arguments(p) -> None:
                    help="storage function designed for (default: the file's design.storage, else v4)")
     p.add_argument("--objective", choices=["track", "min-time"], default=None,
                    help="track: int ((kbar - k)/dk)^2 dt; min-time: earliest arrival of one transition")
-    add_output(p, "file", "output profile CSV, a file (the JSON report goes beside it)")
+    add_output(p, "file", "the designed profile, a .csv file (the JSON report goes beside it, OUT.json)",
+               suffix=".csv")
     p.add_argument("--json", default=None, help="report path (default: OUT with suffix .json)")
     p.add_argument("--causal", action=argparse.BooleanOptionalAction, default=None,
                    help="no change before each desired switch (default: non-causal)")
