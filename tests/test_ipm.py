@@ -152,3 +152,44 @@ def test_converged_result_types_and_kkt(mu_min):
     res = ipm.solve(_track_with_floor(np.linspace(-1, 1, n), np.zeros(n)), np.full(n, 0.5), mu_min=mu_min)
     assert res.solver == "ipm" and res.success and np.isfinite(res.kkt_error)
     assert res.acceptable == (res.status != "converged")
+
+
+def test_converged_at_the_tolerance_before_mu_reaches_mu_min():
+    # the KKT error includes the complementarity max(s z), so kkt <= tol is a solution to the
+    # tolerance whatever the barrier parameter: the method stops there, above a tiny mu_min
+    n = 2000
+    t = np.linspace(0.0, 1.0, n)
+    a = np.sin(4 * np.pi * t)
+    mus = []
+    res = ipm.solve(_track_with_floor(a, np.full(n, -0.2)), np.full(n, 1.0), mu_min=1e-14,
+                    progress=lambda it, mu, kkt: mus.append(mu))
+    assert res.status == "converged" and res.kkt_error <= 1e-8
+    assert mus[-1] > 1e-14
+    assert np.max(np.abs(res.x - np.maximum(a, -0.2))) < 1e-4
+
+
+def test_failure_after_an_acceptable_iterate_returns_that_iterate():
+    # the derivatives turn to NaN once an iterate has a KKT error below 1e-6 (standing in for a
+    # Newton system that rounding ruins near mu_min): the method fails from then on, and must
+    # return the best feasible iterate, acceptable, with that iterate's KKT error
+    from dataclasses import replace
+
+    n = 1000
+    a = np.linspace(-1.0, 1.0, n)
+    nlp = _track_with_floor(a, np.zeros(n))
+    seen = {"kkt": np.inf}
+
+    def derivatives(Z, P, lam):
+        g, J, H = nlp.derivatives(Z, P, lam)
+        if seen["kkt"] < 1e-6:
+            g, J, H = g * np.nan, J * np.nan, H * np.nan
+        return g, J, H
+
+    res = ipm.solve(replace(nlp, derivatives=derivatives), np.full(n, 0.5), mu_min=1e-12,
+                    progress=lambda it, mu, kkt: seen.__setitem__("kkt", min(seen["kkt"], kkt)))
+    assert res.success and res.acceptable, res.status
+    assert res.kkt_error == seen["kkt"] and res.kkt_error < 1e-6
+    assert res.primal_infeasibility == 0.0
+    assert np.max(np.abs(res.x - np.maximum(a, 0.0))) < 1e-3
+    # the same without the NaNs converges (the fault, not the problem, stopped it)
+    assert ipm.solve(nlp, np.full(n, 0.5), mu_min=1e-12).status == "converged"

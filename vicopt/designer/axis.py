@@ -73,6 +73,7 @@ class _WindowSolution:
     solve_s: float
     status: SolveStatus
     detail: str
+    retry: Optional[Callable[[], "_WindowSolution"]] = None  # the deferred IPOPT fallback
 
 
 @dataclass
@@ -132,10 +133,12 @@ def _at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
 
 
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
-               max_iter: int, progress: Optional[Callable]):
-    """Run the chosen solver; the banded interior point falls back to IPOPT on small windows.
+               max_iter: int, progress: Optional[Callable], fallback: bool = True):
+    """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
+    (``fallback``; the designer defers it to the windows that are not grown again).
 
-    Returns (result, status, detail)."""
+    Returns (result, status, detail, deferred): ``deferred`` when the fallback applied but was
+    not run."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -144,20 +147,28 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
         if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
-            fb = ipopt.solve(nlp, x0, tol=SOLVER_TOL, max_iter=IPOPT_FALLBACK_MAX_ITER)
-            detail = f"ipm: {res.status}; ipopt: {fb.status}"
-            if fb.success:
-                return fb, SolveStatus.FALLBACK, detail
-            if _feasible(res):
-                return res, SolveStatus.FEASIBLE, detail
-            return fb, SolveStatus.FAILED, detail
+            if not fallback:
+                status = SolveStatus.FEASIBLE if _feasible(res) else SolveStatus.FAILED
+                return res, status, f"ipm: {res.status}", True
+            return _fallback(nlp, x0, res) + (False,)
     if not res.success:
         if _feasible(res) and arrive is None:
-            return res, SolveStatus.FEASIBLE, f"{res.solver}: {res.status}"
-        return res, SolveStatus.FAILED, f"{res.solver}: {res.status}"
+            return res, SolveStatus.FEASIBLE, f"{res.solver}: {res.status}", False
+        return res, SolveStatus.FAILED, f"{res.solver}: {res.status}", False
     if res.acceptable:
-        return res, SolveStatus.ACCEPTABLE, f"{res.solver}: {res.status}"
-    return res, SolveStatus.CONVERGED, ""
+        return res, SolveStatus.ACCEPTABLE, f"{res.solver}: {res.status}", False
+    return res, SolveStatus.CONVERGED, "", False
+
+
+def _fallback(nlp, x0: np.ndarray, res: SolverResult):
+    """IPOPT on a window where the interior point ended with ``res`` (not a success)."""
+    fb = ipopt.solve(nlp, x0, tol=SOLVER_TOL, max_iter=IPOPT_FALLBACK_MAX_ITER)
+    detail = f"ipm: {res.status}; ipopt: {fb.status}"
+    if fb.success:
+        return fb, SolveStatus.FALLBACK, detail
+    if _feasible(res):
+        return res, SolveStatus.FEASIBLE, detail
+    return fb, SolveStatus.FAILED, detail
 
 
 def _feasible(res: SolverResult) -> bool:
@@ -169,9 +180,10 @@ def _feasible(res: SolverResult) -> bool:
 def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: DesignOptions, alpha: float,
                   kbar: np.ndarray, dbar: np.ndarray, init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                   spans: Tuple[float, float], progress: Optional[Callable], arrive: Optional[int] = None,
-                  max_iter: int = 300) -> "_WindowSolution":
+                  max_iter: int = 300, fallback: bool = True) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
-    min-time band from that sample on."""
+    min-time band from that sample on; ``fallback=False`` defers the IPOPT fallback to the
+    solution's ``retry``."""
     spec = problem.axes[axis]
     m = spec.mass
     N = len(kbar) - 1
@@ -247,12 +259,22 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     t0 = time.perf_counter()
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
-    res, status, detail = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress)
+    res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
+                                               fallback)
     t2 = time.perf_counter()
-    X = res.x.reshape(n, p)
-    k, d, b = model.physical(X)
-    return _WindowSolution(k, d, b, X[:, 0], float(left[p]), float(right[0]), res, rule, t1 - t0, t2 - t1,
-                           status, detail)
+
+    def solution(res, status, detail, solve_s, retry=None):
+        X = res.x.reshape(n, p)
+        k, d, b = model.physical(X)
+        return _WindowSolution(k, d, b, X[:, 0], float(left[p]), float(right[0]), res, rule, t1 - t0, solve_s,
+                               status, detail, retry)
+
+    def retry():  # the deferred IPOPT fallback, from the same start
+        t3 = time.perf_counter()
+        out = _fallback(nlp, x0.ravel(), res)
+        return solution(*out, t2 - t1 + time.perf_counter() - t3)
+
+    return solution(res, status, detail, t2 - t1, retry if deferred else None)
 
 
 def _transition_report(t: np.ndarray, k: np.ndarray, kbar: np.ndarray, sw: List[int]) -> Tuple[List, List]:
@@ -331,8 +353,9 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
         for w in windows:
             key = (w.lo, w.hi)
             if key not in cache:
+                # IPOPT fallback deferred: a window that is grown again is solved again
                 cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, start, spans,
-                                           progress, arrive, max_iter)
+                                           progress, arrive, max_iter, fallback=False)
                 r = cache[key]
                 if r.status is not SolveStatus.FAILED:
                     idx = slice(w.lo, w.hi + 1)
@@ -350,6 +373,13 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
         if not changed or rnd == rounds:
             break
         windows = _no_pre_rise(merge(grown, opts.causal), kbar, opts)
+    for w in windows:  # the final windows: the deferred IPOPT fallbacks
+        r = cache[(w.lo, w.hi)]
+        if r.retry is not None:
+            cache[(w.lo, w.hi)] = r2 = r.retry()
+            build_s += r2.build_s - r.build_s
+            solve_s += r2.solve_s - r.solve_s
+            iters += r2.result.iterations - r.result.iterations
     k, d = kbar.copy(), dbar.copy()
     b = V3_B_OUTSIDE * dbar if storage == "v3" else None
     reports, failures, rules, notes = [], [], [], []

@@ -19,13 +19,16 @@ delta I until the Cholesky factorisation succeeds; fraction-to-the-boundary rule
 tau = 0.995; Armijo backtracking on an l1 merit function while infeasible, and on the pure
 barrier function once c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone
 barrier update mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
-Termination: scaled KKT error <= tol at mu_min, or "acceptable" when the iterate is feasible at
+Termination: scaled KKT error <= tol (it includes the complementarity max(s z), so the barrier
+parameter need not have reached mu_min), or "acceptable" when the iterate is feasible at
 mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
 <= ACCEPTABLE_KKT, has not halved in 15 iterations, or in 5 when it is <= 1e-6: the rounding
 floor of the dual residual, about 4e-7 at 4 kHz, where rho / dt^4 enters the Hessian);
 "stalled" (not a success) when a KKT error above STALL_KKT has not halved in STALL_LIMIT
 iterations near mu_min; "infeasible" (not a success) when the constraint violation has not
-decreased by 1 % in INFEASIBLE_STALL iterations.
+decreased by 1 % in INFEASIBLE_STALL iterations. Whenever the method stops on a worse iterate
+(acceptable or not a success), it returns the feasible iterate with the smallest KKT error seen,
+as acceptable when that error is <= ACCEPTABLE_KKT, with that error (BEST_KKT, BEST_STALL).
 
 Stage values and derivatives come from CasADi functions of one stencil, evaluated for all
 samples at once (:mod:`vicopt.designer.vectorize`; no Python loop over samples).
@@ -48,6 +51,13 @@ ACCEPTABLE_KKT = 1e-4
 #: exceeds INFEASIBLE_THETA.
 INFEASIBLE_STALL = 30
 INFEASIBLE_THETA = 1e-6
+
+#: A feasible iterate with a KKT error <= BEST_KKT is returned as acceptable when, near the final
+#: barrier parameter, the error has not halved for BEST_STALL iterations (the steps after a
+#: barrier decrease to ~mu_min can stay far from it at kHz rates, e.g. a KKT error of 2e-6 at
+#: mu = 1.8e-6, then 0.1 .. 10 for 40 iterations at mu = 2.5e-9 on a 4 kHz window).
+BEST_KKT = 1e-6
+BEST_STALL = 10
 
 #: Largest barrier parameter at which the acceptable test applies.
 ACCEPTABLE_MU = 1e-7
@@ -172,6 +182,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     delta_prev = 0.0
     status, success = "maximum iterations reached", False
     kkt = np.inf
+    best = None  # (kkt, x, s, z) of the feasible iterate with the smallest KKT error so far
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -193,7 +204,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         kkt = kkt0
         if progress is not None:
             progress(it, mu, kkt0)
-        if kkt0 <= tol and mu <= mu_min and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
+        feasible_it = bool(np.all(c > 0))
+        if feasible_it and (best is None or kkt0 < best[0]):
+            best = (kkt0, x.copy(), s.copy(), z.copy())
+        # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
+        # solution to the tolerance whatever the barrier parameter it was computed for
+        if kkt0 <= tol and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
             status, success = "converged", True
             break
         # acceptable point: feasible, barrier parameter small, KKT error small and stalled (the
@@ -216,6 +232,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             if stall_late >= STALL_LIMIT and kkt0 > STALL_KKT:
                 status = f"stalled: KKT error {kkt0:.2g} not halved in {STALL_LIMIT} iterations at mu = {mu:.2g}"
                 break
+        # near the final mu the KKT error of an earlier feasible iterate may not be reached again
+        # (rounding of the condensed system at kHz rates): return that iterate
+        if (mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
+                and stall_late >= BEST_STALL):
+            status, success = "converged (acceptable)", True
+            break
         # infeasibility: the constraint violation no longer decreases (the l1 merit has found a
         # point that is stationary for the violation, not a feasible one)
         theta = float(max(0.0, -np.min(c, initial=0.0)))
@@ -344,6 +366,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         du = np.where(hu, ub - x, 1.0)
         zl = np.where(hl, np.clip(zl, mu / (ks * dl), ks * mu / dl), 0.0)
         zu = np.where(hu, np.clip(zu, mu / (ks * du), ks * mu / du), 0.0)
+    if best is not None and not kkt <= best[0] and (success or best[0] <= ACCEPTABLE_KKT):  # NaN kkt too
+        # the best feasible iterate, when the last one is worse (an acceptable stop, or a failure
+        # after a feasible iterate that meets the acceptable tolerance)
+        kkt, x, s, z = best
+        if not success or kkt > tol:
+            status, success = ("converged (acceptable)" if not success else status), True
     f_val, c = _merit_parts(nlp, lay, x, s, mu)
     viol = float(max(0.0, -np.min(c, initial=0.0)))
     return SolverResult(x=x, z=z, f=f_val, success=success, status=status, iterations=it,
