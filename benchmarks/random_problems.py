@@ -194,13 +194,14 @@ def run_one(data: Dict, mode: str) -> Dict:
     problem = problem_from_dict(data)
     rec: Dict = {"name": data["name"], "mode": mode, "samples": samples(data), "axes": len(data["axes"])}
     opts = resolve(problem, {"storage": storage, "damping": "free" if mode.endswith("free") else "coupled"})
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     try:
         res = design(problem, opts)
     except InputError as exc:  # e.g. V3 with a zero desired damping: not a valid V3 problem
-        rec.update(valid=False, error=str(exc), wall_s=time.perf_counter() - t0)
+        rec.update(valid=False, error=str(exc), wall_s=time.perf_counter() - t0, cpu_s=time.process_time() - c0)
         return rec
     rec["wall_s"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - c0  # this process's CPU time: the machine is shared
     desired = problem.desired_profile()
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
     cert = check(res.profile, storage, alpha=res.alpha)  # V2: the design's alpha (what solve reports)
@@ -224,16 +225,25 @@ def summarise(records: List[Dict]) -> List[str]:
         for r in valid:
             st[r["status"]] = st.get(r["status"], 0) + 1
         w = np.array([r["wall_s"] for r in valid]) if valid else np.zeros(1)
+        c = np.array([r.get("cpu_s", np.nan) for r in valid]) if valid else np.zeros(1)
         out.append(f"{m:8s}: {ok}/{len(valid)} certified and never worse than the filter"
                    f" ({len(rs) - len(valid)} not valid for {m}); statuses "
                    + ", ".join(f"{k} {v}" for k, v in sorted(st.items()))
-                   + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s")
-    v4 = {r["name"]: r["wall_s"] for r in by["v4"] if r.get("valid")}
-    v3 = {r["name"]: r["wall_s"] for r in by["v3"] if r.get("valid")}
-    common = [n for n in v3 if n in v4]
-    if common:
-        ratio = np.array([v3[n] / v4[n] for n in common])
-        out.append(f"V3 / V4 time of the same problem: median {np.median(ratio):.2f}, p95 "
-                   f"{np.percentile(ratio, 95):.2f}, max {ratio.max():.2f}, over 3x on {int(np.sum(ratio > 3))} "
-                   f"of {len(common)}")
+                   + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s"
+                   + f"; CPU p50 {np.median(c):.2f} s, p95 {np.percentile(c, 95):.2f} s, max {c.max():.2f} s")
+        slow = sorted(valid, key=lambda r: -r["wall_s"])[:5]
+        out.append(f"{'':10s}slowest: " + ", ".join(f"{r['name']} {r['wall_s']:.1f} s ({r.get('cpu_s', np.nan):.1f} s CPU, "
+                                                  f"{r['status']})" for r in slow))
+        bad = [r["name"] for r in valid if not r["ok"]]
+        if bad:
+            out.append(f"{'':10s}not ok: " + ", ".join(bad[:20]))
+    for key, label in (("wall_s", "wall"), ("cpu_s", "CPU")):
+        v4 = {r["name"]: r.get(key, np.nan) for r in by["v4"] if r.get("valid")}
+        v3 = {r["name"]: r.get(key, np.nan) for r in by["v3"] if r.get("valid")}
+        common = [n for n in v3 if n in v4]
+        if common:
+            ratio = np.array([v3[n] / v4[n] for n in common])
+            out.append(f"V3 / V4 {label} time of the same problem: median {np.median(ratio):.2f}, p95 "
+                       f"{np.percentile(ratio, 95):.2f}, max {ratio.max():.2f}, over 3x on {int(np.sum(ratio > 3))} "
+                       f"of {len(common)}")
     return out
