@@ -232,8 +232,8 @@ def summarise(records: List[Dict]) -> List[str]:
                    + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s"
                    + f"; CPU p50 {np.median(c):.2f} s, p95 {np.percentile(c, 95):.2f} s, max {c.max():.2f} s")
         slow = sorted(valid, key=lambda r: -r["wall_s"])[:5]
-        out.append(f"{'':10s}slowest: " + ", ".join(f"{r['name']} {r['wall_s']:.1f} s ({r.get('cpu_s', np.nan):.1f} s CPU, "
-                                                  f"{r['status']})" for r in slow))
+        out.append(f"{'':10s}slowest: " + ", ".join(
+            f"{r['name']} {r['wall_s']:.1f} s ({r.get('cpu_s', np.nan):.1f} s CPU, {r['status']})" for r in slow))
         bad = [r["name"] for r in valid if not r["ok"]]
         if bad:
             out.append(f"{'':10s}not ok: " + ", ".join(bad[:20]))

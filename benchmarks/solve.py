@@ -16,13 +16,16 @@ solves, the final certificate check). The machine is shared: rerun when ``uptime
   holds, ISE at most the filter's), statuses, wall-time percentiles, V3 / V4 time ratios; the
   records go to ``--jsonl FILE``; ``--workers W`` runs W processes.
 
-Run: .venv/bin/python benchmarks/solve.py [--suite 200 --workers 2 --jsonl out/suite.jsonl]
+Every time is printed as wall and CPU time (time.process_time of the designing process) with the
+load average: the machine is shared.
+
+Run: .venv/bin/python benchmarks/solve.py [--suite 200 --workers 2 --jsonl out/suite.jsonl [--modes v4]]
+     .venv/bin/python benchmarks/solve.py --memory   (peak RSS of paper_1d at 1, 2 and 5 kHz)
 """
 
 from __future__ import annotations
 
 import os
-import statistics
 import time
 from pathlib import Path
 
@@ -39,16 +42,23 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed_design(problem, repeats=3, require_success=True, **opts):
+    """Median wall time [s] over ``repeats`` designs, the CPU time [s] of that run
+    (time.process_time: what the shared machine's load does not inflate as much) and the result."""
     times, res = [], None
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = design(problem, resolve(problem, opts))
-        times.append(time.perf_counter() - t0)
+        times.append((time.perf_counter() - t0, time.process_time() - c0))
         if require_success:
             assert res.success, res.status
         else:  # a certified but unconverged result is reported, not hidden
             assert res.certificate.holds, res.status
-    return statistics.median(times), res
+    wall, cpu = sorted(times)[len(times) // 2]
+    return wall, cpu, res
+
+
+def _load() -> str:
+    return f"load average {os.getloadavg()[0]:.2f}"
 
 
 def full_grid_solve(problem) -> float:
@@ -80,13 +90,41 @@ def sine_timings() -> None:
     for rate in (1000.0, 2000.0, 4000.0):
         prob = problem_from_dict({**base.model_dump(mode="json", exclude_none=True), "rate_hz": rate},
                                  base_dir=ROOT / "problems")
-        wall, res = timed_design(prob, repeats=1, require_success=False)
-        print(f"sine_24s at {rate:.0f} Hz ({prob.n_intervals + 1} samples): V4 design {wall:.2f} s wall "
+        wall, cpu, res = timed_design(prob, repeats=1, require_success=False)
+        print(f"sine_24s at {rate:.0f} Hz ({prob.n_intervals + 1} samples): V4 design {wall:.2f} s wall, "
+              f"{cpu:.2f} s CPU "
               f"(target {'<= 2' if rate == 1000 else '<= 8' if rate == 4000 else 'linear'}), {res.iterations} "
-              f"iterations, {res.summary[:80]}")
+              f"iterations, {_load()}, {res.summary[:80]}")
 
 
-def run_suite(count: int, workers: int, jsonl) -> None:
+def memory(rates=(1000.0, 2000.0, 5000.0), storage="v4") -> None:
+    """Peak resident memory of one V4 design of paper_1d resampled to each rate (problems of the
+    paper's shape at kHz rates), each in a fresh process (ru_maxrss of that child)."""
+    import subprocess
+    import sys
+
+    code = ("import resource, sys, time\n"
+            "from vicopt.designer import design, resolve\n"
+            "from vicopt.problem import load_problem, problem_from_dict\n"
+            "base = load_problem(sys.argv[1])\n"
+            "prob = problem_from_dict({**base.model_dump(mode='json', exclude_none=True),"
+            " 'rate_hz': float(sys.argv[2])}, base_dir=sys.argv[3])\n"
+            "r0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss\n"
+            "t0, c0 = time.perf_counter(), time.process_time()\n"
+            "res = design(prob, resolve(prob, {'storage': sys.argv[4]}))\n"
+            "print(time.perf_counter() - t0, time.process_time() - c0, r0 / 1024,"
+            " resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, prob.n_intervals + 1,"
+            " res.status.value, res.iterations)\n")
+    for rate in rates:
+        out = subprocess.run([sys.executable, "-c", code, str(ROOT / "problems" / "paper_1d.yaml"), str(rate),
+                              str(ROOT / "problems"), storage], capture_output=True, text=True, check=True)
+        wall, cpu, r0, r1, n, status, its = out.stdout.split()
+        print(f"paper_1d at {rate:.0f} Hz ({int(n)} samples), {storage}: peak RSS {float(r1):.0f} MB "
+              f"({float(r0):.0f} MB after the imports), {float(wall):.1f} s wall, {float(cpu):.1f} s CPU, "
+              f"{status}, {its} iterations, {_load()}")
+
+
+def run_suite(count: int, workers: int, jsonl, modes=None) -> None:
     import json
     import sys
     import tempfile
@@ -96,8 +134,10 @@ def run_suite(count: int, workers: int, jsonl) -> None:
     from random_problems import MODES, suite, summarise
 
     tmp = tempfile.mkdtemp(prefix="vicopt-suite-")
-    jobs = [(data, mode) for _, data in suite(tmp, count=count) for mode in MODES]
+    modes = MODES if not modes else modes
+    jobs = [(data, mode) for _, data in suite(tmp, count=count) for mode in modes]
     records = []
+    print(f"random suite starts, {_load()}")
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for rec in pool.map(_run_job, jobs, chunksize=1):
@@ -105,7 +145,7 @@ def run_suite(count: int, workers: int, jsonl) -> None:
             if jsonl is not None:
                 with open(jsonl, "a") as fh:
                     fh.write(json.dumps(rec, default=float) + "\n")
-    print(f"random suite: {count} problems x {len(MODES)} modes in {time.perf_counter() - t0:.0f} s, "
+    print(f"random suite: {count} problems x {len(modes)} modes in {time.perf_counter() - t0:.0f} s, "
           f"{workers} worker(s), load average {os.getloadavg()[0]:.2f}")
     for line in summarise(records):
         print("  " + line)
@@ -127,17 +167,24 @@ def main() -> None:
     ap.add_argument("--suite", type=int, default=0, help="run the random suite with this many problems")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--jsonl", default=None)
+    ap.add_argument("--modes", default="", help="comma-separated subset of v4,v2,v3,v4-free (suite only)")
+    ap.add_argument("--memory", action="store_true", help="peak RSS of paper_1d at 1, 2 and 5 kHz")
     args = ap.parse_args()
     if args.suite:
-        run_suite(args.suite, args.workers, args.jsonl)
+        run_suite(args.suite, args.workers, args.jsonl, [m for m in args.modes.split(",") if m])
+        return
+    if args.memory:
+        memory()
         return
     print(f"load average {os.getloadavg()[0]:.2f} (2 cores shared; timings perturbed by other jobs)")
     sine_timings()
     paper = load_problem(ROOT / "problems" / "paper_1d.yaml")
     desired = paper.desired_profile()
-    wall, res = timed_design(paper)
+    wall, cpu, res = timed_design(paper)
+    cpu_paper = cpu
     f36 = ise(filter_problem(paper, "v4"), desired)
-    print(f"paper_1d, one axis, 30,000 intervals: design {wall:.3f} s wall (target <= 0.2), "
+    print(f"paper_1d, one axis, 30,000 intervals: design {wall:.3f} s wall, {cpu:.3f} s CPU (target <= 0.2), "
+          f"{_load()}, "
           f"{res.iterations} iterations, windows "
           + ", ".join(f"{w.t_lo:.2f}-{w.t_hi:.2f} s" for w in res.axes['x'].windows))
     print(f"  ISE offline V4 {res.ise:.4f} s, filter (36) {f36:.4f} s, ratio {res.ise / f36:.3f} (target <= 0.3); "
@@ -157,18 +204,20 @@ def main() -> None:
             continue
         prob = load_problem(path)
         des = prob.desired_profile()
-        wall, res = timed_design(prob)
-        row = [f"{name}: {len(prob.axes)} axes, design {wall:.3f} s wall (target <= 1.5), ISE offline V4 {res.ise:.4f}"]
+        wall, cpu, res = timed_design(prob)
+        row = [f"{name}: {len(prob.axes)} axes, design {wall:.3f} s wall, {cpu:.3f} s CPU (target <= 1.5), "
+               f"ISE offline V4 {res.ise:.4f}"]
         for m in ("v2", "v4", "v4-smooth"):
             row.append(f"{m} {ise(filter_problem(prob, m), des):.4f}")
         print(", ".join(row))
-    wall3, res3 = timed_design(paper, repeats=1, require_success=False, storage="v3")
-    wall2, res2 = timed_design(paper, repeats=1, storage="v2")
+    wall3, cpu3, res3 = timed_design(paper, repeats=1, require_success=False, storage="v3")
+    wall2, cpu2, res2 = timed_design(paper, repeats=1, storage="v2")
     state3 = "converged" if res3.success else "NOT converged: " + res3.status
-    print(f"paper_1d V3 {res3.ise:.4f} ({wall3:.2f} s; {res3.axes['x'].note}; {state3}), V2 {res2.ise:.4f} "
-          f"({wall2:.2f} s), V2 filter (19) {ise(filter_problem(paper, 'v2'), desired):.4f}")
-    wallf, resf = timed_design(paper, repeats=1, storage="v4", damping="free")
-    print(f"paper_1d V4 free damping {resf.ise:.4f} ({wallf:.2f} s; windows: "
+    print(f"paper_1d V3 {res3.ise:.4f} ({wall3:.2f} s wall, {cpu3:.2f} s CPU, {cpu3 / cpu_paper:.1f} x V4; "
+          f"{res3.axes['x'].note}; {state3}), V2 {res2.ise:.4f} "
+          f"({wall2:.2f} s wall, {cpu2:.2f} s CPU), V2 filter (19) {ise(filter_problem(paper, 'v2'), desired):.4f}")
+    wallf, cpuf, resf = timed_design(paper, repeats=1, storage="v4", damping="free")
+    print(f"paper_1d V4 free damping {resf.ise:.4f} ({wallf:.2f} s wall, {cpuf:.2f} s CPU; windows: "
           + "; ".join(w.status for w in resf.axes["x"].windows) + ")")
 
 
