@@ -3,6 +3,7 @@ and the online filters on continuously varying desired profiles (issue 9, items 
 
 from __future__ import annotations
 
+import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +18,10 @@ from vicopt.conditions import check
 from vicopt.errors import InputError
 from vicopt.filters import filter_problem
 from vicopt.problem import Problem, absolute_csv_paths, load_problem, problem_from_dict
+
+_spec = importlib.util.spec_from_file_location("continuous_problems", ROOT / "benchmarks" / "continuous_problems.py")
+cp = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(cp)
 
 
 def _problem(stiffness, damping=None, rate=100.0, duration=2.0, zeta=None, base_dir=None, mass=2.0):
@@ -231,39 +236,11 @@ def test_bad_desired_signals_exit_2_with_one_line_and_no_output(tmp_path, spec, 
 # ------------------------------------------------------------------------------ filters
 @st.composite
 def continuous_problems(draw):
-    """Seeded random continuous desired profiles on the grid: piecewise-linear through random
-    knots, sums of sinusoids (log scale) or a random walk (log scale); damping by ratio, affine in
-    k, or an independent exponential ramp."""
-    seed = draw(st.integers(0, 2 ** 32 - 1))
-    rng = np.random.default_rng(seed)
-    rate = float(rng.choice([200, 500, 1000, 2000]))
-    dur = float(rng.uniform(1.0, 4.0))
-    t = np.arange(int(round(dur * rate)) + 1) / rate
-    kind = int(rng.integers(3))
-    axes = {}
-    for name in rng.choice(["x", "y", "z"], size=int(rng.integers(1, 3)), replace=False):
-        m = float(np.exp(rng.uniform(np.log(0.5), np.log(20))))
-        if kind == 0:
-            knots = np.r_[0.0, np.sort(rng.uniform(0, dur, int(rng.integers(1, 10)))), dur]
-            k = np.interp(t, knots, np.exp(rng.uniform(0, np.log(5000), knots.size)))
-        elif kind == 1:
-            s = sum(rng.uniform(0.1, 1.5) * np.sin(2 * np.pi * rng.uniform(0.05, 3) * t + rng.uniform(0, 6.3))
-                    for _ in range(int(rng.integers(1, 4))))
-            k = rng.uniform(5, 500) * np.exp(s)
-        else:
-            inc = rng.normal(0, rng.uniform(0.001, 0.05), t.size)
-            inc[0] = 0.0
-            k = rng.uniform(5, 500) * np.exp(np.cumsum(inc))
-        rule = int(rng.integers(3))
-        spec = {"mass": m, "stiffness": k}
-        if rule == 0:
-            spec["damping_ratio"] = float(rng.uniform(0.05, 1.5))
-        elif rule == 1:
-            spec["damping"] = rng.uniform(0.1, 5) + rng.uniform(0, 0.5) * k
-        else:
-            spec["damping"] = np.exp(np.interp(t, [0, dur], rng.uniform(-1, 4, 2)))
-        axes[str(name)] = spec
-    return Problem.from_arrays(f"cont-{seed}", rate, float(rng.uniform(1, min(100, 0.5 * rate))), axes)
+    """A problem of the benchmark's family (benchmarks/continuous_problems.py), from one of the
+    seeds its default run uses: piecewise-linear, sinusoidal or random-walk stiffness; damping
+    by ratio, affine in k, or an independent exponential ramp."""
+    seed = draw(st.sampled_from(cp.SEEDS))
+    return cp.random_problem(np.random.default_rng(seed))
 
 
 @given(continuous_problems())

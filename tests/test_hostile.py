@@ -538,14 +538,14 @@ def _all_gone(pids, timeout=10.0):
     return False
 
 
-@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
-def test_killed_sweep_leaves_no_worker_and_resumes(tmp_path, sig):
-    import signal
+def _sweep_with_two_workers(tmp_path, n_cases: int):
+    """Start a 2-worker sweep of ``n_cases`` filter cases (10 s at 1 kHz each) into tmp_path/out
+    and return once two case files exist: (process, worker pids, command, environment)."""
     import time
 
     (tmp_path / "base.yaml").write_text(GOOD.replace("rate_hz: 100", "rate_hz: 1000").replace("duration_s: 1",
                                                                                           "duration_s: 10"))
-    (tmp_path / "s.yaml").write_text(SWEEP.replace("[2, 5, 10]", str(list(range(1, 41)))))
+    (tmp_path / "s.yaml").write_text(SWEEP.replace("[2, 5, 10]", str(list(range(1, n_cases + 1)))))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     cmd = [PYTHON, "-m", "vicopt", "sweep", str(tmp_path / "s.yaml"), "-o", str(tmp_path / "out"), "--workers", "2",
            "--no-progress"]
@@ -554,6 +554,14 @@ def test_killed_sweep_leaves_no_worker_and_resumes(tmp_path, sig):
     while time.time() < deadline and len(list((tmp_path / "out" / "cases").glob("*.json"))) < 2:
         time.sleep(0.02)
     workers = _children(proc.pid)
+    return proc, workers, cmd, env
+
+
+@pytest.mark.parametrize("sig", ["SIGKILL", "SIGTERM"])
+def test_killed_sweep_leaves_no_worker_and_resumes(tmp_path, sig):
+    import signal
+
+    proc, workers, cmd, env = _sweep_with_two_workers(tmp_path, 40)
     proc.send_signal(getattr(signal, sig))
     _, err = proc.communicate(timeout=60)
     assert workers and _all_gone(workers), f"workers {workers} outlived the sweep"
@@ -819,19 +827,8 @@ def test_a_worker_killed_mid_sweep_fails_its_cases_and_the_rerun_finishes(tmp_pa
     """A worker dying (SIGBUS on a corrupted library, the OOM killer) broke the pool with a
     traceback; now its cases fail, the sweep exits 1 with one line, and the rerun redoes them."""
     import signal
-    import time
 
-    (tmp_path / "base.yaml").write_text(GOOD.replace("rate_hz: 100", "rate_hz: 1000").replace("duration_s: 1",
-                                                                                          "duration_s: 10"))
-    (tmp_path / "s.yaml").write_text(SWEEP.replace("[2, 5, 10]", str(list(range(1, 31)))))
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [PYTHON, "-m", "vicopt", "sweep", str(tmp_path / "s.yaml"), "-o", str(tmp_path / "out"), "--workers", "2",
-           "--no-progress"]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 60
-    while time.time() < deadline and len(list((tmp_path / "out" / "cases").glob("*.json"))) < 2:
-        time.sleep(0.02)
-    workers = _children(proc.pid)
+    proc, workers, cmd, env = _sweep_with_two_workers(tmp_path, 30)
     assert workers
     os.kill(workers[0], signal.SIGKILL)
     out, err = proc.communicate(timeout=120)
