@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Optional
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
@@ -27,6 +28,31 @@ def save_figure(fig, path: str | Path) -> None:
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=120)
     plt.close(fig)
+
+
+def finish_figure(fig, axes, path: str | Path, legend=None, fontsize: Optional[float] = None) -> None:
+    """The common end of every figure: a light grid on each of ``axes``, a legend on ``legend``,
+    tight layout, then :func:`save_figure`.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure; closed afterwards.
+    axes : Axes or array_like of Axes
+        The axes that get a grid.
+    path : str or Path
+        Destination PNG.
+    legend : Axes, optional
+        The axes that gets the legend (none without it).
+    fontsize : float, optional
+        Legend font size [pt]; default matplotlib's.
+    """
+    for a in np.ravel(axes):
+        a.grid(True, alpha=0.3)
+    if legend is not None:
+        legend.legend(loc="best", fontsize=fontsize)
+    fig.tight_layout()
+    save_figure(fig, path)
 
 
 def plot_gamma(profiles: Mapping[str, Profile], desired: Profile, axis: str, path: str | Path,
@@ -55,10 +81,7 @@ def plot_gamma(profiles: Mapping[str, Profile], desired: Profile, axis: str, pat
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\gamma$ = (k - k$_0$) / $\delta$k")
     ax.set_title(title or f"switching variable, axis {axis}")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
-    fig.tight_layout()
-    save_figure(fig, path)
+    finish_figure(fig, ax, path, legend=ax)
 
 
 def plot_stiffness(profiles: Mapping[str, Profile], desired: Profile, path: str | Path) -> None:
@@ -83,10 +106,6 @@ def plot_stiffness(profiles: Mapping[str, Profile], desired: Profile, path: str 
             axs[i, 1].plot(prof.t, prof.axes[name].d, label=label)
         axs[i, 0].set_ylabel(f"k_{name} [N/m]")
         axs[i, 1].set_ylabel(f"d_{name} [N s/m]")
-        for a in axs[i]:
-            a.grid(True, alpha=0.3)
     axs[-1, 0].set_xlabel("t [s]")
     axs[-1, 1].set_xlabel("t [s]")
-    axs[0, 0].legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path)
+    finish_figure(fig, axs, path, legend=axs[0, 0], fontsize=8)

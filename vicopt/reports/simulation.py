@@ -16,7 +16,7 @@ import numpy as np
 from ..sim.report import storage_series
 from ..sim.run import SimResult
 from ..sim.scenario import Scenario
-from .plots import plt, save_figure
+from .plots import finish_figure, plt
 
 
 def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir: Path) -> List[str]:
@@ -40,7 +40,12 @@ def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir:
     """
     alpha = sc.problem.alpha()
     u = np.asarray(sc.env.direction, float)
-    names = []
+    names: List[str] = []
+
+    def done(fig, axes, legend, name: str) -> None:
+        finish_figure(fig, axes, outdir / name, legend=legend, fontsize=8)
+        names.append(name)
+
     fig, (ax, ax_e) = plt.subplots(2, 1, figsize=(9, 6), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     ax.plot(sc.t, 1e3 * sc.depth_ref, "--", color="0.5", label="reference")
     for label, r in runs.items():
@@ -54,24 +59,15 @@ def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir:
     ax.set_ylabel("tool depth along u [mm]")
     ax_e.set_ylabel("e along u [mm]")
     ax_e.set_xlabel("t [s]")
-    for a in (ax, ax_e):
-        a.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
     ax.invert_yaxis()
-    fig.tight_layout()
-    save_figure(fig, outdir / "depth.png")
-    names.append("depth.png")
+    done(fig, (ax, ax_e), ax, "depth.png")
 
     fig, ax = plt.subplots(figsize=(9, 3.6))
     for label, r in runs.items():
         ax.plot(r.t, r.out("f")[:, 0:3] @ u, label=label)
     ax.set_ylabel("force on the environment along u [N]")
     ax.set_xlabel("t [s]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, outdir / "force.png")
-    names.append("force.png")
+    done(fig, ax, ax, "force.png")
 
     fig, axs = plt.subplots(3, 1, figsize=(9, 8))
     desired = sc.problem.desired_profile()
@@ -95,12 +91,7 @@ def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir:
     axs[1].set_ylabel("d_z [N s/m]")
     axs[2].set_ylabel("k_z [N/m]")
     axs[2].set_xlabel("t [s]")
-    for a in axs:
-        a.grid(True, alpha=0.3)
-    axs[0].legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, outdir / "stiffness.png")
-    names.append("stiffness.png")
+    done(fig, axs, axs[0], "stiffness.png")
 
     fig, axs = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for label, r in runs.items():
@@ -111,12 +102,7 @@ def plot_runs(runs: Mapping[str, SimResult], sc: Scenario, storage: str, outdir:
     axs[0].set_ylabel(f"storage balance ({storage.upper()}) [J]")
     axs[1].set_ylabel(f"{storage.upper()}(t) [J]")
     axs[1].set_xlabel("t [s]")
-    for a in axs:
-        a.grid(True, alpha=0.3)
-    axs[0].legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, outdir / "storage_balance.png")
-    names.append("storage_balance.png")
+    done(fig, axs, axs[0], "storage_balance.png")
     return names
 
 
