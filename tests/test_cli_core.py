@@ -38,7 +38,28 @@ def test_filter_then_check_exit_codes(tmp_path):
     r = vicopt("check", PAPER, out36, "--storage", "v4", "--json", tmp_path / "m.json")
     assert r.returncode == 1
     assert "FAIL" in r.stdout and "40.002" in r.stdout
-    assert (tmp_path / "m.json").exists()
+    # the JSON's (30) row against (30) evaluated here on the independent filter (36) of
+    # test_filters, with the checker's stencils written out: central first and three-point second
+    # differences, relative margin on the scale 2 d k / m (floored at 1e-6 of its largest value)
+    import json
+
+    from test_filters import reference_filter
+
+    rows = {m["condition"]: m for m in json.loads((tmp_path / "m.json").read_text())["margins"]}
+    pb = load_problem(PAPER)
+    des = pb.desired_axis("x")
+    k, d = reference_filter("v4", des.k, des.d, des.mass, pb.beta, pb.dt)
+    dt, m = pb.dt, des.mass
+    kdot, ddot = (k[2:] - k[:-2]) / (2 * dt), (d[2:] - d[:-2]) / (2 * dt)
+    dddot = (d[2:] - 2 * d[1:-1] + d[:-2]) / dt**2
+    kc, dc = k[1:-1], d[1:-1]
+    margin = 2 * dc / m * (kc - ddot) - kdot + dddot
+    scale = 2 * dc * kc / m
+    i = int(np.argmin(margin / np.maximum(scale, 1e-6 * scale.max())))
+    assert not rows["(30)"]["holds"] and rows["(29)"]["holds"]
+    assert rows["(30)"]["t_min_s"] == pytest.approx(pb.times()[1 + i], abs=1e-9)
+    assert rows["(30)"]["min_margin"] == pytest.approx(margin[i], rel=1e-9)
+    assert rows["(30)"]["violations"] == int(np.sum(margin < -1e-6 * np.maximum(scale, 1e-6 * scale.max())))
     r = vicopt("check", PAPER, outs, "--storage", "v4")
     assert r.returncode == 0, r.stdout
     r = vicopt("check", PAPER, out36, "--storage", "v2")
