@@ -75,9 +75,15 @@ def test_paper_case_beats_filter_36_by_far():
     from pathlib import Path
 
     problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "paper_1d.yaml")
+    from test_filters import reference_filter
+
     res = _solve(problem)
-    ref = ise(filter_problem(problem, "v4"), problem.desired_profile())
-    assert abs(ref - 5.83) < 0.01
+    # filter (36)'s ISE from the independent filter of test_filters, integrated here (trapezoid)
+    des = problem.desired_axis("x")
+    k, _ = reference_filter("v4", des.k, des.d, des.mass, problem.beta, problem.dt)
+    err = ((des.k - k) / (des.k.max() - des.k.min())) ** 2
+    ref = float(np.sum(0.5 * (err[1:] + err[:-1])) * problem.dt)
+    assert ise(filter_problem(problem, "v4"), problem.desired_profile()) == pytest.approx(ref, rel=1e-9)
     assert res.ise <= 0.3 * ref
     assert check(res.profile, "v4").holds
 
@@ -122,14 +128,19 @@ def test_fatrop_agrees_with_ipopt_and_ipm():
 
 # ------------------------------------------------------------------ V3 contains V2 and V4
 @pytest.mark.parametrize("problem", [STEP, _problem([100.0, 600.0], [0.0, 2.0], mass=5.0, zeta=0.7, duration=5.0)])
-def test_v3_no_worse_than_v4_and_v2(problem):
+def test_v3_optimum_uses_its_own_b_and_beats_v4_and_v2(problem):
+    # the result is the minimum over the V4, V2 and b-free candidates, so "no worse" would hold by
+    # construction; V3's own optimum is tested instead: it is the b-free solution, its b is neither
+    # d (V4) nor alpha m (V2), it holds V3 with that b, and it is clearly better than both optima
     v3 = _solve(problem, storage="v3")
     v4 = _solve(problem, storage="v4")
     v2 = _solve(problem, storage="v2")
-    assert "b" in v3.profile.axes["x"].extra
+    ax = v3.profile.axes["x"]
+    assert v3.axes["x"].note == "V3 result: V3 optimum (b free)"
+    b, alpha_m = ax.extra["b"], problem.alpha() * ax.mass
+    assert np.max(np.abs(b - ax.d)) > 0.05 * ax.d.max() and np.max(np.abs(b - alpha_m)) > 0.05 * ax.d.max()
     assert check(v3.profile, "v3").holds
-    assert v3.objective_value <= v4.objective_value * (1 + 1e-9)
-    assert v3.objective_value <= v2.objective_value * (1 + 1e-9)
+    assert v3.objective_value < 0.9 * min(v4.objective_value, v2.objective_value)
 
 
 # ------------------------------------------------------------------ trivial and option cases
@@ -191,14 +202,19 @@ def test_objective_value_matches_ise_plus_regularisation():
     assert objective_value(STEP, STEP.desired_profile(), resolve(STEP, {"regularisation": 0.0})) == 0.0
 
 
-def test_min_time_arrives_no_later_than_track_and_holds():
+def test_min_time_arrives_before_the_smooth_filter_and_holds():
     problem = _problem([2.0, 22.0], [0.0, 1.0], rate=100.0, duration=12.0)
     mt = _solve(problem, objective="min-time")
-    tr = _solve(problem, causal=True)
     k = mt.profile.axes["x"].k
     assert np.all(k[:100] == 2.0)  # causal: held until the switch at 1 s
     assert check(mt.profile, "v4").holds
-    assert mt.objective_value <= tr.axes["x"].arrival_s[0] + 0.5  # arrival [s] within the band
+    # no later than an independent certified causal profile: the smooth V4 filter's arrival in
+    # the same band (the bisection starts from the track design's arrival, so comparing with it
+    # could not fail)
+    ks = filter_problem(problem, "v4-smooth").axes["x"].k
+    assert check(filter_problem(problem, "v4-smooth"), "v4").holds
+    late = np.flatnonzero(np.abs(ks - 22.0) > 1e-3 * 20.0 * (1 + 1e-6))
+    assert mt.objective_value < problem.times()[late[-1] + 1] - 1.0
     after = np.flatnonzero(np.abs(k - 22.0) > 1e-3 * 20.0 * (1 + 1e-6))
     assert problem.times()[after[-1] + 1] - 1.0 == pytest.approx(mt.objective_value, abs=1e-9)
 
