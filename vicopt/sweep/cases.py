@@ -29,7 +29,23 @@ class Case:
 
 
 def set_path(data: dict, path: str, value: object) -> None:
-    """Set ``value`` at a dotted path (``axes.x.stiffness.1.1``) of a nested mapping/list."""
+    """Set a value at a dotted path of a nested mapping/list, in place.
+
+    Parameters
+    ----------
+    data : dict
+        The base problem mapping (a copy per case).
+    path : str
+        Dotted keys and list indices, e.g. ``axes.x.stiffness.1.1``.
+    value : object
+        The value to set.
+
+    Raises
+    ------
+    InputError
+        A key that is not in the mapping, an index that is not in the list, or a path that goes
+        below a plain value (named ``parameters.<path>``).
+    """
     keys = path.split(".")
     node = data
     for i, key in enumerate(keys):
@@ -64,6 +80,7 @@ def _draw(rng: np.random.Generator, spec) -> object:
 
 
 def case_id(values: Dict[str, object]) -> str:
+    """Stable 12-hex-digit identifier of a case's parameter values (sha256 of their sorted JSON)."""
     blob = json.dumps(values, sort_keys=True, default=float).encode()
     return hashlib.sha256(blob).hexdigest()[:12]
 
@@ -71,9 +88,28 @@ def case_id(values: Dict[str, object]) -> str:
 def expand(spec: SweepSpec, base: dict, base_dir: Optional[Path] = None) -> List[Case]:
     """All cases of a sweep; each problem is validated here, so a bad value fails before any run.
 
-    ``base_dir`` is the base problem's directory: CSV files of desired signals (also those set by
-    a parameter, ``axes.x.stiffness.csv``) are relative to it, and each case's mapping carries them
-    as absolute paths, so that worker processes anywhere find them."""
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep: grid (every combination) or random (``samples`` draws with ``seed``).
+    base : dict
+        The base problem mapping.
+    base_dir : Path, optional
+        The base problem's directory: CSV files of desired signals (also those set by a
+        parameter, ``axes.x.stiffness.csv``) are relative to it, and each case's mapping carries
+        them as absolute paths, so that worker processes anywhere find them.
+
+    Returns
+    -------
+    list of Case
+        In case order; ``case_id`` is ``{index:05d}-{hash of the values}``.
+
+    Raises
+    ------
+    InputError
+        A parameter path that does not exist, or a case whose problem is invalid (naming the case
+        and its values).
+    """
     keys = list(spec.parameters)
     if spec.mode == "grid":
         combos = [dict(zip(keys, vals, strict=True)) for vals in itertools.product(*(spec.parameters[k] for k in keys))]

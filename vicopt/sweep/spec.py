@@ -29,6 +29,8 @@ from ..yamlsafe import load_yaml
 
 
 class Range(BaseModel):
+    """A parameter range of a random sweep: ``low`` < ``high``, drawn uniformly, or log-uniformly with ``log`` (then
+    ``low`` > 0)."""
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
     low: float
     high: float
@@ -76,6 +78,13 @@ class SweepSpec(BaseModel):
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file.
+
+    Raises
+    ------
+    InputError
+        Not a YAML mapping, or the first bad field (named, with its value).
+    """
     p = Path(path)
     data = load_yaml(p, "sweep file")
     if not isinstance(data, dict):

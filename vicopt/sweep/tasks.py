@@ -76,7 +76,23 @@ TASKS = {"filter": _filter, "solve": _solve, "simulate": _simulate}
 
 
 def run_case(task: str, methods: List[str], problem_data: dict) -> List[Dict[str, object]]:
-    """Run every method on one case; failures become rows with an ``error`` column."""
+    """Run every method on one case; failures become rows with an ``error`` column.
+
+    Parameters
+    ----------
+    task : {"filter", "solve", "simulate"}
+        What each method does to the case's problem.
+    methods : list of str
+        Methods (``v2``, ``v4``, ``v4-smooth``; storages for ``solve``; simulation methods).
+    problem_data : dict
+        The case's problem mapping.
+
+    Returns
+    -------
+    list of dict
+        One row per method with ``method``, ``wall_s`` [s] and ``error`` ("" on success) besides
+        the task's figures.
+    """
     problem = problem_from_dict(problem_data)
     rows = []
     for method in methods:
