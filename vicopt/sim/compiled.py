@@ -331,7 +331,23 @@ class CompiledStep:
     # ------------------------------------------------------------ whole profile, chunked
     def run(self, x0: np.ndarray, params: np.ndarray, dt: float, U: np.ndarray, X: np.ndarray,
             Y: np.ndarray) -> None:
-        """Run len(U) periods from x0 with inputs U (N, INPUT); fill X (N + 1, STATE), Y (N, OUTPUT)."""
+        """Run len(U) control periods from x0 in compiled chunks of ``CHUNK`` periods.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (STATE.size,)
+            State at t_0 (joint positions [rad], velocities [rad/s], needle state).
+        params : ndarray, shape (PARAM.size,)
+            The scenario's parameter vector.
+        dt : float
+            Control period [s].
+        U : ndarray, shape (N, INPUT.size)
+            Inputs per period: reference and the held impedance k_n [N/m], d_n [N s/m].
+        X : ndarray, shape (N + 1, STATE.size)
+            Filled with the states at t_0 .. t_N.
+        Y : ndarray, shape (N, OUTPUT.size)
+            Filled with the outputs of each period (evaluated at t_n).
+        """
         n_total = len(U)
         nx = STATE.size
         X[0] = x0
@@ -359,7 +375,21 @@ class CompiledStep:
 
     # ------------------------------------------------------------ one period at a time
     def bind(self, X: np.ndarray, U: np.ndarray, Y: np.ndarray, params: np.ndarray, dt: np.ndarray):
-        """Prepare :meth:`advance` on the log arrays (C-contiguous float64, kept alive by the caller)."""
+        """Prepare :meth:`advance` on the log arrays (C-contiguous float64, kept alive by the caller).
+
+        Parameters
+        ----------
+        X : ndarray, shape (N + 1, STATE.size)
+            States, written one row ahead by each :meth:`advance`.
+        U : ndarray, shape (N, INPUT.size)
+            Inputs, read per period (the caller may fill row n just before ``advance(n)``).
+        Y : ndarray, shape (N, OUTPUT.size)
+            Outputs, written per period.
+        params : ndarray, shape (PARAM.size,)
+            The scenario's parameter vector.
+        dt : ndarray, shape (1,)
+            Control period [s].
+        """
         self._bound = (X, U, Y, params, dt)
         if self.backend == "c":
             f = self._step

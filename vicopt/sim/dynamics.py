@@ -149,9 +149,25 @@ class ChainState:
 
 
 def chain(cm: ChainModel, q, qd, gravity=None) -> ChainState:
-    """Kinematics, Jacobian, mass matrix and bias torques of ``cm`` at (q, qd) (CasADi SX).
+    """Kinematics, Jacobian, mass matrix and bias torques of a serial chain at (q, qd) (CasADi SX).
 
-    ``gravity`` (3,) [m/s^2] overrides ``cm.gravity`` (e.g. a symbolic parameter)."""
+    Parameters
+    ----------
+    cm : ChainModel
+        Joint placements, axes and inertias (from the Pinocchio model).
+    q : SX, shape (n,)
+        Joint positions [rad].
+    qd : SX, shape (n,)
+        Joint velocities [rad/s].
+    gravity : SX or array_like, shape (3,), optional
+        Gravity [m/s^2] overriding ``cm.gravity`` (e.g. a symbolic parameter).
+
+    Returns
+    -------
+    ChainState
+        World-frame frames, tool Jacobian and drift, mass matrix H (n, n) [kg m^2] and bias
+        torques h (n,) [N m] (Coriolis, centrifugal and gravity, recursive Newton-Euler).
+    """
     n = cm.nv
     g = ca.SX(cm.gravity) if gravity is None else gravity
     R = [None] * (n + 1)

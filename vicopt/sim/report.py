@@ -36,7 +36,7 @@ BALANCE_RTOL = stg.BALANCE_RTOL
 
 
 def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.ndarray]:
-    """V(t) [J], supplied power r f [W] and the balances [J] of a run (summed over axes).
+    """V(t) [J], supplied power r f [W] and the balances [J] of a run (summed over the axes x, y, z).
 
     ``balance``: the supply int r f dt integrated at the integrator's sub-steps (the step's
     ``work_v``, ``work_e`` outputs, :mod:`vicopt.sim.robot`: the same quadrature as the dynamics),
@@ -44,6 +44,22 @@ def storage_series(res: SimResult, storage: str, alpha: float) -> Dict[str, np.n
     trapezoidal rule on the controller samples (what :mod:`vicopt.audit` computes from a log,
     which only has the samples). Their difference is the quadrature error of the samples' rule
     (it is largest where the force changes fast inside a period: contact onsets, punctures).
+
+    Parameters
+    ----------
+    res : SimResult
+        The run: reference and tool positions [m] and velocities [m/s], force on the environment
+        [N], applied k [N/m] and d [N s/m], the sub-step work outputs.
+    storage : {"v1", "v2", "v4"}
+        Storage function (paper (3), (10), (28)); V4 uses the damping rate of
+        :func:`vicopt.conditions.held_rate`.
+    alpha : float
+        alpha of V2 [1/s].
+
+    Returns
+    -------
+    dict of str to ndarray, shape (N + 1,)
+        ``V`` [J], ``power`` [W], ``balance`` and ``balance_samples`` = int r f dt - (V - V(0)) [J].
     """
     e = res.p_ref - res.out("p")
     ed = res.v_ref - res.out("v")
@@ -121,7 +137,23 @@ def punctures(res: SimResult, sc: Scenario) -> List[Dict[str, object]]:
 
 
 def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
-    """The figures of ``report.json`` for one run."""
+    """The figures of ``report.json`` for one run.
+
+    Parameters
+    ----------
+    res : SimResult
+        The run.
+    sc : Scenario
+        The scenario it ran (problem, layers, alpha).
+    storage : {"v1", "v2", "v4"}
+        Storage function of the balance and of the profile's certificate.
+
+    Returns
+    -------
+    dict
+        Timing, storage balance (min, where, final, max V) [J], tracking error [m], force [N],
+        saturation count, punctures, the profile certificate and the sampled (held) verdict.
+    """
     alpha = sc.problem.alpha()
     ser = storage_series(res, storage, alpha)
     B, V = ser["balance"], ser["V"]

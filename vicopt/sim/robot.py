@@ -143,6 +143,19 @@ class RobotModel:
 def load_robot(urdf: str | Path, frame: str, tool_offset: Sequence[float]) -> RobotModel:
     """Load a URDF with Pinocchio and add the tool point frame ``vicopt_tool``.
 
+    Parameters
+    ----------
+    urdf : str or Path
+        The robot description.
+    frame : str
+        The frame the tool is attached to (e.g. the flange).
+    tool_offset : sequence of 3 float
+        Tool point in that frame [m].
+
+    Returns
+    -------
+    RobotModel
+
     Raises
     ------
     ValueError
@@ -170,6 +183,26 @@ def solve_ik(robot: RobotModel, p_target: np.ndarray, R_target: np.ndarray, q_se
     """Joint positions placing the tool point at ``p_target`` with orientation ``R_target``.
 
     Damped least squares on the SE(3) log error (Pinocchio), within the joint limits.
+
+    Parameters
+    ----------
+    robot : RobotModel
+        The model with its tool frame.
+    p_target : ndarray, shape (3,)
+        Tool point position [m], base frame.
+    R_target : ndarray, shape (3, 3)
+        Tool orientation, base frame.
+    q_seed : ndarray, shape (7,)
+        Initial joint positions [rad].
+    iters : int, optional
+        Maximum iterations.
+    tol : float, optional
+        Norm of the SE(3) log error [m, rad] at which it stops.
+
+    Returns
+    -------
+    ndarray, shape (7,)
+        Joint positions [rad].
 
     Raises
     ------

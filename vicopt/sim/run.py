@@ -76,6 +76,7 @@ class SimResult:
         return self.Y[:, OUTPUT[name]]
 
     def state(self, name: str) -> np.ndarray:
+        """State column(s) by :data:`~vicopt.sim.robot.STATE` name, one row per sample."""
         return self.X[:, STATE[name]]
 
     @property
@@ -110,6 +111,8 @@ class Simulator:
         self.setup_time_s = 0.0
 
     def compiled(self, substeps: int) -> CompiledStep:
+        """The compiled step with ``substeps`` sub-steps per period, built on first use and kept (its build time is
+        added to ``setup_time_s``)."""
         if substeps not in self._steps:
             t0 = time.perf_counter()
             step = build_step(self.scenario.robot.chain(), substeps)
@@ -156,8 +159,23 @@ class Simulator:
                     params: Optional[np.ndarray] = None, x0: Optional[np.ndarray] = None) -> SimResult:
         """Run a profile on the problem grid (x, y, z axes) in compiled chunks.
 
-        ``params`` and ``x0`` replace the scenario's parameter vector and initial state (tests use
-        them, e.g. ``ctrl_on = 0`` for the free robot).
+        Parameters
+        ----------
+        profile : Profile
+            The impedance k [N/m], d [N s/m] held over each period; the problem's grid and axes.
+        method : str
+            Label of the run (``raw``, ``v4``, ``offline``, ...).
+        substeps : int, optional
+            Sub-steps per control period; default the scenario's.
+        params : ndarray, shape (PARAM.size,), optional
+            Replaces the scenario's parameter vector (tests use it, e.g. ``ctrl_on = 0`` for the free
+            robot).
+        x0 : ndarray, shape (STATE.size,), optional
+            Replaces the scenario's initial state.
+
+        Returns
+        -------
+        SimResult
 
         Raises
         ------
@@ -271,9 +289,26 @@ class Simulator:
         axis at t_n (the tool state at t_n is the ``p_next``/``v_next`` output of the previous
         period, or the start pose), and returns the (k_n, d_n) held over [t_n, t_n+1).
 
-        ``meta`` of the result holds the tank energies ``tank_T`` (N + 1, 3) [J] (T(t_n) after
-        the booking of the period that ended at t_n), the counters of each tank
-        (``tank_counters``), k_min per axis and the desired levels ``k_des`` (N + 1, 3).
+        Parameters
+        ----------
+        params : TankParams
+            Tank settings: T(0), threshold epsilon and T_max [J], hard cap.
+        trigger : {"depth", "time"}, optional
+            Where the desired level comes from.
+        substeps : int, optional
+            Sub-steps per control period; default the scenario's.
+
+        Returns
+        -------
+        SimResult
+            ``meta`` holds the tank energies ``tank_T`` (N + 1, 3) [J] (T(t_n) after the booking of
+            the period that ended at t_n), the counters of each tank (``tank_counters``), k_min per
+            axis and the desired levels ``k_des`` (N + 1, 3).
+
+        Raises
+        ------
+        InputError
+            ``trigger="depth"`` without a needle environment.
         """
         from ..baselines.tank import TankVIC
 

@@ -197,7 +197,25 @@ def build_scenario(problem: Problem, substeps: Optional[int] = None) -> Scenario
 
 
 def depth_level(sc: Scenario, mode: float, layer: float, t: float, levels) -> float:
-    """Depth-triggered desired stiffness [N/m] at one sample (see the module docstring)."""
+    """Depth-triggered desired stiffness [N/m] at one sample (see the module docstring).
+
+    Parameters
+    ----------
+    sc : Scenario
+        Its extraction start [s] is read.
+    mode : float
+        Needle mode of the state: > 0.5 while cutting a layer.
+    layer : float
+        Index of the current layer (state value).
+    t : float
+        Time [s].
+    levels : tuple
+        (outside, per-layer list, extraction) stiffness [N/m], as :meth:`Scenario.levels`.
+
+    Returns
+    -------
+    float
+    """
     out, per, ext = levels
     if sc.t_extract is not None and t >= sc.t_extract:
         return ext

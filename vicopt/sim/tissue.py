@@ -122,5 +122,22 @@ def needle(s, sdot, state, lay, dv):
 
 
 def wall(s, sdot, k_w, b_w):
-    """Unilateral spring-damper wall force [N] (SX); k_w [N/m], b_w [N s/m]."""
+    """Unilateral spring-damper wall force [N] (SX); zero out of contact and never pulling.
+
+    Parameters
+    ----------
+    s : SX
+        Penetration into the wall [m] (> 0 in contact).
+    sdot : SX
+        Penetration rate [m/s].
+    k_w : SX or float
+        Wall stiffness [N/m].
+    b_w : SX or float
+        Wall damping [N s/m].
+
+    Returns
+    -------
+    SX
+        max(0, k_w s + b_w sdot) for s > 0, else 0.
+    """
     return ca.if_else(s > 0, ca.fmax(0, k_w * s + b_w * sdot), 0)
