@@ -281,7 +281,31 @@ def _min_eig_sym3(E) -> np.ndarray:
 # ----------------------------------------------------------------- storages
 def storage_matrices(k: np.ndarray, d: np.ndarray, m: float, dt: float, storage: str,
                      alpha: Optional[float] = None) -> np.ndarray:
-    """P_n of V4 (28) or V2 (10) at every sample, shape (N + 1, 2, 2), basis (e, e')."""
+    """P_n of V4 (28) or V2 (10) at every sample, in the basis (e, e') (module docstring).
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s]; V4's ddot is :func:`vicopt.conditions.held_rate` on it.
+    storage : {"v4", "v2"}
+        V4: [[k + d^2/m - ddot, d], [d, m]]; V2: [[k + alpha d, alpha m], [alpha m, m]].
+    alpha : float, optional
+        alpha of V2 [1/s]; required for ``v2``.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, 2, 2)
+        [N/m, N s/m; N s/m, kg].
+
+    Raises
+    ------
+    InputError
+        ``v2`` without alpha, or a storage other than V2 and V4.
+    """
     k = np.asarray(k, float)
     d = np.asarray(d, float)
     P = np.empty(k.shape + (2, 2))
@@ -308,8 +332,33 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
                    port: Optional[np.ndarray] = None, force: str = "held") -> np.ndarray:
     """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring).
 
-    ``force="held"``: over states and held forces (3 x 3); ``force="none"``: over states with
-    no external force (the 2 x 2 state block of M_n, the free response).
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    P : ndarray, shape (N + 1, 2, 2)
+        Storage matrices (:func:`storage_matrices`).
+    port : ndarray, shape (N,), optional
+        Port parameter [N s/m] of each period's supply r = e' + (port_n/m) e, instead of P_n's
+        b_n (the supply difference is integrated exactly).
+    force : {"held", "none"}, optional
+        ``held``: over states and held forces (3 x 3); ``none``: over states with no external
+        force (the 2 x 2 state block of M_n, the free response).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        The margin of each period [-]: the worst fraction of the storage's scale N_n it loses
+        (> 0) or gains (< 0).
+
+    Raises
+    ------
+    InputError
+        An unknown ``force``, or a rate too slow for the stiffest axis (|lambda| dt > 50).
     """
     if force not in FORCES:
         raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
@@ -324,7 +373,21 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
 
 
 def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
-    """Smallest eigenvalue of P_n relative to diag(k_n, m) [-] (P_n >= 0: V4's (29), V2's c >= 0)."""
+    """Smallest eigenvalue of P_n relative to diag(k_n, m) [-] (P_n >= 0: V4's (29), V2's c >= 0).
+
+    Parameters
+    ----------
+    P : ndarray, shape (N + 1, 2, 2)
+        Storage matrices (:func:`storage_matrices`).
+    k : ndarray, shape (N + 1,)
+        Stiffness [N/m], floored at 1e-6 of its largest value for the scale.
+    m : float
+        Mass [kg].
+
+    Returns
+    -------
+    ndarray, shape (N + 1,)
+    """
     ks = _energy_scale(np.asarray(k, float), m)
     a = P[:, 0, 0] / ks
     c = P[:, 1, 1] / m
@@ -383,6 +446,8 @@ class SampledAxis:
         return self.n_violations == 0 and self.n_storage_violations == 0
 
     def row(self) -> Dict[str, object]:
+        """The axis's verdict as a report row: worst period margin [-] and its time [s], tolerance, violations, the
+        storage's own margin and ``holds``."""
         i = int(np.argmin(self.storage_margin))
         return {"axis": self.axis, "min_margin": self.min_margin, "t_min_s": self.t_min,
                 "tolerance": self.tolerance, "violations": self.n_violations,
@@ -411,9 +476,11 @@ class SampledCertificate:
         return min(a.min_margin for a in self.axes)
 
     def rows(self) -> List[Dict[str, object]]:
+        """:meth:`SampledAxis.row` of every axis."""
         return [a.row() for a in self.axes]
 
     def to_dict(self) -> Dict[str, object]:
+        """The certificate as a JSON-ready dict (storage, force model, rtol, alpha [1/s], dt [s], the rows)."""
         return {"storage": self.storage, "sampled": True, "force": self.force, "holds": self.holds,
                 "rtol": self.rtol,
                 "alpha": self.alpha, "dt_s": self.dt, "axes": self.rows()}
@@ -478,8 +545,20 @@ def format_sampled(cert: SampledCertificate) -> str:
 def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = None) -> Optional[Dict[str, object]]:
     """One-line summary of the held-force sampled check for reports (None for V1/V3).
 
-    Keys: ``holds``, ``min_margin`` [-] (worst period over all axes), ``t_min_s``, ``axis``,
-    ``violations`` (periods failing, all axes), ``storage_violations``.
+    Parameters
+    ----------
+    profile : Profile
+        The profile held over each period.
+    storage : str
+        ``v2`` or ``v4``; any other storage (and a one-sample profile) gives None.
+    alpha : float, optional
+        alpha of V2 [1/s]; default the profile's own (:func:`vicopt.conditions.profile_alpha`).
+
+    Returns
+    -------
+    dict or None
+        ``holds``, ``min_margin`` [-] (worst period over all axes), ``t_min_s`` [s], ``axis``,
+        ``violations`` (periods failing, all axes), ``storage_violations``.
     """
     if storage not in SAMPLED_STORAGES or profile.n_samples < 2:
         return None
