@@ -107,6 +107,22 @@ def coupled_rule(damping_ratio: Optional[float], mass: float, kl: np.ndarray, dl
       paper's (15)-(16)), when every desired (k, d) pair of the window lies on that line to
       LEVEL_RTOL. Otherwise (a damping change at constant stiffness, levels not collinear)
       there is no coupling and the caller makes the window's damping free.
+
+    Parameters
+    ----------
+    damping_ratio : float or None
+        zeta [-] of the axis, None for explicit damping.
+    mass : float
+        m [kg].
+    kl, dl : ndarray, shape (n,)
+        Desired stiffness [N/m] and damping [N s/m] on the window.
+
+    Returns
+    -------
+    rule : DampingRule or None
+        The coupling, None where there is none.
+    reason : str
+        Why there is none ("" with a rule).
     """
     if damping_ratio is not None:
         return DampingRule(free=False, c=2.0 * damping_ratio * np.sqrt(mass),
@@ -329,10 +345,38 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
                  init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                  progress: Optional[Callable], arrive: Optional[int] = None,
                  windows: Optional[List[Window]] = None, desired: Optional[AxisProfile] = None) -> _AxisOutcome:
-    """One axis through the pipeline: windows around the changes of the desired samples
-    (``desired``, default ``problem.desired_axis(axis)``: kbar[n], dbar[n] on the grid, any shape),
-    each transcribed and solved from ``init`` (k, d[, b] of the online filter), windows that
-    bind grown and solved again; ``arrive`` is the min-time band (:mod:`.mintime`)."""
+    """One axis through the pipeline: windows around the changes of the desired samples, each transcribed and solved
+    from the initial profile, windows that bind grown and solved again.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem (grid, rate [Hz], axis mass [kg]).
+    axis : str
+        Axis name.
+    storage : {"v4", "v2", "v3"}
+        Storage whose conditions are imposed on the samples.
+    opts : DesignOptions
+        Design options (objective weights, damping mode, causal, solver, ...).
+    alpha : float
+        alpha of V2/V3 [1/s].
+    init : tuple of (ndarray, ndarray, ndarray or None), each shape (N + 1,)
+        Initial k [N/m], d [N s/m] and b [N s/m] (the online filter's output).
+    progress : callable or None
+        Called with progress updates of the solves.
+    arrive : int, optional
+        The min-time band: k must lie in the band from this sample on (:mod:`.mintime`).
+    windows : list of Window, optional
+        Windows to solve instead of the initial ones.
+    desired : AxisProfile, optional
+        kbar[n], dbar[n] on the grid, any shape; default ``problem.desired_axis(axis)``.
+
+    Returns
+    -------
+    _AxisOutcome
+        The designed k, d, b, the axis report, iteration count, build and solve times [s] and
+        the failures.
+    """
     # V3 and min-time probes keep their initial windows (V3: those of its V4 start)
     rounds = 0 if (storage == "v3" or arrive is not None) else MAX_GROW_ROUNDS
     max_iter = 150 if arrive is not None else 300
@@ -413,11 +457,27 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
 
 def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, desired: Optional[Profile] = None
                     ) -> float:
-    """The documented ``track`` objective of a profile on the whole grid [s]:
+    """The documented ``track`` objective of a profile on the whole grid [s].
 
     sum over axes of sum_{n=1}^{N-1} dt [((kbar - k)/S_k)^2 + rho (kddot / S_k)^2], plus with free
     damping w_d sum dt [((dbar - d)/S_d)^2 + rho (dddot / S_d)^2]; S the span of the desired
     series of the axis.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid and desired profile.
+    profile : Profile
+        The profile evaluated, on the problem's grid.
+    opts : DesignOptions
+        Its ``regularisation`` rho [s^4], ``damping`` mode and damping weight w_d.
+    desired : Profile, optional
+        The desired profile; default the problem's.
+
+    Returns
+    -------
+    float
+        The objective [s].
     """
     dt = problem.dt
     total = 0.0

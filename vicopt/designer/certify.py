@@ -22,22 +22,70 @@ from ..profile import AxisProfile, Profile
 from .result import AxisReport, SolveStatus
 
 def single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
+    """A one-axis :class:`Profile`.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    name : str
+        Axis name.
+    ax : AxisProfile
+        The axis.
+
+    Returns
+    -------
+    Profile
+    """
     return Profile(t=t, axes={name: ax})
 
 
 def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, alpha: float):
-    """The checker's verdict on one axis (V2/V3 with the design's alpha, see :func:`design`)."""
+    """The checker's verdict on one axis (V2/V3 with the design's alpha, see :func:`design`).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    name : str
+        Axis name.
+    ax : AxisProfile
+        The axis's k [N/m], d [N s/m] (and b).
+    storage : {"v4", "v2", "v3"}
+        Storage function checked.
+    alpha : float
+        alpha [1/s], used for V2 and V3.
+
+    Returns
+    -------
+    Certificate
+    """
     return check(single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
 
 
 def failed_rows(cert) -> str:
+    """The failing rows of a certificate in one phrase: axis, condition, minimum relative margin and its time [s]."""
     return ", ".join(f"{r['axis']} {r['condition']} min relative {r['min_relative']:.3g} at t = {r['t_min_s']:.3f} s"
                      for r in cert.rows() if not r["holds"])
 
 
 def filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -> str:
-    """Why the filter's output is not a feasible point of the design's options ("" if it is):
-    ``never_above_desired`` (the filter lags behind a fall) and a ``d_min`` above its damping."""
+    """Why the filter's output is not a feasible point of the design's options ("" if it is).
+
+    Parameters
+    ----------
+    opts : DesignOptions
+        ``never_above_desired`` (the filter lags behind a fall) and, with free damping, ``d_min``
+        [N s/m].
+    fax : AxisProfile
+        The filter's output on the axis.
+    kbar : ndarray, shape (N + 1,)
+        Desired stiffness [N/m].
+
+    Returns
+    -------
+    str
+    """
     if opts.never_above_desired and np.any(fax.k > kbar):
         return "the filter's output exceeds the desired stiffness (never_above_desired)"
     if opts.damping == "free" and opts.d_min is not None and float(np.min(fax.d)) < opts.d_min:
@@ -47,10 +95,38 @@ def filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -
 
 def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
                  reports: Dict[str, AxisReport], filt: Profile, desired: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
-    """Per axis: keep the designed samples when they hold the certificate and their ISE is at
-    most the filter's; otherwise take the filter's output (a feasible point of the design) and
-    say so in the axis's status. Options the filter does not satisfy (``never_above_desired``,
-    a ``d_min`` above its damping) exclude this fallback and the comparison."""
+    """Per axis: keep the designed samples when they hold the certificate and their ISE is at most the filter's;
+    otherwise take the filter's output (a feasible point of the design) and say so in the axis's status.
+
+    Options the filter does not satisfy (``never_above_desired``, a ``d_min`` above its damping)
+    exclude this fallback and the comparison.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid of the profiles.
+    storage : {"v4", "v2", "v3"}
+        Storage of the certificate.
+    opts : DesignOptions
+        The design's options.
+    alpha : float
+        alpha of V2/V3 [1/s].
+    prof : Profile
+        The designed profile.
+    reports : dict of str to AxisReport
+        The designed axes' reports.
+    filt : Profile
+        The online filter's output.
+    desired : Profile
+        The desired profile (for the ISE [s]).
+
+    Returns
+    -------
+    profile : Profile
+        Per axis the design or the filter's output.
+    reports : dict of str to AxisReport
+        Updated statuses and details.
+    """
     t = problem.times()
     axes, out = dict(prof.axes), dict(reports)
     for name, ax in prof.axes.items():

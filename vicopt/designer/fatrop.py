@@ -18,7 +18,23 @@ from .nlp import SolverResult, StageNLP
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
-    """Solve ``nlp`` with fatrop from ``x0``; a :class:`~vicopt.designer.nlp.SolverResult`."""
+    """Solve a window's NLP with fatrop from ``x0`` (a multiple-shooting form of the same stages).
+
+    Parameters
+    ----------
+    nlp : StageNLP
+        The window's NLP.
+    x0 : ndarray, shape (n * p,)
+        Initial iterate, normalised variables, sample-major.
+    tol : float, optional
+        fatrop's tolerance.
+    max_iter : int, optional
+        Iteration limit.
+
+    Returns
+    -------
+    SolverResult
+    """
     n, p = nlp.n, nlp.p
     m = n + 2  # stages
     ms = nlp.ms

@@ -15,7 +15,23 @@ from .nlp import SolverResult, StageNLP
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
-    """Solve ``nlp`` with IPOPT from ``x0``; a :class:`~vicopt.designer.nlp.SolverResult`."""
+    """Solve a window's NLP with IPOPT from ``x0``.
+
+    Parameters
+    ----------
+    nlp : StageNLP
+        The window's NLP.
+    x0 : ndarray, shape (n * p,)
+        Initial iterate, normalised variables, sample-major.
+    tol : float, optional
+        IPOPT's tolerance.
+    max_iter : int, optional
+        Iteration limit.
+
+    Returns
+    -------
+    SolverResult
+    """
     n, p = nlp.n, nlp.p
     X = ca.SX.sym("x", n * p)
     full = ca.reshape(ca.vertcat(ca.DM(nlp.left), X, ca.DM(nlp.right)), p, n + 4)

@@ -54,8 +54,27 @@ def _probe(problem: Problem, name: str, storage: str, probe_opts: DesignOptions,
 
 
 def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
-    """Min-time design (see module docstring); ``objective_value`` is the largest arrival time
-    after the switch over the axes [s]."""
+    """Min-time design (see module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem designed.
+    opts : DesignOptions
+        Options; ``storage`` v4 or v2.
+    progress : callable, optional
+        Called with progress updates of the solves.
+
+    Returns
+    -------
+    DesignResult
+        ``objective_value`` is the largest arrival time after the switch over the axes [s].
+
+    Raises
+    ------
+    InputError
+        ``storage`` v3 (min-time is available for v4 and v2).
+    """
 
     t_start = time.perf_counter()
     storage = opts.storage

@@ -101,8 +101,26 @@ class SolverResult:
 
 
 def stage_pair(z: ca.SX, P: ca.SX, f: ca.SX, c: ca.SX) -> Tuple[ca.Function, ca.Function]:
-    """``stage(z, P) -> (f, c)`` and ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``
-    (dense; hess_l the Hessian of f - lam^T c) of one stencil z = (x_{i-1}, x_i, x_{i+1})."""
+    """The stage functions of one stencil z = (x_{i-1}, x_i, x_{i+1}).
+
+    Parameters
+    ----------
+    z : casadi.SX, shape (3 p,)
+        The stencil's normalised variables.
+    P : casadi.SX
+        The stage's parameters.
+    f : casadi.SX, scalar
+        Stage objective.
+    c : casadi.SX, shape (ms,)
+        Stage constraints, c >= 0.
+
+    Returns
+    -------
+    stage : casadi.Function
+        ``stage(z, P) -> (f, c)``.
+    stage_derivatives : casadi.Function
+        ``(z, P, lam) -> (grad_f, jac_c, hess_l)`` (dense; hess_l the Hessian of f - lam^T c).
+    """
     lam = ca.SX.sym("lam", c.shape[0])
     grad = ca.gradient(f, z)
     jac = ca.densify(ca.jacobian(c, z))
@@ -115,9 +133,25 @@ def stage_pair(z: ca.SX, P: ca.SX, f: ca.SX, c: ca.SX) -> Tuple[ca.Function, ca.
 
 def from_stage_functions(stage: ca.Function, deriv: ca.Function, left: np.ndarray, right: np.ndarray,
                          params: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> StageNLP:
-    """A :class:`StageNLP` from the pair of :func:`stage_pair`, evaluated over all stages at once
-    by :class:`~vicopt.designer.vectorize.VectorFunction`; ``n = params.shape[1] - 2`` free
-    samples of ``p = stage.nnz_in(0) // 3`` variables."""
+    """A :class:`StageNLP` from the pair of :func:`stage_pair`, evaluated over all stages at once by
+    :class:`~vicopt.designer.vectorize.VectorFunction`.
+
+    Parameters
+    ----------
+    stage, deriv : casadi.Function
+        From :func:`stage_pair`.
+    left, right : ndarray, shape (2 p,)
+        The fixed samples on each side of the window.
+    params : ndarray, shape (np, n + 2)
+        Stage parameters; ``n = params.shape[1] - 2`` free samples of ``p = stage.nnz_in(0) // 3``
+        variables.
+    lb, ub : ndarray, shape (n * p,)
+        Bounds of the variables.
+
+    Returns
+    -------
+    StageNLP
+    """
     p = stage.nnz_in(0) // 3
     ms = stage.nnz_out(1)
     n = params.shape[1] - 2

@@ -97,8 +97,21 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
 
     Every axis ends with a certified profile whose ISE is at most the online filter's: the
     optimum when the solver finds one, else the filter's output (status ``filter``).
-    ``success`` is False only when not even that holds the certificate (status ``failed``);
-    the caller decides (``vicopt solve`` raises SolveError).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem designed.
+    opts : DesignOptions
+        Options (:func:`vicopt.designer.resolve` merges the problem's and the caller's).
+    progress : callable, optional
+        Called with progress updates of the solves.
+
+    Returns
+    -------
+    DesignResult
+        ``success`` is False only when not even the filter's output holds the certificate
+        (status ``failed``); the caller decides (``vicopt solve`` raises SolveError).
     """
     if opts.objective == "min-time":
         return design_min_time(problem, opts, progress)

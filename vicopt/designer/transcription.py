@@ -56,6 +56,7 @@ class DampingRule:
     label: str = ""
 
     def of(self, k):
+        """d [N s/m] of stiffness ``k`` [N/m] under the rule (float, array or CasADi expression)."""
         if self.c != 0.0:
             return self.a + self.s * k + self.c * (ca.sqrt(k) if isinstance(k, (ca.SX, ca.MX)) else np.sqrt(k))
         return self.a + self.s * k
@@ -94,6 +95,21 @@ class WindowModel:
         return k, d, b
 
     def normalised(self, k: np.ndarray, d: np.ndarray, b: Optional[np.ndarray]) -> np.ndarray:
+        """Normalised variables of (k, d, b): the inverse of :meth:`physical`.
+
+        Parameters
+        ----------
+        k : ndarray, shape (m,)
+            Stiffness [N/m].
+        d : ndarray, shape (m,)
+            Damping [N s/m] (used only when the damping is free).
+        b : ndarray, shape (m,), optional
+            V3's port coefficient [N s/m]; None gives b = d.
+
+        Returns
+        -------
+        ndarray, shape (m, p)
+        """
         cols = [(k - self.k_lo) / self.dk]
         if self.damping.free:
             cols.append((d - self.d_lo) / self.dd)
@@ -147,7 +163,22 @@ class WindowModel:
 
 def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: np.ndarray,
               lb: np.ndarray, ub: np.ndarray) -> StageNLP:
-    """The :class:`~vicopt.designer.nlp.StageNLP` of a window with ``n = params.shape[1] - 2``
-    free samples (params cover the free samples and their two fixed neighbours)."""
+    """The :class:`~vicopt.designer.nlp.StageNLP` of a window.
+
+    Parameters
+    ----------
+    model : WindowModel
+        Constants of the axis window.
+    left, right : ndarray
+        The fixed neighbour samples on each side (normalised).
+    params : ndarray, shape (np, n + 2)
+        Stage parameters of the n free samples and their two fixed neighbours.
+    lb, ub : ndarray, shape (n * p,)
+        Bounds of the variables.
+
+    Returns
+    -------
+    StageNLP
+    """
     stage, deriv, _ = model.stage_functions()
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)

@@ -10,7 +10,7 @@ Python loop over samples. The replay follows CasADi's semantics: fmin/fmax ignor
 
 from __future__ import annotations
 
-from typing import Dict, List, Sequence
+from typing import Dict, List
 
 import casadi as ca
 import numpy as np
@@ -85,7 +85,3 @@ class VectorFunction:
             else:  # copy
                 w[ins[1]] = w[ins[2]]
         return outs
-
-
-def vectorised(funs: Sequence[ca.Function]) -> List[VectorFunction]:
-    return [VectorFunction(f) for f in funs]

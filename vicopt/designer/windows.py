@@ -49,10 +49,26 @@ def switch_samples(kbar: np.ndarray, dbar: np.ndarray) -> np.ndarray:
 
 
 def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np.ndarray:
-    """Per switch s (of the sorted ``sw``): samples from s until the initial profile first comes
-    within MOVE_TOL of the step of kbar, before the next switch (the filters approach their
-    level monotonically); all of them if it does not; a quarter for a damping-only switch.
-    Vectorised over the switches (continuous profiles switch at every sample)."""
+    """Per switch s (of the sorted ``sw``): samples from s until the initial profile first comes within MOVE_TOL of
+    the step of kbar.
+
+    Before the next switch (the filters approach their level monotonically); all of them if it
+    does not; a quarter for a damping-only switch. Vectorised over the switches (continuous
+    profiles switch at every sample).
+
+    Parameters
+    ----------
+    k_filter : ndarray, shape (N + 1,)
+        Initial stiffness [N/m] (the filter's output).
+    kbar : ndarray, shape (N + 1,)
+        Desired stiffness [N/m].
+    sw : ndarray of int
+        Sorted switch samples (:func:`switch_samples`).
+
+    Returns
+    -------
+    ndarray of int, shape like ``sw``
+    """
     N = len(kbar) - 1
     stops = np.r_[sw[1:], N + 1]
     steps = np.abs(kbar[sw] - kbar[sw - 1])
@@ -67,7 +83,23 @@ def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np
 
 def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, rate_hz: float,
                     causal: bool) -> List[Window]:
-    """Windows around every switch (see module docstring), merged where they overlap."""
+    """Windows around every switch (see module docstring), merged where they overlap.
+
+    Parameters
+    ----------
+    kbar, dbar : ndarray, shape (N + 1,)
+        Desired stiffness [N/m] and damping [N s/m].
+    k_filter : ndarray, shape (N + 1,)
+        Initial stiffness [N/m] (the filter's output).
+    rate_hz : float
+        Controller rate [Hz] (0.2 s of padding on each side).
+    causal : bool
+        A window may not start before its switch.
+
+    Returns
+    -------
+    list of Window
+    """
     N = len(kbar) - 1
     sw = switch_samples(kbar, dbar)
     if sw.size == 0:
@@ -102,15 +134,43 @@ def merge(windows: List[Window], causal: bool = False) -> List[Window]:
 
 
 def unsettled_edges(gamma: np.ndarray, left: float, right: float) -> tuple:
-    """(left_moves, right_moves): does the normalised solution differ from the fixed level by
-    more than EDGE_TOL within the outer 5 % (at least 3 samples) of the window?"""
+    """Does the normalised solution differ from the fixed level by more than EDGE_TOL within the outer 5 % (at least
+    3 samples) of the window?
+
+    Parameters
+    ----------
+    gamma : ndarray, shape (n,)
+        Normalised stiffness of the window's solution.
+    left, right : float
+        The fixed levels on each side.
+
+    Returns
+    -------
+    left_moves, right_moves : bool
+    """
     e = max(3, len(gamma) // 20)
     return (bool(np.any(np.abs(gamma[:e] - left) > EDGE_TOL)),
             bool(np.any(np.abs(gamma[-e:] - right) > EDGE_TOL)))
 
 
 def grow(w: Window, left: bool, right: bool, N: int, causal: bool) -> Window:
-    """The window enlarged by its length on each unsettled side."""
+    """The window enlarged by its length (at least 10 samples) on each unsettled side.
+
+    Parameters
+    ----------
+    w : Window
+        The window.
+    left, right : bool
+        Which sides to grow (left is ignored when ``causal``).
+    N : int
+        Last sample of the grid.
+    causal : bool
+        A causal window does not grow to the left.
+
+    Returns
+    -------
+    Window
+    """
     ext = max(w.n, 10)
     lo = w.lo - ext if (left and not causal) else w.lo
     hi = w.hi + ext if right else w.hi
