@@ -257,3 +257,37 @@ def test_statuses_are_values_of_their_enums(tmp_path):
     assert rec["status"] == CaseStatus.OK.value
     case.write_text(json.dumps({**rec, "status": "OK!"}))
     assert run_sweep(ok, tmp_path / "ok", workers=1, progress=False).n_invalid == 1
+
+
+def test_the_loop1d_task_runs_the_loop_each_case_describes(tmp_path):
+    """Task loop1d: each row is the closed loop of its case (the same figures as a direct
+    closed_loop call), and a swept environment stiffness changes them."""
+    import yaml
+
+    from vicopt.filters import filter_problem
+    from vicopt.problem import problem_from_dict
+    from vicopt.sim.loop1d import closed_loop, tank_settings
+
+    (tmp_path / "force.csv").write_text("t,f\n0,1.5\n3,1.5\n")
+    (tmp_path / "base.yaml").write_text(LOOP_BASE)
+    (tmp_path / "sweep.yaml").write_text(
+        "name: loop\nbase: base.yaml\ntask: loop1d\nmethods: [raw, v4-smooth, tank]\nparameters:\n"
+        "  loop1d.environment.stiffness_n_per_m: [0, 40]\n")
+    spec = load_sweep(tmp_path / "sweep.yaml")
+    res = run_sweep(spec, tmp_path / "out", workers=1, progress=False)
+    assert res.n_failed == 0 and len(res.rows) == 6
+    cases = expand(spec, yaml.safe_load(spec.base_path.read_text()), base_dir=tmp_path)
+    for row in res.rows:
+        pb = problem_from_dict(next(c for c in cases if c.case_id == row["case_id"]).problem)
+        if row["method"] == "tank":
+            figures = closed_loop(pb, tank_params=tank_settings(pb))[1]
+            assert row["tank_energy_max_J"] == figures["tank_energy_max_J"]
+        else:
+            prof = pb.desired_profile() if row["method"] == "raw" else filter_problem(pb, row["method"])
+            figures = closed_loop(pb, profile=prof)[1]
+        assert row["cl_v4_balance_min_J"] == figures["cl_v4_balance_min_J"]
+    by = {(r["loop1d.environment.stiffness_n_per_m"], r["method"]): r for r in res.rows}
+    assert by[(0, "raw")]["cl_v4_balance_min_J"] != by[(40, "raw")]["cl_v4_balance_min_J"]
+    bad = spec.model_copy(update={"methods": ["offline"]})
+    rows = run_sweep(bad, tmp_path / "bad", workers=1, progress=False).rows
+    assert rows[0]["error"].startswith("InputError: methods: loop1d methods are raw, v2, v4, v4-smooth, tank")

@@ -7,7 +7,7 @@ from pathlib import Path
 from ._vocabulary import add_output
 
 NAME = "sweep"
-HELP = "run a grid or random sweep over problem parameters (filter, solve or simulate), resumable"
+HELP = "run a grid or random sweep over problem parameters (filter, solve, simulate or loop1d), resumable"
 ORDER = 80
 
 

@@ -16,27 +16,29 @@ int r f_ext - (V4(t) - V4(0)); with f_ext = 0 it is -(V4(t) - V4(0))) and ``cl_v
 closed loop. The tank is state-dependent, so it exists only in closed loop: its row's profile is
 the stiffness it applied in that run, ``tank_blocked_fraction`` says how often it blocked the
 variation, ``tank_energy_max_J`` and ``tank_clipped_J`` what T_max and the hard cap did
-(settings: ``loop1d.tank``, :func:`tank_settings`).
+(settings: ``loop1d.tank``, :func:`vicopt.sim.loop1d.tank_settings`). The replay itself is
+:func:`vicopt.sim.loop1d.closed_loop` (also the sweep task ``loop1d``).
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List
 
-from ..baselines.tank import TankParams, make_tank
 from ..conditions import STORAGES, check, profile_alpha
 from ..sampled import SAMPLED_STORAGES, sampled_summary
 from ..errors import SolveError
 from ..metrics import MAX_LISTED, ise, step_time_summary, step_times
 from ..problem import Problem
-from ..profile import AxisProfile, Profile
-from ..sim.loop1d import loop_inputs, simulate_1d
+from ..profile import Profile
+from ..sim.loop1d import closed_loop, loop_inputs, tank_settings
+
+__all__ = ["Comparison", "closed_loop", "compare_problem", "csv_text", "markdown", "plot_margins", "table_row",
+           "tank_settings", "v2_certificate"]
 
 
 def v2_certificate(prof: Profile, desired: Profile):
@@ -157,85 +159,6 @@ def csv_text(rows: List[Dict[str, object]]) -> str:
     return buf.getvalue()
 
 
-def tank_settings(problem: Problem, initial_energy: Optional[float] = None,
-                threshold: Optional[float] = None) -> TankParams:
-    """The tank settings of the problem's ``loop1d.tank``.
-
-    Parameters
-    ----------
-    problem : Problem
-        The problem; without a ``loop1d`` section the defaults T(0) = 1 J, epsilon = 0.01 J, no
-        T_max, no hard cap.
-    initial_energy, threshold : float, optional
-        T(0) [J] and epsilon [J] overriding the file's (``vicopt compare --tank-energy``,
-        ``--tank-threshold``).
-
-    Returns
-    -------
-    TankParams
-
-    Raises
-    ------
-    InputError
-        An override out of range or inconsistent with the file's T_max and hard cap (field
-        ``tank.initial_energy`` or ``tank.threshold``, ``tank.max_energy`` for a threshold above T_max).
-    """
-    spec = problem.loop1d_spec.tank
-    return TankParams(initial_energy=float(spec.initial_energy_j if initial_energy is None else initial_energy),
-                      threshold=float(spec.threshold_j if threshold is None else threshold),
-                      max_energy=math.inf if spec.max_energy_j is None else float(spec.max_energy_j),
-                      hard_cap=bool(spec.hard_cap))
-
-
-def closed_loop(problem, profile: Profile = None, tank_params=None):
-    """Replay a profile (or run the tank) per axis in the 1-D simulation.
-
-    Parameters
-    ----------
-    problem : Problem
-        Grid, masses and desired profile; each axis is simulated on its own, driven as the
-        problem's ``loop1d`` section says (:func:`vicopt.sim.loop1d.loop_inputs`: reference,
-        initial state, external force, environment spring).
-    profile : Profile, optional
-        The profile to replay (ignored when ``tank_params`` is given).
-    tank_params : TankParams, optional
-        Run the energy tank instead (state dependent, so only in closed loop).
-
-    Returns
-    -------
-    applied : Profile
-        The impedance applied in the runs.
-    figures : dict
-        ``cl_v4_balance_min_J``, ``cl_v4_drawdown_J`` [J]; for the tank also
-        ``tank_blocked_fraction``, ``cl_tank_storage_drawdown_J`` (H + T), ``tank_energy_max_J``
-        (largest T over the run) and ``tank_clipped_J`` (energy the hard cap discarded) [J],
-        worst over the axes; empty strings for a replayed profile.
-    """
-    inputs = loop_inputs(problem).kwargs()
-    axes, bal, draw, blocked, own, tmax, clipped = {}, [], [], [], [], [], []
-    for name in problem.axes:
-        if tank_params is None:
-            run = simulate_1d(problem, name, profile=profile, **inputs)
-        else:
-            tank = make_tank(problem, name, tank_params)
-            run = simulate_1d(problem, name, stepper=tank, **inputs)
-            counters = tank.counters()
-            blocked.append(counters["tank_blocked_fraction"])
-            own.append(run.storages["tank"].max_drawdown)  # robot + tank, H + T: what the tank certifies
-            tmax.append(float(run.extra["tank_energy"].max()))
-            clipped.append(counters["tank_clipped_J"])
-        axes[name] = AxisProfile(k=run.k, d=run.d, mass=run.mass)
-        bal.append(run.storages["v4"].min_balance)
-        draw.append(run.storages["v4"].max_drawdown)
-    applied = Profile(t=problem.times(), axes=axes, meta={"method": "tank" if tank_params else "replay"})
-    figures = {"cl_v4_balance_min_J": min(bal), "cl_v4_drawdown_J": max(draw),
-               "tank_blocked_fraction": max(blocked) if blocked else "",
-               "cl_tank_storage_drawdown_J": max(own) if own else "",
-               "tank_energy_max_J": max(tmax) if tmax else "",
-               "tank_clipped_J": max(clipped) if clipped else ""}
-    return applied, figures
-
-
 def plot_margins(profiles: Dict[str, Profile], path: Path) -> None:
     """Relative margins of (30) (V4) and (13) (V2) over time, one curve per profile, to ``path``."""
     import numpy as np
@@ -295,7 +218,7 @@ def compare_problem(problem: Problem, include_v3: bool = True, tank_params=None)
     include_v3 : bool
         Also design under V3 (the slowest row).
     tank_params : TankParams, optional
-        Energy-tank settings; default the problem's ``loop1d.tank`` (:func:`tank_settings`: T(0) =
+        Energy-tank settings; default the problem's ``loop1d.tank`` (:func:`vicopt.sim.loop1d.tank_settings`: T(0) =
         1 J, threshold 0.01 J, no T_max without one).
 
     Returns

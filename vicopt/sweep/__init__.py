@@ -1,7 +1,7 @@
 """Parameter sweeps: many variations of a problem, run in parallel, resumable.
 
 :mod:`.spec` reads a sweep file, :mod:`.cases` expands it into cases, :mod:`.tasks` runs one
-case (filter, solve or simulate), :mod:`.runner` schedules cases on a ``concurrent.futures``
+case (filter, solve, simulate or loop1d), :mod:`.runner` schedules cases on a ``concurrent.futures``
 executor (local processes, or a Dask cluster) with a progress bar and gathers one table.
 """
 

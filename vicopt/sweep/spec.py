@@ -2,7 +2,7 @@
 
     name: beta-damping
     base: ../problems/paper_1d.yaml   # problem file the cases vary (relative to this file)
-    task: filter                      # filter | solve | simulate
+    task: filter                      # filter | solve | simulate | loop1d (compare's 1-D loop)
     methods: [v2, v4, v4-smooth]      # methods run on every case (task-specific names)
     mode: grid                        # grid: every combination; random: `samples` draws
     samples: 200                      # random mode only
@@ -54,7 +54,7 @@ class SweepSpec(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
     name: str = Field(min_length=1)
     base: str = Field(description="problem file, relative to the sweep file")
-    task: Literal["filter", "solve", "simulate"] = "filter"
+    task: Literal["filter", "solve", "simulate", "loop1d"] = "filter"
     methods: List[str] = Field(min_length=1)
     mode: Literal["grid", "random"] = "grid"
     samples: int = Field(default=100, ge=1)

@@ -1,4 +1,4 @@
-"""Running one case of a sweep: a task (filter, solve, simulate) for each requested method.
+"""Running one case of a sweep: a task (filter, solve, simulate, loop1d) for each requested method.
 
 ``run_case`` is a top-level function of plain data in and plain data out, so that any
 ``concurrent.futures`` executor (process pool, Dask) can ship it.
@@ -72,7 +72,30 @@ def _simulate(problem: Problem, method: str) -> Dict[str, object]:
     return simulate_row(simulate_problem(problem, method=method).report)
 
 
-TASKS = {"filter": _filter, "solve": _solve, "simulate": _simulate}
+#: Methods of the ``loop1d`` task: the raw desired profile, the online filters, the energy tank.
+LOOP1D_METHODS = ("raw", *FILTER_METHODS, "tank")
+
+
+def _loop1d(problem: Problem, method: str) -> Dict[str, object]:
+    """The profile of ``method`` replayed in the problem's 1-D loop (its ``loop1d`` section), as
+    a row of ``vicopt compare``: tracking and certificate figures of the applied profile and the
+    closed-loop storage figures (``cl_v4_balance_min_J``, ``cl_v4_drawdown_J``; the tank's too)."""
+    from ..sim.loop1d import closed_loop, tank_settings
+
+    if method not in LOOP1D_METHODS:
+        raise InputError("methods", method, f"loop1d methods are {', '.join(LOOP1D_METHODS)}")
+    desired = problem.desired_profile()
+    if method == "tank":
+        applied, figures = closed_loop(problem, tank_params=tank_settings(problem))
+    else:
+        prof = desired if method == "raw" else filter_problem(problem, method)
+        applied, figures = closed_loop(problem, profile=prof)
+    row = profile_metrics(applied, desired)
+    row.update({k: v for k, v in figures.items() if v != ""})
+    return row
+
+
+TASKS = {"filter": _filter, "solve": _solve, "simulate": _simulate, "loop1d": _loop1d}
 
 
 def run_case(task: str, methods: List[str], problem_data: dict) -> List[Dict[str, object]]:
