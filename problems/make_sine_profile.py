@@ -11,6 +11,11 @@ Columns: ``t`` [s], ``k`` [N/m], ``d`` [N s/m], sampled at ``--rate`` Hz over 24
 shipped file is written at 100 Hz and read with ``interpolation: linear``; on the 1 kHz grid the
 interpolation error of k is below h^2 / 8 max|k''| = 3e-3 N/m (h = 10 ms). ``--rate 1000`` writes
 one row per controller sample (24,001 rows), as ``benchmarks/problem_load.py`` does.
+
+Values are written with 17 significant digits (they read back exactly), so the interpolated d
+stays affine in k to rounding and the designer couples d to k (``coupled: d affine in k``). With
+12 digits the pairs were 3e-12 off the line, beyond the designer's 1e-12 collinearity test, and
+the damping became a free decision variable (twice the variables, about 3 x the solve time).
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ def sine_profile(rate_hz: float) -> np.ndarray:
 
 
 def write(path: Path, rate_hz: float) -> None:
-    np.savetxt(path, sine_profile(rate_hz), delimiter=",", header="t,k,d", comments="", fmt="%.12g")
+    np.savetxt(path, sine_profile(rate_hz), delimiter=",", header="t,k,d", comments="", fmt="%.17g")
 
 
 def main() -> None:

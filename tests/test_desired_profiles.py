@@ -113,6 +113,8 @@ def test_shipped_sine_problem_matches_its_formula():
     des = p.desired_axis("x")
     assert np.max(np.abs(des.k - k_true)) <= 95 * (2 * np.pi / 4) ** 2 * 0.01 ** 2 / 8 + 1e-9
     np.testing.assert_allclose(des.d, 8 + 0.18 * des.k, rtol=1e-9)  # d affine in k
+    # ... to rounding: within the designer's collinearity test, so that it couples d to k
+    assert np.max(np.abs(des.d - (8 + 0.18 * des.k))) <= 1e-13 * np.max(des.d)
     assert des.k.min() == pytest.approx(10) and des.k.max() == pytest.approx(200, rel=1e-6)
     assert not p.desired_is_steps("x") and len(p.desired_switches("x")) == 24000
 
