@@ -174,3 +174,23 @@ def v2_coefficients(k0: float, dk: float, dd: float, alpha: float) -> Tuple[floa
     if den > 0:
         return den, 2.0 * alpha * dk / den, 2.0 * alpha * k0 / den
     return den, float("inf"), float("inf")
+
+
+def v3_held(k0: X, k1: X, d0: X, d1: X, d2: X, m: float, dt: float, beta: float) -> Tuple[X, X]:
+    """The e-direction condition of the held V3 storage of a V4-type profile over period n.
+
+    The storage of :func:`vicopt.sampled.held_storage` (docs/sampled.md): b_j = beta d_j,
+    p_j = k_j + b_j d_j/m - bdot_j (1 - dt d_j/(2m)) - dt b_j k_j/m with
+    bdot_j = (b_{j+1} - b_j)/dt. To leading order in dt, the e^2 entry of the period's form is
+    dt X_n with X_n = b_bar k_n/m - (p_{n+1} - p_n)/(2 dt), b_bar = (b_n + b_{n+1})/2: (27) on
+    the held profile's own stencil (forward differences over the period, the second difference
+    centred at n + 1). Arguments are the samples n, n+1 (k0, k1) and n, n+1, n+2 (d0, d1, d2).
+
+    Returns ``(2 X_n, 2 b_bar k_n / m)`` [N/(m s)]: margin and scale. With beta = 1 and dt -> 0
+    it is (30): 2 (d/m) k - kdot - (d^2)dot/m + dddot.
+    """
+    s = beta * (d0 + d1) * k0 / m
+    bd0, bd1 = beta * (d1 - d0) / dt, beta * (d2 - d1) / dt
+    dp = ((k1 - k0) + beta * (d1 * d1 - d0 * d0) / m - bd1 * (1 - 0.5 * dt * d1 / m)
+          + bd0 * (1 - 0.5 * dt * d0 / m) - dt * beta * (d1 * k1 - d0 * k0) / m)
+    return s - dp / dt, s

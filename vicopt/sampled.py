@@ -58,7 +58,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 import math
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -66,7 +66,24 @@ from .conditions import DEFAULT_RTOL, held_rate, profile_alpha
 from .errors import InputError
 from .profile import Profile
 
-SAMPLED_STORAGES = ("v2", "v4")
+#: ``v3-held``: the storage of the V3 family (23) that certifies a V4-type profile as held
+#: (:func:`held_storage`, docs/sampled.md "The held V3 storage of a V4 profile").
+HELD_STORAGE = "v3-held"
+SAMPLED_STORAGES = ("v2", "v4", HELD_STORAGE)
+#: The storage whose sampled check certifies a design (or filter output) made for a storage:
+#: V2 profiles are certified held by V2 itself, V4 profiles by the held V3 storage.
+HELD_CERTIFICATE = {"v2": "v2", "v4": HELD_STORAGE}
+#: lambda and c of the held storage's epsilon = lambda max_n r_n + c (omega dt)^2 (held_epsilon).
+HELD_RISE_FACTOR = 2.0
+HELD_OMEGA_FACTOR = 2.0
+#: Largest rise ratio r_n per period the smooth V4 filter and the offline V4 design allow
+#: (held_bounds; r = 0.01 is a 2 % rise of the damping over one period).
+HELD_RISE_CAP = 0.01
+#: Largest epsilon the smooth V4 filter and the offline V4 design plan for (held_bounds).
+HELD_EPS_LIMIT = 0.5
+#: Relative margin on (27) over each period (formulas.v3_held) that the smooth V4 filter and the
+#: offline V4 design keep, covering the O(dt) remainder of the exact per-period form.
+HELD_MARGIN = 1e-3
 #: ``held``: the external force is held over each period, like the impedance (the certificate);
 #: ``none``: no external force (the free response, what the 1-D closed loop of compare runs).
 FORCES = ("held", "none")
@@ -173,14 +190,6 @@ def _form_entries(k, d, m, dt, P, port=None):
     else:
         Dm, he, hv, Ie = _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, int(np.ceil(rho * dt)), rho)
         D = {(i, j): Dm[:, i, j] for i in range(3) for j in range(i, 3)}
-    if port is not None:
-        # port r = e' + (port_n/m) e over period n instead of P_n's b_n: the supply differs from
-        # x^T P_n B f by ((port_n - b_n)/m) e f, integrated exactly (f held)
-        c = (np.asarray(port, float) - bn) / m
-        if np.any(c != 0):
-            D[0, 2] = D[0, 2] + 0.5 * c * Ie[0]
-            D[1, 2] = D[1, 2] + 0.5 * c * Ie[1]
-            D[2, 2] = D[2, 2] + c * Ie[2]
     dp11, dp12, dp22 = P[1:, 0, 0] - P[:-1, 0, 0], P[1:, 0, 1] - P[:-1, 0, 1], P[1:, 1, 1] - P[:-1, 1, 1]
     out = {}
     for i in range(3):
@@ -189,7 +198,48 @@ def _form_entries(k, d, m, dt, P, port=None):
             if np.any(dp22 != 0):
                 jump = jump + dp22 * (hv[i] * hv[j])
             out[i, j] = D[i, j] - 0.5 * jump
-    return out
+    if isinstance(port, str):  # "best": the port of each period that maximises its f-direction
+        port = bn + m * _best_port(out, Ie, k, m, dt)
+    if port is not None:
+        # port r = e' + (port_n/m) e over period n instead of P_n's b_n: the supply differs from
+        # x^T P_n B f by ((port_n - b_n)/m) e f, integrated exactly (f held)
+        c = (np.asarray(port, float) - bn) / m
+        if np.any(c != 0):
+            out[0, 2] = out[0, 2] + 0.5 * c * Ie[0]
+            out[1, 2] = out[1, 2] + 0.5 * c * Ie[1]
+            out[2, 2] = out[2, 2] + c * Ie[2]
+    return out, port
+
+
+def _scales(k: np.ndarray, m: float, dt: float):
+    """Scale of z = (e, e', f) per period: M_n scaled by these is relative to N_n(z) (module docstring)."""
+    ks = _energy_scale(np.asarray(k, float)[:-1], m)
+    return np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt
+
+
+def _best_port(E, Ie, k, m, dt) -> np.ndarray:
+    """c_n = (port_n - b_n)/m [1/s] that maximises the Schur complement of M_n's f-direction.
+
+    A port parameter c adds c (Ie_e/2, Ie_v/2, Ie_f) to row f of M_n (Ie: int_0^dt e ds as a
+    row in z). With the state block A (2 x 2), u = M_n[x, f], w = M_n[f, f] and that row
+    (g, gamma), the complement s(c) = w + c gamma - (u + c g)^T A^-1 (u + c g) is a concave
+    quadratic, largest at c = (gamma - 2 g^T A^-1 u) / (2 g^T A^-1 g). Where A is not positive
+    definite no port helps (the free response fails) and c = 0 (port b_n). Computed in the
+    scaled variables of the margin.
+    """
+    s0, s1, s2 = _scales(k, m, dt)
+    a, bb, cc = E[0, 0] * s0 * s0, E[0, 1] * s0 * s1, E[1, 1] * s1 * s1
+    u0, u1 = E[0, 2] * s0 * s2, E[1, 2] * s1 * s2
+    g0, g1, gam = 0.5 * Ie[0] * s0 * s2, 0.5 * Ie[1] * s1 * s2, Ie[2] * s2 * s2
+    det = a * cc - bb * bb
+    ok = (a > 0) & (det > 0)
+    det = np.where(ok, det, 1.0)
+    # A^-1 = [[cc, -bb], [-bb, a]] / det
+    ag0, ag1 = (cc * g0 - bb * g1) / det, (a * g1 - bb * g0) / det
+    gAg = g0 * ag0 + g1 * ag1
+    gAu = ag0 * u0 + ag1 * u1
+    ok &= gAg > 0
+    return np.where(ok, (gam - 2.0 * gAu) / (2.0 * np.where(ok, gAg, 1.0)), 0.0)
 
 
 def period_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
@@ -214,7 +264,7 @@ def period_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarra
         z^T M_n z = int r f dt - (V_{n+1}(x_{n+1}) - V_n(x_n)) [J] for z = (e_n, e'_n, f_n)
         in [m, m/s, N].
     """
-    E = _form_entries(k, d, m, dt, P, port)
+    E, _ = _form_entries(k, d, m, dt, P, port)
     M = np.empty(E[0, 0].shape + (3, 3))
     for (i, j), v in E.items():
         M[:, i, j] = M[:, j, i] = v
@@ -323,6 +373,110 @@ def storage_matrices(k: np.ndarray, d: np.ndarray, m: float, dt: float, storage:
     return P
 
 
+def held_rise(d: np.ndarray) -> np.ndarray:
+    """Rise ratio of the damping over each period, r_n = (d_{n+1} - d_n) / (d_n + d_{n+1}) [-]
+    (0 where both are 0), shape (N,)."""
+    d = np.asarray(d, float)
+    s = d[1:] + d[:-1]
+    return np.where(s > 0, (d[1:] - d[:-1]) / np.where(s > 0, s, 1.0), 0.0)
+
+
+def held_epsilon(k: np.ndarray, d: np.ndarray, m: float, dt: float) -> float:
+    """epsilon of the held storage b = (1 - epsilon) d of one axis [-] (docs/sampled.md).
+
+    epsilon = HELD_RISE_FACTOR max(0, max_n r_n) + HELD_OMEGA_FACTOR (omega dt)^2, with r_n the
+    damping's rise ratio per period (:func:`held_rise`) and omega^2 = max k / m [1/s^2], clipped
+    to [0, 1]. The first term keeps b below the held damping over every period,
+    d_n - (b_n + b_{n+1})/2 >= (d_{n+1} - d_n)/2 where d rises (the velocity direction); the
+    second covers the O(dt^2) couplings of that direction with e and f.
+    """
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    rise = float(np.max(held_rise(d))) if d.size > 1 else 0.0
+    w2 = max(float(np.max(k)), 0.0) / m if k.size else 0.0
+    eps = HELD_RISE_FACTOR * max(rise, 0.0) + HELD_OMEGA_FACTOR * w2 * dt * dt
+    return float(min(max(eps, 0.0), 1.0)) if np.isfinite(eps) else 1.0
+
+
+def held_bounds(k_max: float, d_max: float, m: float, dt: float) -> Tuple[float, Optional[float]]:
+    """(rise_cap, eps_max) [-] that the smooth V4 filter and the offline V4 design keep to.
+
+    A profile whose damping rises by at most rise_cap per period (r_n <= rise_cap,
+    :func:`held_rise`) and whose stiffness stays <= k_max [N/m] gets an epsilon
+    (:func:`held_epsilon`) of at most eps_max = HELD_RISE_FACTOR rise_cap + HELD_OMEGA_FACTOR
+    (omega dt)^2, omega^2 = k_max/m. rise_cap = min(dt (omega + d_max/m) / 2, HELD_RISE_CAP):
+    the damping may rise at a relative rate up to omega + d_max/m [1/s], the loop's own time
+    scales, and by at most 2 % per period (planning for a larger epsilon costs the stiffness
+    rises epsilon kdot in (27), see docs/sampled.md). eps_max is kept
+    <= HELD_EPS_LIMIT by lowering rise_cap; where the stiffness alone needs more
+    (2 (omega dt)^2 > 1/2, a rate far too slow for the loop) there is no bound: (inf, None).
+    """
+    w = math.sqrt(max(k_max, 0.0) / m)
+    floor = HELD_OMEGA_FACTOR * w * w * dt * dt
+    cap = min(0.5 * dt * (w + max(d_max, 0.0) / m), HELD_RISE_CAP)
+    if HELD_RISE_FACTOR * cap + floor > HELD_EPS_LIMIT:
+        cap = (HELD_EPS_LIMIT - floor) / HELD_RISE_FACTOR
+        if cap <= 0.0:
+            return math.inf, None
+    return cap, HELD_RISE_FACTOR * cap + floor
+
+
+def held_storage(k: np.ndarray, d: np.ndarray, m: float, dt: float,
+                 eps: Optional[float] = None) -> Tuple[np.ndarray, float]:
+    """The held V3 storage of a V4-type profile: (P, epsilon) (docs/sampled.md).
+
+    b_n = (1 - epsilon) d_n [N s/m] with epsilon = :func:`held_epsilon` unless given;
+    p_n = k_n + b_n d_n/m - bdot_n (1 - dt d_n/(2m)) - dt b_n k_n/m [N/m] with
+    bdot_n = (b_{n+1} - b_n)/dt (the two dt terms cancel the O(dt^2) e-e' coupling), and
+    at the last sample p_N = b_N^2/m (the smallest storage of the family: the run ends there).
+    The port over period n is :func:`held_port` (``port="best"`` of :func:`period_forms`).
+
+    Returns
+    -------
+    P : ndarray, shape (N + 1, 2, 2)
+        Storage matrices in the (e, e') basis.
+    eps : float
+        epsilon [-].
+    """
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    if eps is None:
+        eps = held_epsilon(k, d, m, dt)
+    b = (1.0 - eps) * d
+    bdot = np.append(np.diff(b) / dt, 0.0)
+    P = np.empty(k.shape + (2, 2))
+    P[:, 1, 1] = m
+    P[:, 0, 1] = P[:, 1, 0] = b
+    P[:, 0, 0] = k + b * d / m - bdot * (1.0 - 0.5 * dt * d / m) - dt * b * k / m
+    # the run ends at t_N: its storage need only be >= 0, and the smallest one of the family
+    # (V_N = 1/2 m r^2, r = e' + (b_N/m) e) lets the last period hold whatever d did next
+    P[-1, 0, 0] = b[-1] * b[-1] / m
+    return P, float(eps)
+
+
+def held_port(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray) -> np.ndarray:
+    """Port parameter of each period [N s/m], shape (N,): r = e' + (port_n/m) e over period n.
+
+    The value that maximises the f-direction Schur complement of the period's form
+    (:func:`_best_port`): to leading order (b_n + b_{n+1})/2, the mean of the storage's b over
+    the period.
+    """
+    _, port = _form_entries(k, d, m, dt, P, "best")
+    return np.asarray(port, float)
+
+
+def held_b_profile(profile: Profile) -> Tuple[Profile, Dict[str, float]]:
+    """The profile with each axis's held-storage b = (1 - epsilon) d as its ``b`` column (for
+    the V3 sample checker), and epsilon per axis."""
+    from dataclasses import replace
+    axes, eps = {}, {}
+    for name, ax in profile.axes.items():
+        e = held_epsilon(ax.k, ax.d, float(ax.mass), profile.dt)
+        axes[name] = replace(ax, extra={**ax.extra, "b": (1.0 - e) * np.asarray(ax.d, float)})
+        eps[name] = e
+    return Profile(t=profile.t, axes=axes, meta=profile.meta), eps
+
+
 def _energy_scale(k: np.ndarray, m: float) -> np.ndarray:
     top = float(np.max(np.abs(k))) if k.size else 0.0
     return np.maximum(k, max(1e-6 * top, 1e-300))
@@ -362,9 +516,8 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     """
     if force not in FORCES:
         raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
-    E = _form_entries(k, d, m, dt, P, port)
-    ks = _energy_scale(np.asarray(k, float)[:-1], m)
-    sc = (np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt)
+    E, _ = _form_entries(k, d, m, dt, P, None if force == "none" and isinstance(port, str) else port)
+    sc = _scales(k, m, dt)
     En = {(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()}
     if force == "none":
         a, b, c = En[0, 0], En[0, 1], En[1, 1]
@@ -413,6 +566,8 @@ class SampledAxis:
     t_samples: np.ndarray
     storage_margin: np.ndarray
     rtol: float
+    #: epsilon of the held V3 storage (``v3-held``: b = (1 - epsilon) d) [-]; None otherwise
+    epsilon: Optional[float] = None
 
     @cached_property
     def index_min(self) -> int:
@@ -453,7 +608,8 @@ class SampledAxis:
                 "tolerance": self.tolerance, "violations": self.n_violations,
                 "storage_min_margin": self.min_storage_margin,
                 "storage_t_min_s": float(self.t_samples[i]),
-                "storage_violations": self.n_storage_violations, "holds": self.holds}
+                "storage_violations": self.n_storage_violations, "holds": self.holds,
+                "epsilon": self.epsilon}
 
 
 @dataclass(frozen=True)
@@ -494,8 +650,9 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
     ----------
     profile : Profile
         Samples on the controller grid (at least 2).
-    storage : {"v4", "v2"}
-        Storage at the samples: V4 (28) with the central-difference damping rate, or V2 (10).
+    storage : {"v4", "v2", "v3-held"}
+        Storage at the samples: V4 (28) with the central-difference damping rate, V2 (10), or
+        the held V3 storage of a V4-type profile (:func:`held_storage`).
     rtol : float
         A period holds when its margin >= -rtol * dt * max(d)/m; the storage when its margin
         >= -rtol.
@@ -517,11 +674,18 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
     out: List[SampledAxis] = []
     for name, ax in profile.axes.items():
         k, d, m = np.asarray(ax.k, float), np.asarray(ax.d, float), float(ax.mass)
-        P = storage_matrices(k, d, m, dt, storage, a)
-        mu = period_margins(k, d, m, dt, P, force=force)
+        port, eps = None, None
+        if storage == HELD_STORAGE:
+            P, eps = held_storage(k, d, m, dt)
+            port = "best"
+        else:
+            P = storage_matrices(k, d, m, dt, storage, a)
+        mu = period_margins(k, d, m, dt, P, port=port, force=force)
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
-        out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t,
-                               storage_margins(P, k, m), rtol))
+        # v3-held: the last storage is the smallest of its family, singular by construction
+        last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
+        out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],
+                               storage_margins(P[:last], k[:last], m), rtol, eps))
     return SampledCertificate(storage, force, rtol, a if storage == "v2" else None, dt, out)
 
 
@@ -536,6 +700,10 @@ def format_sampled(cert: SampledCertificate) -> str:
         lines.append(f"{r['axis']:<5} {r['min_margin']:>13.4g} {r['t_min_s']:>10.3f} {r['violations']:>10d} "
                      f"{r['storage_min_margin']:>11.4g} {r['storage_t_min_s']:>10.3f} "
                      f"{r['storage_violations']:>10d}  {'ok' if r['holds'] else 'FAIL'}")
+    eps = [f"{r['axis']} {r['epsilon']:.4g}" for r in cert.rows() if r.get("epsilon") is not None]
+    if eps:
+        lines.append("held V3 storage (23): b = (1 - eps) d, p = k + b d/m - bdot (1 - dt d/(2m)) - dt b k/m; "
+                     "eps per axis: " + ", ".join(eps))
     over = "states and held forces" if cert.force == "held" else "states (no external force)"
     lines.append(f"worst period: min over {over} of int r f - (V_(n+1) - V_n), as a fraction of the "
                  "storage's scale (< 0: the storage gains energy over that period)")

@@ -1,8 +1,10 @@
-"""``vicopt check PROBLEM.yaml PROFILE.csv --storage v1|v2|v3|v4 [--sampled]``.
+"""``vicopt check PROBLEM.yaml PROFILE.csv --storage v1|v2|v3|v4|v3-held [--sampled]``.
 
-With ``--sampled`` (V2, V4) the verdict and exit status are those of the sampled-data
+With ``--sampled`` (V2, V4, v3-held) the verdict and exit status are those of the sampled-data
 certificate of :mod:`vicopt.sampled` (the profile held over each period, as a controller applies
-it); the sample certificate is printed above it for reference.
+it); the sample certificate is printed above it for reference. ``v3-held`` is the storage of
+the V3 family (23) that certifies V4-type profiles as held: b = (1 - epsilon) d with epsilon
+from the profile (:func:`vicopt.sampled.held_storage`); its sample certificate is V3 with that b.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from ..errors import InputError, SolveError
 from ._checks import check_alpha, check_rtol
 from ..conditions import DEFAULT_RTOL, STORAGES, Certificate, check
 from ..problem import load_problem
+from ..sampled import HELD_STORAGE, SAMPLED_STORAGES, held_b_profile
 from ..profile_io import read_profile_csv, write_text_atomic
 from ._vocabulary import add_problem_and_profile
 
@@ -23,7 +26,9 @@ ORDER = 20
 
 def add_arguments(p) -> None:
     add_problem_and_profile(p)
-    p.add_argument("--storage", required=True, choices=list(STORAGES))
+    p.add_argument("--storage", required=True, choices=list(STORAGES) + [HELD_STORAGE],
+                   help="storage function: v1..v4 (paper), or v3-held, the V3 (23) storage with "
+                        "b = (1 - eps) d that certifies V4-type profiles as held (docs/sampled.md)")
     p.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                    help="tolerance relative to each condition's scale (default %(default)g)")
     p.add_argument("--alpha", type=float, default=None, help="alpha of V2 [1/s] (default: the profile's min d / max m, "
@@ -52,11 +57,18 @@ def format_certificate(cert: Certificate) -> str:
 def run(args) -> int:
     check_rtol(args.rtol)
     check_alpha(args.alpha)
-    if args.sampled and args.storage not in ("v2", "v4"):
-        raise InputError("--storage", args.storage, "--sampled supports v2 and v4")
+    if args.sampled and args.storage not in SAMPLED_STORAGES:
+        raise InputError("--storage", args.storage, f"--sampled supports {', '.join(SAMPLED_STORAGES)}")
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
-    cert = check(profile, args.storage, rtol=args.rtol, alpha=args.alpha)
+    if args.storage == HELD_STORAGE:
+        # V3 (27) on the samples with the held storage's b = (1 - eps) d, eps per axis
+        with_b = held_b_profile(profile)
+        eps = ", ".join(f"{n} {e:.4g}" for n, e in with_b[1].items())
+        print(f"v3-held: V3 (23) with b = (1 - eps) d, eps per axis: {eps}")
+        cert = check(with_b[0], "v3", rtol=args.rtol, alpha=args.alpha)
+    else:
+        cert = check(profile, args.storage, rtol=args.rtol, alpha=args.alpha)
     if args.storage == "v2" and args.alpha is None and not cert.holds:
         # V2 holds when some alpha satisfies (12) and (13); besides the profile's own alpha, try the
         # problem's (min desired d / max m), the one filter (19) and the designer run with

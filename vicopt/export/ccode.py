@@ -319,6 +319,8 @@ class CFilterLibrary:
         dbl, p_dbl = ctypes.c_double, ctypes.POINTER(ctypes.c_double)
         lib.vic_filter_init.argtypes = [ctypes.c_void_p, ctypes.c_int] + [dbl] * 6
         lib.vic_filter_init.restype = ctypes.c_int
+        lib.vic_filter_set_range.argtypes = [ctypes.c_void_p, dbl, dbl]
+        lib.vic_filter_set_range.restype = ctypes.c_int
         lib.vic_filter_step.argtypes = [ctypes.c_void_p, dbl, dbl, p_dbl, p_dbl]
         lib.vic_filter_step.restype = None
         lib.vic_filter_run.argtypes = [ctypes.c_void_p, ctypes.c_long, p_dbl, p_dbl, p_dbl, p_dbl]
@@ -380,8 +382,13 @@ class CFilterLibrary:
         self._lib.vic_filter_step(state, k_des, d_des, ctypes.byref(k), ctypes.byref(d))
         return k.value, d.value
 
+    def set_range(self, state, k_max: float, d_max: float) -> int:
+        """``vic_filter_set_range``: the run's largest stiffness [N/m] and damping [N s/m]."""
+        return int(self._lib.vic_filter_set_range(state, k_max, d_max))
+
     def run(self, law: str, params: Tuple[float, float, float, float, float, float],
-            k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray, int]:
+            k_des: np.ndarray, d_des: np.ndarray, range_: Optional[Tuple[float, float]] = None
+            ) -> Tuple[np.ndarray, np.ndarray, int]:
         """Filter whole desired arrays in C (``vic_filter_run``).
 
         Parameters
@@ -394,6 +401,8 @@ class CFilterLibrary:
             Desired stiffness [N/m].
         d_des : ndarray, shape (N + 1,)
             Desired damping [N s/m].
+        range_ : (float, float), optional
+            (k_max, d_max) for :meth:`set_range`, as :func:`vicopt.filters.make_stepper` passes it.
 
         Returns
         -------
@@ -410,6 +419,8 @@ class CFilterLibrary:
         state = self.new_state()
         if self.init(state, law, *params) != 0:
             raise InputError("filter parameters", params, "rejected by vic_filter_init")
+        if range_ is not None and self.set_range(state, *range_) != 0:
+            raise InputError("filter range", range_, "rejected by vic_filter_set_range")
         k_in = np.ascontiguousarray(k_des, dtype=float)
         d_in = np.ascontiguousarray(d_des, dtype=float)
         k, d = np.empty_like(k_in), np.empty_like(d_in)
@@ -439,7 +450,8 @@ class CFilterLibrary:
             As :meth:`run`.
         """
         des = problem.desired_axis(axis)
-        return self.run(method, axis_parameters(problem, axis, method), des.k, des.d)
+        return self.run(method, axis_parameters(problem, axis, method), des.k, des.d,
+                        (float(np.max(des.k)), float(np.max(des.d))))
 
 
 def build_library(build_dir: str | Path) -> CFilterLibrary:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Dict
 
+import numpy as np
+
 from ..errors import InputError
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
@@ -53,7 +55,8 @@ def make_stepper(problem: Problem, axis: str, method: str):
     des = problem.desired_axis(axis)
     k0, d0 = float(des.k[0]), float(des.d[0])
     if method == "v4-smooth":
-        return SmoothV4Filter(des.mass, problem.beta, problem.dt, k0, d0)
+        return SmoothV4Filter(des.mass, problem.beta, problem.dt, k0, d0,
+                              k_max=float(np.max(des.k)), d_max=float(np.max(des.d)))
     alpha = problem.alpha() if method == "v2" else 0.0
     return MultiLevelFilter(method, des.mass, problem.beta, problem.dt, k0, d0, alpha=alpha)
 

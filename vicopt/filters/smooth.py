@@ -51,9 +51,10 @@ paper's straight transitions except for the samples where step 3 lets d run ahea
 from __future__ import annotations
 
 import math
-from typing import Tuple
+from typing import Optional, Tuple
 
 from ..formulas import v4_coefficients
+from ..sampled import HELD_MARGIN, held_bounds
 
 _EPS = 2.220446049250313e-16
 
@@ -79,7 +80,8 @@ class SmoothV4Filter:
         report the sample).
     """
 
-    def __init__(self, mass: float, beta: float, dt: float, k_init: float, d_init: float):
+    def __init__(self, mass: float, beta: float, dt: float, k_init: float, d_init: float,
+                 k_max: Optional[float] = None, d_max: Optional[float] = None):
         self.m, self.beta, self.dt = float(mass), float(beta), float(dt)
         self.k, self.d = float(k_init), float(d_init)
         self.k1, self.d1 = self.k, self.d
@@ -88,10 +90,21 @@ class SmoothV4Filter:
         self.conflicts = 0
         self.n = 0
         self._tol = 0.0
+        # range of the run, for the held storage's epsilon (docs/sampled.md); grows with the targets
+        self.k_max = max(self.k, 0.0 if k_max is None else float(k_max))
+        self.d_max = max(self.d, 0.0 if d_max is None else float(d_max))
+        self._held_bounds()
         self._set_target(self.k1, self.d1)
+
+    def _held_bounds(self) -> None:
+        """Rise cap and epsilon bound of the held V3 storage (:func:`vicopt.sampled.held_bounds`)."""
+        self.rise_cap, self.eps_max = held_bounds(self.k_max, self.d_max, self.m, self.dt)
 
     def _set_target(self, k1: float, d1: float) -> None:
         self.k1, self.d1 = k1, d1
+        if k1 > self.k_max or d1 > self.d_max:
+            self.k_max, self.d_max = max(self.k_max, k1), max(self.d_max, d1)
+            self._held_bounds()
         kmax = max(abs(self.k), abs(k1))
         dmax = max(abs(self.d), abs(d1))
         dt, m = self.dt, self.m
@@ -117,6 +130,22 @@ class SmoothV4Filter:
             return (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
         # a2 <= 0: the braking deceleration is at least a6 / a1
         return math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
+
+    def _held_w_lo(self, k: float, d: float, v_p: float, w_p: float) -> float:
+        """Smallest w = (d[n+1] - d[n]) / dt for which (27) of the held storage holds over period
+        n-1 with margin HELD_MARGIN, for every epsilon in [0, eps_max] [N/m].
+
+        With beta = 1 - epsilon, 2 X = beta (A0 + c_w w) - v_p (:func:`vicopt.formulas.v3_held`
+        written with the rates, c_w = (1 - dt d/(2m))/dt): affine in beta, so the two ends of the interval suffice, and
+        only one matters: beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1.
+        """
+        dt, m = self.dt, self.m
+        d0, k0 = d - dt * w_p, k - dt * v_p
+        s = (d0 + d) * k0 / m
+        a0 = s - (d * d - d0 * d0) / (m * dt) + (d * k - d0 * k0) / m - w_p * (1.0 - 0.5 * dt * d0 / m) / dt
+        beta = 1.0 - self.eps_max if v_p > 0.0 else 1.0
+        c_w = (1.0 - 0.5 * dt * d / m) / dt
+        return (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
         """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
@@ -163,6 +192,24 @@ class SmoothV4Filter:
                 v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
             if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > 2.0 * k - w_p:
                 self.conflicts += 1
+        # 4. the held V3 storage (docs/sampled.md): (27) over period n-1 on the held profile's
+        # stencil for every epsilon in [0, eps_max] (a lower bound on w), the storage at n
+        # positive definite and the damping's rise per period at most rise_cap (upper bounds)
+        w_lo = self._held_w_lo(k, d, v_p, w_p) if self.eps_max is not None else -math.inf
+        w_top = w_hi
+        if d > 0.0 and self.eps_max is not None:
+            # the storage bound with twice the margin: where d rises at the (29) limit while k
+            # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
+            w_top = min(w_top, min(k * (1.0 - dt * d / m) * (1.0 - 2.0 * HELD_MARGIN),
+                                   2.0 * self.rise_cap * d / ((1.0 - self.rise_cap) * dt)) * (1.0 - 1e-12))
+        if w < w_lo:
+            w = w_lo
+        if w > w_top:
+            w = w_top
+            if w < w_lo:
+                self.conflicts += 1
+            if c_d * w - 0.5 * v + c0 < 0.0:
+                v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
         if k + dt * v < 0.0:  # the rounding margin must not push k (or d) below 0 (a level k = 0)
             v = -k / dt
         if d + dt * w < 0.0:

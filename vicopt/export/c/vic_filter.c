@@ -113,12 +113,47 @@ static void vic_paper_step(vic_filter *f, double k_des, double d_des, double *k_
 }
 
 /* ------------------------------------------------------------------ smooth V4 (smooth.py) */
+/* Constants of vicopt/sampled.py: HELD_MARGIN, HELD_RISE_FACTOR, HELD_OMEGA_FACTOR,
+ * HELD_RISE_CAP, HELD_EPS_LIMIT. */
+#define VIC_HELD_MARGIN 1e-3
+#define VIC_HELD_RISE_FACTOR 2.0
+#define VIC_HELD_OMEGA_FACTOR 2.0
+#define VIC_HELD_RISE_CAP 0.01
+#define VIC_HELD_EPS_LIMIT 0.5
+
+/* vicopt.sampled.held_bounds() via SmoothV4Filter._held_bounds(). */
+static void vic_smooth_held_bounds(vic_filter *f)
+{
+    double w, floor_, cap, m = f->m, dt = f->dt;
+    w = sqrt((f->k_max > 0.0 ? f->k_max : 0.0) / m);
+    floor_ = VIC_HELD_OMEGA_FACTOR * w * w * dt * dt;
+    cap = 0.5 * dt * (w + (f->d_max > 0.0 ? f->d_max : 0.0) / m);
+    if (VIC_HELD_RISE_CAP < cap) cap = VIC_HELD_RISE_CAP;
+    f->held = 1;
+    if (VIC_HELD_RISE_FACTOR * cap + floor_ > VIC_HELD_EPS_LIMIT) {
+        cap = (VIC_HELD_EPS_LIMIT - floor_) / VIC_HELD_RISE_FACTOR;
+        if (cap <= 0.0) {
+            f->held = 0;
+            f->rise_cap = INFINITY;
+            f->eps_max = 0.0;
+            return;
+        }
+    }
+    f->rise_cap = cap;
+    f->eps_max = VIC_HELD_RISE_FACTOR * cap + floor_;
+}
+
 /* SmoothV4Filter._set_target(): new target and the rounding margin kept on (30) [N/(m s)]. */
 static void vic_smooth_set_target(vic_filter *f, double k1, double d1)
 {
     double kmax, dmax, dt = f->dt, m = f->m;
     f->k1 = k1;
     f->d1 = d1;
+    if (k1 > f->k_max || d1 > f->d_max) {
+        f->k_max = k1 > f->k_max ? k1 : f->k_max;
+        f->d_max = d1 > f->d_max ? d1 : f->d_max;
+        vic_smooth_held_bounds(f);
+    }
     kmax = fabs(k1) > fabs(f->k) ? fabs(k1) : fabs(f->k);
     dmax = fabs(d1) > fabs(f->d) ? fabs(d1) : fabs(f->d);
     f->tol = 256.0 * VIC_EPS * (4.0 * dmax / (dt * dt) + 2.0 * kmax / dt + 2.0 * dmax * kmax / m
@@ -151,11 +186,25 @@ static double vic_u_brake(const vic_filter *f, double k, double d, double ek, do
     return sqrt(2.0 * a6 / ed) / 1.1;
 }
 
+/* SmoothV4Filter._held_w_lo(): smallest damping rate for (27) of the held storage over the
+ * period before [N/m]. */
+static double vic_held_w_lo(const vic_filter *f, double k, double d, double v_p, double w_p)
+{
+    double dt = f->dt, m = f->m, d0, k0, s, a0, beta, c_w;
+    d0 = d - dt * w_p;
+    k0 = k - dt * v_p;
+    s = (d0 + d) * k0 / m;
+    a0 = s - (d * d - d0 * d0) / (m * dt) + (d * k - d0 * k0) / m - w_p * (1.0 - 0.5 * dt * d0 / m) / dt;
+    beta = v_p > 0.0 ? 1.0 - f->eps_max : 1.0;
+    c_w = (1.0 - 0.5 * dt * d / m) / dt;
+    return (VIC_HELD_MARGIN * s + v_p / beta - a0) / c_w + f->tol / c_w;
+}
+
 /* SmoothV4Filter.step() */
 static void vic_smooth_step(vic_filter *f, double k_des, double d_des, double *k_out, double *d_out)
 {
     double k = f->k, d = f->d, v_p = f->kdot, w_p = f->ddot;
-    double ek, ed, dt, m, u, ub, v, w, w_hi, c_d, c0, a_line, s;
+    double ek, ed, dt, m, u, ub, v, w, w_hi, c_d, c0, a_line, s, w_lo, w_top;
     *k_out = k;
     *d_out = d;
     f->n += 1;
@@ -210,6 +259,28 @@ static void vic_smooth_step(vic_filter *f, double k_des, double d_des, double *k
         if (c_d * w - 0.5 * v + c0 < -1e-9 * fabs(c0) || w > 2.0 * k - w_p)
             f->conflicts += 1;
     }
+    /* 4. the held V3 storage (docs/sampled.md) */
+    w_lo = f->held ? vic_held_w_lo(f, k, d, v_p, w_p) : -INFINITY;
+    w_top = w_hi;
+    if (d > 0.0 && f->held) {
+        double a = k * (1.0 - dt * d / m) * (1.0 - 2.0 * VIC_HELD_MARGIN);
+        double b = 2.0 * f->rise_cap * d / ((1.0 - f->rise_cap) * dt);
+        double t = (b < a ? b : a) * (1.0 - 1e-12);
+        if (t < w_top) w_top = t;
+    }
+    if (w < w_lo)
+        w = w_lo;
+    if (w > w_top) {
+        w = w_top;
+        if (w < w_lo)
+            f->conflicts += 1;
+        if (c_d * w - 0.5 * v + c0 < 0.0)
+            v = 2.0 * (c_d * w + c0);  /* stiffness rate lowered until (30) holds */
+    }
+    if (k + dt * v < 0.0)
+        v = -k / dt;
+    if (d + dt * w < 0.0)
+        w = -d / dt;
     f->k = k + dt * v;
     f->d = d + dt * w;
     f->kdot = v;
@@ -248,16 +319,38 @@ int vic_filter_init(vic_filter *f, int law, double mass, double beta, double dt,
     f->guarded = 0;
     f->n = 0;
     f->conflicts = 0;
+    f->k_max = k_init;
+    f->d_max = d_init;
+    vic_smooth_held_bounds(f);
     if (law == VIC_LAW_V4_SMOOTH)
         vic_smooth_set_target(f, k_init, d_init);
     return 0;
 }
 
+int vic_filter_set_range(vic_filter *f, double k_max, double d_max)
+{
+    if (f == 0 || !(isfinite(k_max) && k_max >= 0.0) || !(isfinite(d_max) && d_max >= 0.0))
+        return -1;
+    f->k_max = k_max > f->k_max ? k_max : f->k_max;
+    f->d_max = d_max > f->d_max ? d_max : f->d_max;
+    vic_smooth_held_bounds(f);
+    return 0;
+}
+
 int vic_filter_init_config(vic_filter *f, const vic_axis_config *c)
 {
+    int i, rc;
+    double k_max = 0.0, d_max = 0.0;
     if (c == 0)
         return -1;
-    return vic_filter_init(f, c->law, c->mass, c->beta, c->dt, c->k_init, c->d_init, c->alpha);
+    rc = vic_filter_init(f, c->law, c->mass, c->beta, c->dt, c->k_init, c->d_init, c->alpha);
+    if (rc != 0)
+        return rc;
+    for (i = 0; i < c->n_levels; ++i) {
+        if (c->level_k[i] > k_max) k_max = c->level_k[i];
+        if (c->level_d[i] > d_max) d_max = c->level_d[i];
+    }
+    return vic_filter_set_range(f, k_max, d_max);
 }
 
 void vic_filter_step(vic_filter *f, double k_des, double d_des, double *k_out, double *d_out)

@@ -61,6 +61,10 @@ typedef struct {
     long guarded;            /**< samples where the V2 central-difference guard slowed the step */
     long n;                  /**< steps taken */
     long conflicts;          /**< samples where (29)-(30) left no admissible rate (smooth) */
+    double k_max, d_max;     /**< range of the run [N/m], [N s/m] (smooth law: held storage) */
+    double rise_cap;         /**< largest damping rise ratio per period (smooth law) */
+    double eps_max;          /**< epsilon the held storage plans for (smooth law) */
+    int held;                /**< 1: the held-storage constraints apply (smooth law) */
 } vic_filter;
 
 /** Configuration of one axis, as written by `vicopt export --format c` into vic_problem.h. */
@@ -84,8 +88,17 @@ typedef struct {
 int vic_filter_init(vic_filter *f, int law, double mass, double beta, double dt,
                     double k_init, double d_init, double alpha);
 
-/** vic_filter_init() from a generated axis configuration. */
+/** vic_filter_init() from a generated axis configuration (and vic_filter_set_range() with
+ *  the largest desired stiffness and damping of its levels). */
 int vic_filter_init_config(vic_filter *f, const vic_axis_config *c);
+
+/**
+ * Smooth law: the largest stiffness [N/m] and damping [N s/m] the run will ask for, so that the
+ * output passes the held-profile certificate (docs/sampled.md, the held V3 storage) from the
+ * first sample on. Without it the filter plans with the largest targets seen so far. Call it
+ * after vic_filter_init(). Returns 0, or -1 if a value is negative or not finite.
+ */
+int vic_filter_set_range(vic_filter *f, double k_max, double d_max);
 
 /**
  * One control cycle: write the output (k[n], d[n]) to apply at t_n, then advance the state to
