@@ -188,6 +188,19 @@ def v3_held(k0: X, k1: X, d0: X, d1: X, d2: X, m: float, dt: float, beta: float)
 
     Returns ``(2 X_n, 2 b_bar k_n / m)`` [N/(m s)]: margin and scale. With beta = 1 and dt -> 0
     it is (30): 2 (d/m) k - kdot - (d^2)dot/m + dddot.
+
+    Parameters
+    ----------
+    k0, k1 : X
+        Stiffness at samples n, n+1 [N/m].
+    d0, d1, d2 : X
+        Damping at samples n, n+1, n+2 [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    beta : float
+        1 - epsilon [-].
     """
     s = beta * (d0 + d1) * k0 / m
     bd0, bd1 = beta * (d1 - d0) / dt, beta * (d2 - d1) / dt

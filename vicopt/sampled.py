@@ -58,7 +58,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 import math
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -243,7 +243,7 @@ def _best_port(E, Ie, k, m, dt) -> np.ndarray:
 
 
 def period_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
-                 port: Optional[np.ndarray] = None) -> np.ndarray:
+                 port: Union[np.ndarray, str, None] = None) -> np.ndarray:
     """The exact per-period quadratic forms M_n (n = 0 .. N-1), shape (N, 3, 3).
 
     Parameters
@@ -257,6 +257,9 @@ def period_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarra
     P : ndarray, shape (N + 1, 2, 2)
         Storage matrices at the samples in the (e, e') basis; P[:, 1, 1] must be m and the port
         parameter of period n is b_n = P[n, 0, 1] (see module docstring).
+    port : ndarray of shape (N,), "best" or None
+        Port parameter c_n of each period (r = e' + (c_n/m) e) [N s/m]; ``"best"`` the one that
+        maximises the force direction (:func:`held_port`); None: b_n.
 
     Returns
     -------
@@ -389,6 +392,15 @@ def held_epsilon(k: np.ndarray, d: np.ndarray, m: float, dt: float) -> float:
     to [0, 1]. The first term keeps b below the held damping over every period,
     d_n - (b_n + b_{n+1})/2 >= (d_{n+1} - d_n)/2 where d rises (the velocity direction); the
     second covers the O(dt^2) couplings of that direction with e and f.
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m] of one axis.
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
     """
     k = np.asarray(k, float)
     d = np.asarray(d, float)
@@ -410,6 +422,15 @@ def held_bounds(k_max: float, d_max: float, m: float, dt: float) -> Tuple[float,
     rises epsilon kdot in (27), see docs/sampled.md). eps_max is kept
     <= HELD_EPS_LIMIT by lowering rise_cap; where the stiffness alone needs more
     (2 (omega dt)^2 > 1/2, a rate far too slow for the loop) there is no bound: (inf, None).
+
+    Parameters
+    ----------
+    k_max, d_max : float
+        Largest stiffness [N/m] and damping [N s/m] of the run.
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
     """
     w = math.sqrt(max(k_max, 0.0) / m)
     floor = HELD_OMEGA_FACTOR * w * w * dt * dt
@@ -430,6 +451,17 @@ def held_storage(k: np.ndarray, d: np.ndarray, m: float, dt: float,
     bdot_n = (b_{n+1} - b_n)/dt (the two dt terms cancel the O(dt^2) e-e' coupling), and
     at the last sample p_N = b_N^2/m (the smallest storage of the family: the run ends there).
     The port over period n is :func:`held_port` (``port="best"`` of :func:`period_forms`).
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    eps : float, optional
+        epsilon [-]; default :func:`held_epsilon`.
 
     Returns
     -------
@@ -460,6 +492,17 @@ def held_port(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray) 
     The value that maximises the f-direction Schur complement of the period's form
     (:func:`_best_port`): to leading order (b_n + b_{n+1})/2, the mean of the storage's b over
     the period.
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    P : ndarray, shape (N + 1, 2, 2)
+        Storage matrices (:func:`held_storage`).
     """
     _, port = _form_entries(k, d, m, dt, P, "best")
     return np.asarray(port, float)
@@ -483,7 +526,7 @@ def _energy_scale(k: np.ndarray, m: float) -> np.ndarray:
 
 
 def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
-                   port: Optional[np.ndarray] = None, force: str = "held") -> np.ndarray:
+                   port: Union[np.ndarray, str, None] = None, force: str = "held") -> np.ndarray:
     """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring).
 
     Parameters

@@ -383,7 +383,15 @@ class CFilterLibrary:
         return k.value, d.value
 
     def set_range(self, state, k_max: float, d_max: float) -> int:
-        """``vic_filter_set_range``: the run's largest stiffness [N/m] and damping [N s/m]."""
+        """``vic_filter_set_range``: the run's largest stiffness and damping (smooth law).
+
+        Parameters
+        ----------
+        state : ctypes buffer
+            A filter initialised by :meth:`init`.
+        k_max, d_max : float
+            Largest stiffness [N/m] and damping [N s/m] of the run.
+        """
         return int(self._lib.vic_filter_set_range(state, k_max, d_max))
 
     def run(self, law: str, params: Tuple[float, float, float, float, float, float],

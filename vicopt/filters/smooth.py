@@ -41,6 +41,13 @@ kdot[n-1] = (k[n] - k[n-1]) / dt and ddot[n-1]. At each sample, with the desired
    held at the (29) limit and the stiffness rate lowered until (30) holds (lowering kdot always
    helps (30)).
 
+4. The held V3 storage (docs/sampled.md, ``vicopt check --storage v3-held --sampled``): the
+   damping's rise per period is capped (r_n <= rise_cap), the storage at n stays positive on the
+   forward difference, and (27) over period n-1 on the held profile's stencil
+   (:func:`vicopt.formulas.v3_held`) holds with margin HELD_MARGIN for every epsilon the
+   certificate can pick (<= eps_max): a lower bound on the damping rate, which never hurts (30).
+   The bounds come from the run's k_max, d_max (:func:`vicopt.sampled.held_bounds`).
+
 Rises start at once (an upward step of kdot adds a positive impulse to d-double-dot, which (30)
 allows), follow min(beta, u_brake) just under h3 and brake at the (31) limit; decreases ramp at
 the (31) limit and end on the beta branch. Every downward change of the damping rate is bounded:
@@ -72,6 +79,9 @@ class SmoothV4Filter:
         Control period [s].
     k_init, d_init : float
         Output at t_0 [N/m], [N s/m]; the profile is at rest before t_0.
+    k_max, d_max : float, optional
+        Largest stiffness [N/m] and damping [N s/m] of the run, for the held V3 storage
+        (docs/sampled.md); default: the largest targets seen so far.
 
     Attributes
     ----------
