@@ -42,7 +42,7 @@ def test_storage_only_names_storage_functions():
     for name, p in sub.choices.items():
         for a in p._actions:
             if "--storage" in a.option_strings and a.help != "==SUPPRESS==":
-                assert set(a.choices) <= {"v1", "v2", "v3", "v4", "all"}, name
+                assert set(a.choices) <= {"v1", "v2", "v3", "v4", "v3-held", "all"}, name  # v3-held: docs/sampled.md
 
 
 def test_old_spellings_work_with_one_note(tmp_path, capsys):
