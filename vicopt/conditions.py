@@ -86,8 +86,36 @@ class BSource(str, Enum):
     ALPHA_M = "b = alpha m"
 
 
+class WorstSample:
+    """The worst entry of a margin series: ``margin`` at times ``t`` [s] (per sample, or per
+    period with ``t`` its start), ranked by :meth:`_ranking` (the margin itself unless a
+    subclass ranks by a scaled one). Shared by :class:`ConditionMargin` and
+    :class:`vicopt.sampled.SampledAxis`."""
+
+    t: np.ndarray
+    margin: np.ndarray
+
+    def _ranking(self) -> np.ndarray:
+        return self.margin
+
+    @cached_property
+    def index_min(self) -> int:
+        """Index of the worst entry (smallest ranking)."""
+        return int(np.argmin(self._ranking()))
+
+    @property
+    def min_margin(self) -> float:
+        """The margin of the worst entry (the series' unit)."""
+        return float(self.margin[self.index_min])
+
+    @property
+    def t_min(self) -> float:
+        """Time of the worst entry [s]."""
+        return float(self.t[self.index_min])
+
+
 @dataclass(frozen=True)
-class ConditionMargin:
+class ConditionMargin(WorstSample):
     """Margin of one condition on one axis, at the interior samples.
 
     ``margin`` and ``scale`` have shape (N - 1,) and the unit given in the module table;
@@ -114,18 +142,8 @@ class ConditionMargin:
         """margin / scale (dimensionless)."""
         return self.margin / self._floored_scale
 
-    @cached_property
-    def index_min(self) -> int:
-        """Index of the worst sample (smallest relative margin)."""
-        return int(np.argmin(self.relative))
-
-    @property
-    def min_margin(self) -> float:
-        return float(self.margin[self.index_min])
-
-    @property
-    def t_min(self) -> float:
-        return float(self.t[self.index_min])
+    def _ranking(self) -> np.ndarray:
+        return self.relative  # the worst sample is the one of smallest relative margin
 
     @property
     def min_relative(self) -> float:

@@ -56,13 +56,12 @@ the damping rises. That is a property of V4 under a zero-order hold, measured in
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import cached_property
 import math
 from typing import Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-from .conditions import DEFAULT_RTOL, held_rate, profile_alpha
+from .conditions import DEFAULT_RTOL, WorstSample, held_rate, profile_alpha
 from .errors import InputError
 from .profile import Profile
 
@@ -593,11 +592,13 @@ def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
 
 # ----------------------------------------------------------------- results
 @dataclass(frozen=True)
-class SampledAxis:
+class SampledAxis(WorstSample):
     """Sampled-data margins of one axis.
 
     ``margin[n]`` [-] belongs to period [t_n, t_{n+1}) (``t`` are the period starts [s]);
-    ``storage_margin[n]`` [-] to the storage at sample n.
+    ``storage_margin[n]`` [-] to the storage at sample n. ``min_margin`` and ``t_min``
+    (:class:`~vicopt.conditions.WorstSample`) are the worst period's margin, a fraction of the
+    storage's scale [-], and its start [s].
     """
 
     axis: str
@@ -611,20 +612,6 @@ class SampledAxis:
     rtol: float
     #: epsilon of the held V3 storage (``v3-held``: b = (1 - epsilon) d) [-]; None otherwise
     epsilon: Optional[float] = None
-
-    @cached_property
-    def index_min(self) -> int:
-        return int(np.argmin(self.margin))
-
-    @property
-    def min_margin(self) -> float:
-        """Worst per-period margin, a fraction of the storage's scale [-]."""
-        return float(self.margin[self.index_min])
-
-    @property
-    def t_min(self) -> float:
-        """Start of the worst period [s]."""
-        return float(self.t[self.index_min])
 
     @property
     def n_violations(self) -> int:
