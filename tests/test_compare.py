@@ -234,3 +234,36 @@ def test_compare_refuses_a_bad_loop_in_one_line_and_writes_nothing(tmp_path, cap
     rc, out, err = _cli(capsys, ["compare", prob, "-o", tmp_path / "out", "--no-v3", *flags])
     assert rc == 2 and says in err and len(err.strip().splitlines()) == 1 and out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.yaml"]
+
+
+def test_the_supply_is_integrated_inside_the_periods():
+    """Balance (14) of V1 under a constant impedance is the energy dissipated, int d e'^2 dt (the
+    energy law m e'' e' + k e e' = f e' - d e'^2): checked against solve_ivp with that integral as
+    a state, for a force that jumps every 0.25 s and an attached environment spring. The
+    trapezoidal rule on the samples (vicopt.storage.storage_balance) misses the jumps by
+    |jump| |e'| dt / 2 each and shows a false injection; the sub-step supply does not."""
+    from scipy.integrate import solve_ivp
+
+    from vicopt.storage import storage_balance
+
+    jumps = [[0.25 * i, 3.0 * (-1) ** i] for i in range(24)]
+    pb = _loop(force=jumps, environment={"stiffness_n_per_m": 30.0, "position_m": 0.05, "contact": "bilateral"},
+               reference={"breakpoints": [[0, 0.0]], "interpolation": "linear"}, initial_velocity_m_s=-0.4)
+    run = _run(pb)
+    d, ke = 2.0 * ZETA * math.sqrt(K * M), 30.0
+    y, diss = [0.0, 0.4], [0.0]  # e(0) = 0, e'(0) = p_r'(0) - p'(0) = 0.4
+    for n in range(len(run.t) - 1):  # the force is held over each period, the spring follows p = -e
+        fn = pb.loop1d_signal("force").v[min(int(run.t[n] / 0.25 + 1e-9), 23)]
+
+        def rhs(_, s, fn=fn):
+            f = fn + ke * (-s[0] - 0.05)
+            return [s[1], (f - d * s[1] - K * s[0]) / M, d * s[1] ** 2]
+
+        sol = solve_ivp(rhs, (run.t[n], run.t[n + 1]), [*y, diss[-1]], rtol=1e-11, atol=1e-14, method="DOP853")
+        y = sol.y[:2, -1]
+        diss.append(sol.y[2, -1])
+    v1 = run.storages["v1"]
+    np.testing.assert_allclose(v1.balance, diss, rtol=1e-6, atol=1e-9)
+    assert v1.max_drawdown < 1e-9 and run.storages["v4"].max_drawdown < 1e-9
+    trapezoid = storage_balance(run.t, v1.port, run.f_ext, v1.value)
+    assert np.max(np.maximum.accumulate(trapezoid) - trapezoid) > 1e-4  # what the old rule reported

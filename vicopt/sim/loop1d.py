@@ -36,8 +36,11 @@ Along the trajectory, at the samples: V1 (3), V2 (10) with the problem's alpha, 
 ddot = :func:`vicopt.conditions.held_rate` of d (the impedance is held constant outside the
 run), their rates by central differences of the sampled values (second-order one-sided at both
 ends, ``numpy.gradient``), the port variables r = e' + (b/m) e (b = 0, alpha m, d) and the storage
-balance (14), int_0^t r f_ext dtau - (V(t) - V(0)) (:func:`vicopt.storage.storage_balance`),
-which must stay >= 0 up to integration error. ``max_drawdown`` is the largest decrease of the
+balance (14), int_0^t r f_ext dtau - (V(t) - V(0)), which must stay >= 0 up to integration
+error. The supply int r f_ext dt = int e' f dt + (b/m) int e f dt is integrated per period by the
+RK4 stages themselves (:func:`supplied_balance`), not by the trapezoidal rule on the samples
+(:func:`vicopt.storage.storage_balance`), which errs by about |jump of f| |r| dt / 2 at each
+jump of a held force and near the kink of a unilateral contact. ``max_drawdown`` is the largest decrease of the
 balance between any two times t1 <= t2, i.e. the worst violation of (14) started at t1 instead of
 0 (zero for a passive run; the balance from 0 alone can hide a late energy injection behind
 early dissipation).
@@ -301,7 +304,8 @@ class Sim1DResult:
 
 # ---------------------------------------------------------------------- storages
 def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray, d: np.ndarray,
-                   mass: float, alpha: float, f_ext: np.ndarray) -> Dict[str, StorageSeries]:
+                   mass: float, alpha: float, f_ext: np.ndarray,
+                   work: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> Dict[str, StorageSeries]:
     """V1, V2, V4, their rates, port variables and balances along one axis's trajectory.
 
     Parameters
@@ -318,6 +322,11 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
         alpha of V2 [1/s].
     f_ext : ndarray, shape (n,)
         External force [N].
+    work : (ndarray, ndarray), each of shape (n - 1,), optional
+        Per control period, int e' f_ext dt [J] and int e f_ext dt [J s] integrated at the
+        integrator's sub-steps; then the supply of port b over period n is
+        int e' f dt + (b_n / m) int e f dt (b held with d), exact to the integrator's order also
+        when f_ext jumps or kinks inside a period. Default: the trapezoidal rule on the samples.
 
     Returns
     -------
@@ -329,19 +338,45 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
     out: Dict[str, StorageSeries] = {}
     for name in PORT_STORAGES:
         V = storage_value(name, e, edot, k, d, mass, alpha, ddot)
-        r = port_variable(e, edot, port_b(name, d, mass, alpha), mass)
-        out[name] = StorageSeries(name, V, np.gradient(V, dt), r, storage_balance(t, r, f_ext, V))
+        b = port_b(name, d, mass, alpha)
+        r = port_variable(e, edot, b, mass)
+        if work is None:
+            balance = storage_balance(t, r, f_ext, V)
+        else:
+            balance = supplied_balance(work[0] + b[:-1] / mass * work[1], V)
+        out[name] = StorageSeries(name, V, np.gradient(V, dt), r, balance)
     return out
+
+
+def supplied_balance(supply: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """int_0^t r f_ext dtau - (V(t) - V(0)) from the supply of each period [J].
+
+    Parameters
+    ----------
+    supply : ndarray, shape (n - 1,)
+        int r f_ext dt over [t_n, t_{n+1}) [J].
+    V : ndarray, shape (n,)
+        Storage value at the samples [J].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The balance (14) at the samples; >= 0 for a passive run.
+    """
+    V = np.asarray(V, float)
+    return np.concatenate(([0.0], np.cumsum(np.asarray(supply, float)))) - (V - V[0])
 
 
 # ---------------------------------------------------------------------- integrator
 def _rk4_period(e: float, v: float, t0: float, dt: float, substeps: int, k: float, d: float,
                 m: float, ref, force: Optional[ExternalForce], f0: float = 0.0, f1: float = 0.0,
-                spring: Optional[ContactSpring] = None) -> Tuple[float, float]:
-    """Integrate m e'' + d e' + k e = f_ext over [t0, t0 + dt] with k, d held; returns (e, e').
+                spring: Optional[ContactSpring] = None) -> Tuple[float, float, float, float]:
+    """Integrate m e'' + d e' + k e = f_ext over [t0, t0 + dt] with k, d held.
 
     f_ext(t0 + tau) = f0 + f1 tau (a grid force profile) + ``spring.force(p)`` + ``force(t, p, p')``
-    with p = p_r - e, p' = p_r' - e'."""
+    with p = p_r - e, p' = p_r' - e'. Returns (e, e', int e' f_ext dt [J], int e f_ext dt [J s]);
+    the two integrals are the supply of (14) (r = e' + (b/m) e), taken by the same RK4 stages as
+    the state, so a force that jumps at a sample or kinks inside the period costs no accuracy."""
     h = dt / substeps
     inv_m = 1.0 / m
     if force is None and spring is None and f0 == 0.0 and f1 == 0.0:
@@ -355,30 +390,37 @@ def _rk4_period(e: float, v: float, t0: float, dt: float, substeps: int, k: floa
             a4 = -(d * v4_ + k * e4) * inv_m
             e += h / 6.0 * (v + 2.0 * v2_ + 2.0 * v3 + v4_)
             v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        return e, v
+        return e, v, 0.0, 0.0
     pos, vel = ref.position, ref.velocity
 
-    def acc(tt: float, ee: float, vv: float) -> float:
+    def fext(tt: float, ee: float, vv: float) -> float:
         f = f0 + f1 * (tt - t0)
         if spring is not None:
             f += spring.force(pos(tt) - ee)
         if force is not None:
             f += force(tt, pos(tt) - ee, vel(tt) - vv)
-        return (f - d * vv - k * ee) * inv_m
+        return f
 
     tt = t0
+    wv = we = 0.0
     for _ in range(substeps):
-        a1 = acc(tt, e, v)
+        f1_ = fext(tt, e, v)
+        a1 = (f1_ - d * v - k * e) * inv_m
         e2, v2_ = e + 0.5 * h * v, v + 0.5 * h * a1
-        a2 = acc(tt + 0.5 * h, e2, v2_)
+        f2 = fext(tt + 0.5 * h, e2, v2_)
+        a2 = (f2 - d * v2_ - k * e2) * inv_m
         e3, v3 = e + 0.5 * h * v2_, v + 0.5 * h * a2
-        a3 = acc(tt + 0.5 * h, e3, v3)
+        f3 = fext(tt + 0.5 * h, e3, v3)
+        a3 = (f3 - d * v3 - k * e3) * inv_m
         e4, v4_ = e + h * v3, v + h * a3
-        a4 = acc(tt + h, e4, v4_)
+        f4 = fext(tt + h, e4, v4_)
+        a4 = (f4 - d * v4_ - k * e4) * inv_m
+        wv += h / 6.0 * (v * f1_ + 2.0 * v2_ * f2 + 2.0 * v3 * f3 + v4_ * f4)
+        we += h / 6.0 * (e * f1_ + 2.0 * e2 * f2 + 2.0 * e3 * f3 + e4 * f4)
         e += h / 6.0 * (v + 2.0 * v2_ + 2.0 * v3 + v4_)
         v += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         tt += h
-    return e, v
+    return e, v, wv, we
 
 
 # ---------------------------------------------------------------------- simulation
@@ -457,6 +499,7 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
     has_energy = stepper is not None and hasattr(stepper, "energy")
 
     e_arr, v_arr = np.empty(n), np.empty(n)
+    wv_arr, we_arr = np.zeros(max(n - 1, 0)), np.zeros(max(n - 1, 0))  # supply per period (14)
     k_arr, d_arr, f_arr = np.empty(n), np.empty(n), np.empty(n)
     own = np.empty(n) if own_storage is not None else None
     tank = np.empty(n) if has_energy else None
@@ -486,13 +529,14 @@ def simulate_1d(problem: Problem, axis: Optional[str] = None, *, profile: Option
         if tank is not None:
             tank[i] = float(stepper.energy)
         if i + 1 < n:
-            e, v = _rk4_period(e, v, ti, dt, substeps, float(k), float(d), m, ref, external_force, f0, f1, spring)
+            e, v, wv_arr[i], we_arr[i] = _rk4_period(e, v, ti, dt, substeps, float(k), float(d), m, ref,
+                                                     external_force, f0, f1, spring)
 
     p_ref = np.array([ref.position(x) for x in t.tolist()])
-    storages = storages_along(t, e_arr, v_arr, k_arr, d_arr, m, a, f_arr)
+    storages = storages_along(t, e_arr, v_arr, k_arr, d_arr, m, a, f_arr, work=(wv_arr, we_arr))
     if own is not None:
         storages[own_name] = StorageSeries(own_name, own, np.gradient(own, dt), v_arr,
-                                           storage_balance(t, v_arr, f_arr, own))
+                                           supplied_balance(wv_arr, own))
     extra: Dict[str, np.ndarray] = {}
     if tank is not None:
         extra["tank_energy"] = tank
