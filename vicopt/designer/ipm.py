@@ -26,9 +26,11 @@ mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the K
 floor of the dual residual, about 4e-7 at 4 kHz, where rho / dt^4 enters the Hessian);
 "stalled" (not a success) when a KKT error above STALL_KKT has not halved in STALL_LIMIT
 iterations near mu_min; "infeasible" (not a success) when the constraint violation has not
-decreased by 1 % in INFEASIBLE_STALL iterations. Whenever the method stops on a worse iterate
-(acceptable or not a success), it returns the feasible iterate with the smallest KKT error seen,
-as acceptable when that error is <= ACCEPTABLE_KKT, with that error (BEST_KKT, BEST_STALL).
+decreased by 1 % in INFEASIBLE_STALL iterations. When the method fails, or stops with a last
+iterate whose KKT error exceeds ACCEPTABLE_KKT, after a feasible iterate with a KKT error <=
+ACCEPTABLE_KKT, it returns that iterate (the one with the smallest error), as acceptable, with
+its error; likewise when near mu_min the error stays above an earlier BEST_KKT for BEST_STALL
+iterations. An acceptable last iterate otherwise stands (the smallest mu, the least biased).
 
 Stage values and derivatives come from CasADi functions of one stencil, evaluated for all
 samples at once (:mod:`vicopt.designer.vectorize`; no Python loop over samples).
@@ -182,6 +184,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     delta_prev = 0.0
     status, success = "maximum iterations reached", False
     kkt = np.inf
+    use_best = False
     best = None  # (kkt, x, s, z) of the feasible iterate with the smallest KKT error so far
     it = 0
     for it in range(1, max_iter + 1):
@@ -236,7 +239,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         # (rounding of the condensed system at kHz rates): return that iterate
         if (mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
                 and stall_late >= BEST_STALL):
-            status, success = "converged (acceptable)", True
+            status, success, use_best = "converged (acceptable)", True, True
             break
         # infeasibility: the constraint violation no longer decreases (the l1 merit has found a
         # point that is stationary for the violation, not a feasible one)
@@ -366,9 +369,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         du = np.where(hu, ub - x, 1.0)
         zl = np.where(hl, np.clip(zl, mu / (ks * dl), ks * mu / dl), 0.0)
         zu = np.where(hu, np.clip(zu, mu / (ks * du), ks * mu / du), 0.0)
-    if best is not None and not kkt <= best[0] and (success or best[0] <= ACCEPTABLE_KKT):  # NaN kkt too
-        # the best feasible iterate, when the last one is worse (an acceptable stop, or a failure
-        # after a feasible iterate that meets the acceptable tolerance)
+    # the best feasible iterate instead of the last one: after a failure, when it meets the
+    # acceptable tolerance; after a success, when the last one does not (or after the stop on
+    # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier
+    # parameter, the least biased, even when its KKT error is a little larger)
+    last_ok = success and kkt <= ACCEPTABLE_KKT and not use_best
+    if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
         kkt, x, s, z = best
         if not success or kkt > tol:
             status, success = ("converged (acceptable)" if not success else status), True
