@@ -38,7 +38,8 @@ the integral of D_n is an 8-node Gauss-Legendre rule (exact for the polynomial p
 Reported margin of period n: the smallest value of z^T M_n z / N_n(z) [-], with the scale
 N_n(z) = 1/2 k_n e^2 + 1/2 m e'^2 + dt^2 f^2 / (2 m), i.e. the mechanical energy of the held loop
 plus the kinetic energy of the velocity step dt f/m that the held force gives the mass in one
-period (k_n floored at 1e-6 of its largest value). So the margin is the worst fraction of the
+period (k_n floored at 1e-6 of the axis's largest max(k, d^2/m), or at m/dt^2 where k = d = 0
+everywhere: :func:`_energy_scale`). So the margin is the worst fraction of the
 storage's scale that one period gains (< 0) or loses (> 0). A period holds when its margin is
 >= -rtol * dt * max(d)/m: dt d/m is the order of the fraction a damped loop dissipates per
 period. The storage itself must be positive semi-definite: P_n >= 0 is V4's (29), k - ddot >= 0,
@@ -198,7 +199,7 @@ def _form_entries(k, d, m, dt, P, port=None):
                 jump = jump + dp22 * (hv[i] * hv[j])
             out[i, j] = D[i, j] - 0.5 * jump
     if isinstance(port, str):  # "best": the port of each period that maximises its f-direction
-        port = bn + m * _best_port(out, Ie, k, m, dt)
+        port = bn + m * _best_port(out, Ie, k, m, dt, d)
     if port is not None:
         # port r = e' + (port_n/m) e over period n instead of P_n's b_n: the supply differs from
         # x^T P_n B f by ((port_n - b_n)/m) e f, integrated exactly (f held)
@@ -210,13 +211,16 @@ def _form_entries(k, d, m, dt, P, port=None):
     return out, port
 
 
-def _scales(k: np.ndarray, m: float, dt: float):
-    """Scale of z = (e, e', f) per period: M_n scaled by these is relative to N_n(z) (module docstring)."""
-    ks = _energy_scale(np.asarray(k, float)[:-1], m)
+def _scales(k: np.ndarray, m: float, dt: float, d: Optional[np.ndarray] = None):
+    """Scale of z = (e, e', f) per period: M_n scaled by these is relative to N_n(z) (module docstring).
+
+    k_n is floored by :func:`_energy_scale` (with ``d``: 1e-6 of the largest max(k, d^2/m)).
+    """
+    ks = _energy_scale(np.asarray(k, float)[:-1], m, d, dt)
     return np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt
 
 
-def _best_port(E, Ie, k, m, dt) -> np.ndarray:
+def _best_port(E, Ie, k, m, dt, d=None) -> np.ndarray:
     """c_n = (port_n - b_n)/m [1/s] that maximises the Schur complement of M_n's f-direction.
 
     A port parameter c adds c (Ie_e/2, Ie_v/2, Ie_f) to row f of M_n (Ie: int_0^dt e ds as a
@@ -226,7 +230,7 @@ def _best_port(E, Ie, k, m, dt) -> np.ndarray:
     definite no port helps (the free response fails) and c = 0 (port b_n). Computed in the
     scaled variables of the margin.
     """
-    s0, s1, s2 = _scales(k, m, dt)
+    s0, s1, s2 = _scales(k, m, dt, d)
     a, bb, cc = E[0, 0] * s0 * s0, E[0, 1] * s0 * s1, E[1, 1] * s1 * s1
     u0, u1 = E[0, 2] * s0 * s2, E[1, 2] * s1 * s2
     g0, g1, gam = 0.5 * Ie[0] * s0 * s2, 0.5 * Ie[1] * s1 * s2, Ie[2] * s2 * s2
@@ -310,24 +314,85 @@ def _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, parts, rho):
 def _min_eig_sym3(E) -> np.ndarray:
     """Smallest eigenvalue of symmetric 3 x 3 matrices given by their entries E[(i, j)], i <= j.
 
-    Closed form (trigonometric) followed by one Newton step on det(M - lam I).
+    Closed form (trigonometric, on the deviatoric part (M - q I)/p scaled to unit size, so no
+    power of 1/p can overflow; a multiple of the identity, p = 0, gives q exactly). Where the
+    smallest eigenvalue is the better separated one, one Newton step on det(M - lam I) refines
+    it (its error is then about eps p^2 / gap, gap = distance to the next eigenvalue). Where that
+    estimate exceeds 1e-12 (a near-double root, where the closed form loses up to half the
+    digits), the well separated largest eigenvalue's eigenvector is deflated and the smallest
+    eigenvalue is that of the 2 x 2 projection onto its orthogonal complement, accurate to
+    rounding of the matrix. The margins this serves are O(1) or smaller (fractions of the
+    storage's scale), so the result is within about 1e-12 absolute.
     """
     a, b, c = E[0, 0], E[1, 1], E[2, 2]
     d, e, f = E[0, 1], E[1, 2], E[0, 2]
     q = (a + b + c) / 3.0
     aq, bq, cq = a - q, b - q, c - q
-    p1 = d * d + e * e + f * f
-    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * p1) / 6.0)
-    inv = 1.0 / np.maximum(p, 1e-300)
-    detB = (aq * (bq * cq - e * e) - d * (d * cq - e * f) + f * (d * e - bq * f)) * inv ** 3
+    p = np.sqrt((aq * aq + bq * bq + cq * cq + 2.0 * (d * d + e * e + f * f)) / 6.0)
+    ok = p > 1e-280
+    inv = np.where(ok, 1.0 / np.where(ok, p, 1.0), 0.0)
+    A, B, C, Dd, Ee, F = aq * inv, bq * inv, cq * inv, d * inv, e * inv, f * inv
+    detB = A * (B * C - Ee * Ee) - Dd * (Dd * C - Ee * F) + F * (Dd * Ee - B * F)
     phi = np.arccos(np.clip(0.5 * detB, -1.0, 1.0)) / 3.0
     lam = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    top = q + 2.0 * p * np.cos(phi)
+    mid = 3.0 * q - lam - top
     x, y, z = a - lam, b - lam, c - lam
     yz, xz, xy = y * z - e * e, x * z - f * f, x * y - d * d
     det = x * yz - d * (d * z - e * f) + f * (d * e - y * f)
     ddet = -(yz + xz + xy)
     step = det / np.where(ddet != 0, ddet, 1.0)
-    return np.where(np.abs(step) < 1e-3 * (np.abs(lam) + p + 1e-300), lam - step, lam)
+    out = np.where(np.abs(step) < 1e-3 * (np.abs(lam) + p + 1e-300), lam - step, lam)
+    # error of the refined root about eps p^2 / gap: deflate where it could exceed 1e-12 (margins
+    # are fractions of the storage's scale; a period's tolerance rtol dt d/m is ~1e-10 or more)
+    gap = mid - lam
+    close = np.nonzero(ok & (gap < top - mid) & (1e-12 * gap < 10.0 * np.finfo(float).eps * p * p))[0]
+    if close.size:
+        out[close] = _deflated_min(a[close], b[close], c[close], d[close], e[close], f[close], top[close])
+    return out
+
+
+def _deflated_min(a, b, c, d, e, f, top):
+    """Smallest eigenvalue of [[a, d, f], [d, b, e], [f, e, c]] whose largest eigenvalue ``top``
+    is well separated from the other two.
+
+    v, the eigenvector of ``top``, is the longest cross product of two rows of M - top I (its
+    error is rounding of M over the gap to ``top``); the other two eigenvalues are those of the
+    2 x 2 projection U^T M U onto an orthonormal basis U of the complement of v, whose smaller
+    eigenvalue (a - c)^2/4 + b^2 form, no cancellation) is accurate to rounding of M.
+    """
+    r0, r1, r2 = (a - top, d, f), (d, b - top, e), (f, e, c - top)
+
+    def cross(u, w):
+        return (u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0])
+
+    def norm2(w):
+        return w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+
+    v = cross(r0, r1)
+    nv = norm2(v)
+    for w in (cross(r0, r2), cross(r1, r2)):
+        nw = norm2(w)
+        better = nw > nv
+        v = tuple(np.where(better, wi, vi) for wi, vi in zip(w, v, strict=True))
+        nv = np.where(better, nw, nv)
+    scale = 1.0 / np.sqrt(np.where(nv > 0, nv, 1.0))
+    v0, v1, v2 = v[0] * scale, v[1] * scale, v[2] * scale
+    # orthonormal basis (u1, u2) of the complement of v, branch-free (Duff et al., JCGT 6(1), 2017)
+    sg = np.where(v2 >= 0, 1.0, -1.0)
+    aa = -1.0 / (sg + v2)
+    bb = v0 * v1 * aa
+    u1 = (1.0 + sg * v0 * v0 * aa, sg * bb, -sg * v0)
+    u2 = (bb, sg + v1 * v1 * aa, -v1)
+
+    def mul(u):
+        return (a * u[0] + d * u[1] + f * u[2], d * u[0] + b * u[1] + e * u[2], f * u[0] + e * u[1] + c * u[2])
+
+    m1, m2 = mul(u1), mul(u2)
+    a11 = u1[0] * m1[0] + u1[1] * m1[1] + u1[2] * m1[2]
+    a22 = u2[0] * m2[0] + u2[1] * m2[1] + u2[2] * m2[2]
+    a12 = u1[0] * m2[0] + u1[1] * m2[1] + u1[2] * m2[2]
+    return 0.5 * (a11 + a22) - np.sqrt(0.25 * (a11 - a22) ** 2 + a12 * a12)
 
 
 # ----------------------------------------------------------------- storages
@@ -519,9 +584,25 @@ def held_b_profile(profile: Profile) -> Tuple[Profile, Dict[str, float]]:
     return Profile(t=profile.t, axes=axes, meta=profile.meta), eps
 
 
-def _energy_scale(k: np.ndarray, m: float) -> np.ndarray:
+def _energy_scale(k: np.ndarray, m: float, d: Optional[np.ndarray] = None, dt: Optional[float] = None) -> np.ndarray:
+    """Stiffness of the e-direction of the margins' scale N_n [N/m]: k_n, floored.
+
+    The floor is 1e-6 of the profile's largest max(k, d^2/m) (d^2/m is the e-coefficient of
+    V4's storage, the only one left where k = 0); for a profile with k = d = 0 everywhere (a
+    free mass, whose forms vanish identically) it is m/dt^2, the stiffness that relates e to the
+    velocity e/dt of one period.
+    """
+    k = np.asarray(k, float)
     top = float(np.max(np.abs(k))) if k.size else 0.0
-    return np.maximum(k, max(1e-6 * top, 1e-300))
+    if d is not None and np.size(d):
+        top = max(top, float(np.max(np.asarray(d, float) ** 2)) / m)
+    if top > 0 and np.isfinite(top):
+        floor = 1e-6 * top
+    elif dt is not None and dt > 0:
+        floor = m / dt**2
+    else:
+        floor = 1.0
+    return np.maximum(k, floor)
 
 
 def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
@@ -549,7 +630,7 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     -------
     ndarray, shape (N,)
         The margin of each period [-]: the worst fraction of the storage's scale N_n it loses
-        (> 0) or gains (< 0).
+        (> 0) or gains (< 0). Finite for every finite profile, k = 0 and d = 0 included.
 
     Raises
     ------
@@ -559,7 +640,7 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     if force not in FORCES:
         raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
     E, _ = _form_entries(k, d, m, dt, P, None if force == "none" and isinstance(port, str) else port)
-    sc = _scales(k, m, dt)
+    sc = _scales(k, m, dt, d)
     En = {(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()}
     if force == "none":
         a, b, c = En[0, 0], En[0, 1], En[1, 1]
@@ -567,7 +648,8 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     return _min_eig_sym3(En)
 
 
-def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
+def storage_margins(P: np.ndarray, k: np.ndarray, m: float, d: Optional[np.ndarray] = None,
+                    dt: Optional[float] = None) -> np.ndarray:
     """Smallest eigenvalue of P_n relative to diag(k_n, m) [-] (P_n >= 0: V4's (29), V2's c >= 0).
 
     Parameters
@@ -575,15 +657,20 @@ def storage_margins(P: np.ndarray, k: np.ndarray, m: float) -> np.ndarray:
     P : ndarray, shape (N + 1, 2, 2)
         Storage matrices (:func:`storage_matrices`).
     k : ndarray, shape (N + 1,)
-        Stiffness [N/m], floored at 1e-6 of its largest value for the scale.
+        Stiffness [N/m], floored for the scale as in the per-period margins
+        (:func:`_energy_scale`, with ``d`` and ``dt``).
     m : float
         Mass [kg].
+    d : ndarray, shape (N + 1,), optional
+        Damping [N s/m] (its d^2/m enters the floor).
+    dt : float, optional
+        Period [s] (the floor m/dt^2 of an axis with k = d = 0).
 
     Returns
     -------
     ndarray, shape (N + 1,)
     """
-    ks = _energy_scale(np.asarray(k, float), m)
+    ks = _energy_scale(np.asarray(k, float), m, d, dt)
     a = P[:, 0, 0] / ks
     c = P[:, 1, 1] / m
     b = P[:, 0, 1] / np.sqrt(ks * m)
@@ -715,7 +802,7 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         # v3-held: the last storage is the smallest of its family, singular by construction
         last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
         out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],
-                               storage_margins(P[:last], k[:last], m), rtol, eps))
+                               storage_margins(P[:last], k[:last], m, d[:last], dt), rtol, eps))
     return SampledCertificate(storage, force, rtol, a if storage == "v2" else None, dt, out)
 
 
