@@ -619,9 +619,9 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
         Period [s].
     P : ndarray, shape (N + 1, 2, 2)
         Storage matrices (:func:`storage_matrices`).
-    port : ndarray, shape (N,), optional
-        Port parameter [N s/m] of each period's supply r = e' + (port_n/m) e, instead of P_n's
-        b_n (the supply difference is integrated exactly).
+    port : ndarray of shape (N,), "best" or None, optional
+        Port parameter of each period, as :func:`period_forms` (None: P_n's b_n); ``"best"`` is
+        ignored with ``force="none"`` (no force, no supply).
     force : {"held", "none"}, optional
         ``held``: over states and held forces (3 x 3); ``none``: over states with no external
         force (the 2 x 2 state block of M_n, the free response).

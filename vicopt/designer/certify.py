@@ -45,12 +45,8 @@ def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, al
 
     Parameters
     ----------
-    t : ndarray, shape (N + 1,)
-        Sample times [s].
-    name : str
-        Axis name.
-    ax : AxisProfile
-        The axis's k [N/m], d [N s/m] (and b).
+    t, name, ax
+        As :func:`single`: sample times [s], axis name, the axis's k [N/m], d [N s/m] (and b).
     storage : {"v4", "v2", "v3"}
         Storage function checked.
     alpha : float

@@ -22,14 +22,8 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
 
     Parameters
     ----------
-    nlp : StageNLP
-        The window's NLP.
-    x0 : ndarray, shape (n * p,)
-        Initial iterate, normalised variables, sample-major.
-    tol : float, optional
-        fatrop's tolerance.
-    max_iter : int, optional
-        Iteration limit.
+    nlp, x0, tol, max_iter
+        As :func:`vicopt.designer.ipopt.solve`; ``tol`` and ``max_iter`` are fatrop's.
 
     Returns
     -------
