@@ -259,3 +259,38 @@ def test_end_of_horizon_is_free():
     assert res.status in (SolveStatus.CONVERGED, SolveStatus.ACCEPTABLE)
     assert k[-1] < 21.0 and check(res.profile, "v4").holds
     assert res.axes["x"].windows[-1].hi == len(k) - 1
+
+
+# ------------------------------------------------------------------ zero stiffness (issue 9)
+def test_zero_stiffness_is_solved_fast_and_the_filter_is_optimal():
+    """k = d = 0 at the start, coupled damping d = 2 zeta sqrt(k m): the sqrt(k) variable keeps the
+    designed constraints and their derivatives finite at k = 0 (was: NaN in IPOPT, 377 s). From
+    k = d = 0, (29) forbids any rise (analytic: the feasible set is k = 0), so the optimum is the
+    filter's output, a KKT point with zero multipliers; any rise of k fails the checker."""
+    import time
+    from pathlib import Path
+
+    from vicopt.problem import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "zero_stiffness.yaml")
+    desired = problem.desired_profile()
+    for storage in ("v4", "v2"):
+        t0 = time.process_time()
+        res = design(problem, resolve(problem, {"storage": storage}))
+        assert time.process_time() - t0 < 30.0, storage  # CPU seconds (was 377 s wall)
+        assert res.success and check(res.profile, storage, alpha=res.alpha).holds, res.summary
+        filt = filter_problem(problem, "v4-smooth" if storage == "v4" else "v2")
+        assert np.all(res.profile.axes["x"].k == 0.0) and np.all(filt.axes["x"].k == 0.0)
+        assert res.ise == pytest.approx(ise(filt, desired))
+        assert np.isfinite(res.objective_value)
+    assert res.status is not SolveStatus.FAILED
+    v4 = design(problem, resolve(problem, {"storage": "v4"}))
+    assert v4.status is SolveStatus.CONVERGED and v4.kkt_error == 0.0 and "KKT error 0" in v4.detail
+    # independent: the smallest rise from the zero start, with coupled damping, fails (29)
+    prof = v4.profile
+    k = np.zeros_like(prof.axes["x"].k)
+    k[2500:] = 1e-6
+    ax = prof.axes["x"]
+    rise = type(prof)(t=prof.t, axes={"x": type(ax)(k=k, d=2 * 0.1 * np.sqrt(k * 10.0), mass=10.0)})
+    cert = check(rise, "v4")
+    assert not cert.holds and any(r["condition"] == "(29)" and not r["holds"] for r in cert.rows())

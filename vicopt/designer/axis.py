@@ -11,7 +11,7 @@ fallback of the axis are :mod:`.certify`; :mod:`.run` strings the axes together.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
@@ -162,6 +162,20 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
+        if not res.success and res.status.startswith("infeasible") and arrive is None and _satisfies(nlp, x0):
+            # the start satisfies every designed constraint but the interior point finds no
+            # strictly feasible point near it: the feasible set has no interior there (k = 0 and
+            # d = 0 at a window's edge: (29) k - ddot >= 0 then forbids any rise of d, hence of k
+            # with coupled damping, docs/designer.md). IPOPT has no interior to work in either
+            # (it ran for minutes on such a window); the start stands.
+            kkt = _start_kkt(nlp, x0)
+            start = replace(res, x=np.asarray(x0, float).copy(), primal_infeasibility=0.0, f=_objective(nlp, x0),
+                            kkt_error=kkt, success=kkt <= SOLVER_TOL, acceptable=False,
+                            status=f"the start (online filter's output) satisfies every designed constraint, "
+                                   f"KKT error {kkt:.2g} with zero constraint multipliers, and is kept; the "
+                                   f"interior point found no strictly feasible point ({res.status})")
+            ok = kkt <= SOLVER_TOL
+            return start, SolveStatus.CONVERGED if ok else SolveStatus.FEASIBLE, start.status, False
         if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
             if not fallback:
                 status = SolveStatus.FEASIBLE if _feasible(res) else SolveStatus.FAILED
@@ -185,6 +199,43 @@ def _fallback(nlp, x0: np.ndarray, res: SolverResult):
     if _feasible(res):
         return res, SolveStatus.FEASIBLE, detail
     return fb, SolveStatus.FAILED, detail
+
+
+def _stencils(nlp, x: np.ndarray) -> np.ndarray:
+    """Stage stencils Z (3p, n + 2) of the free samples x and the window's fixed neighbours."""
+    X = np.concatenate([nlp.left, np.asarray(x, float), nlp.right]).reshape(-1, nlp.p)
+    return np.concatenate([X[:-2].T, X[1:-1].T, X[2:].T], axis=0)
+
+
+def _satisfies(nlp, x: np.ndarray) -> bool:
+    """x is within the bounds and every designed constraint c(x) >= 0 holds (finite values)."""
+    if np.any(x < nlp.lb) or np.any(x > nlp.ub):
+        return False
+    with np.errstate(all="ignore"):
+        _, c = nlp.evaluate(_stencils(nlp, x), nlp.params)
+    return bool(np.all(np.isfinite(c)) and np.all(c >= 0.0))
+
+
+def _start_kkt(nlp, x: np.ndarray) -> float:
+    """KKT error of a feasible x with zero constraint multipliers: the largest objective gradient
+    component that no bound multiplier can take (at a lower bound a positive component is taken,
+    at an upper bound a negative one). 0 means x is a first-order (KKT) point."""
+    n, p = nlp.n, nlp.p
+    with np.errstate(all="ignore"):
+        g3, _, _ = nlp.derivatives(_stencils(nlp, x), nlp.params, np.zeros(nlp.ms * (n + 2)))
+    i = np.arange(n + 2)
+    gidx = (i[None, :] - 2) * p + np.arange(3 * p)[:, None]  # stage i is centred on free sample i - 1
+    valid = (gidx >= 0) & (gidx < n * p)
+    grad = np.bincount(gidx[valid], weights=np.asarray(g3)[valid], minlength=n * p)
+    grad = np.where((x <= nlp.lb) & (grad > 0), 0.0, grad)
+    grad = np.where((x >= nlp.ub) & (grad < 0), 0.0, grad)
+    return float(np.max(np.abs(grad), initial=0.0)) if np.all(np.isfinite(grad)) else float("inf")
+
+
+def _objective(nlp, x: np.ndarray) -> float:
+    with np.errstate(all="ignore"):
+        f, _ = nlp.evaluate(_stencils(nlp, x), nlp.params)
+    return float(np.sum(f))
 
 
 def _feasible(res: SolverResult) -> bool:
@@ -241,22 +292,21 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     active = ((centres >= 1) & (centres <= N - 1)).astype(float)
     P = np.vstack([(_at(kbar, w.lo - 1, w.hi + 2) - k_lo) / dk, np.full(n + 2, (dk / spans[0]) ** 2),
                    (_at(dbar, w.lo - 1, w.hi + 2) - d_lo) / dd, np.full(n + 2, (dd / spans[1]) ** 2), active])
-    gbar = P[0, 1:-1]
     # bounds, sample-major (g[, e][, c])
     lb = np.zeros((n, p))
     ub = np.ones((n, p))
     if k_fixed:
         ub[:, 0] = 1e-12
     if opts.never_above_desired:
-        ub[:, 0] = np.maximum(np.minimum(1.0, gbar), 1e-12)
+        ub[:, 0] = np.maximum(np.minimum(1.0, model.gamma_of(kbar[idx])), 1e-12)
     if arrive is not None and arrive <= w.hi:  # min-time probe: within MIN_TIME_TOL from sample `arrive` on
         j = max(0, arrive - w.lo)
         k_a, k_b = float(kbar[max(w.lo - 1, 0)]), float(kbar[min(w.hi + 1, N)])
-        tol = MIN_TIME_TOL * abs(k_b - k_a) / dk
+        tol = MIN_TIME_TOL * abs(k_b - k_a)
         if k_b >= k_a:
-            lb[j:, 0] = 1.0 - tol
+            lb[j:, 0] = model.gamma_of(np.array([k_hi - tol]))[0]
         else:
-            ub[j:, 0] = tol
+            ub[j:, 0] = model.gamma_of(np.array([k_lo + tol]))[0]
     if free:
         ub[:, 1] = np.inf
     if storage == "v3":
@@ -282,8 +332,10 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     def solution(res, status, detail, solve_s, retry=None):
         X = res.x.reshape(n, p)
         k, d, b = model.physical(X)
-        return _WindowSolution(k, d, b, X[:, 0], float(left[p]), float(right[0]), res, rule, t1 - t0, solve_s,
-                               status, detail, retry)
+        # window-edge settling is judged on k normalised linearly (the variable may be sqrt(k))
+        g_lin = (np.array([kbar[w.lo - 1], kbar[min(w.hi + 1, N)]]) - k_lo) / dk
+        return _WindowSolution(k, d, b, (k - k_lo) / dk, float(g_lin[0]), float(g_lin[1]), res, rule, t1 - t0,
+                               solve_s, status, detail, retry)
 
     def retry():  # the deferred IPOPT fallback, from the same start
         t3 = time.perf_counter()

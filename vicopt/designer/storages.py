@@ -99,11 +99,15 @@ def v2(st: Stencil) -> List[Condition]:
     """
     k, dd = st.k[1], st.first(st.d)
     t = formulas.v2(k, st.d[1], st.first(st.k), dd, st.mass, st.alpha)
-    out = [Condition("(13)", *t["(13)"], 2 * st.alpha * st.k_max)]
+    # normaliser [N/(m s)]: 2 alpha k_max; with alpha = 0 (a desired damping of 0), where (13) is
+    # -kdot >= 0, the rate k_max / dt of a full step in one sample (a zero normaliser made the
+    # constraint values infinite)
+    norm = 2 * st.alpha * st.k_max if st.alpha > 0 else st.k_max / st.dt
+    out = [Condition("(13)", *t["(13)"], norm)]
     for name, i in (("(13) period n", 1), ("(13) period n-1", 0)):
         kp, dp = (st.k[i + 1] - st.k[i]) / st.dt, (st.d[i + 1] - st.d[i]) / st.dt
         out.append(Condition(name, 2 * st.alpha * st.k[i] - kp - st.alpha * dp, 2 * st.alpha * st.k[i],
-                             2 * st.alpha * st.k_max, margin=SAMPLED_MARGIN))
+                             norm, margin=SAMPLED_MARGIN))
     if st.free_damping:
         out.append(Condition("alpha-monotone", 2 * k - dd, 2 * k, 2 * st.k_max))
     return out

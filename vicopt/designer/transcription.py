@@ -2,7 +2,11 @@
 
 Decision variables per free sample n (normalised, sample-major):
 
-- ``g``: gamma_n = (k_n - k_lo) / dk, so k_n = k_lo + dk gamma_n [N/m];
+- ``g``: gamma_n = (k_n - k_lo) / dk, so k_n = k_lo + dk gamma_n [N/m]; with the damping-ratio
+  rule (d = 2 zeta sqrt(m k)) gamma normalises r = sqrt(k) instead, r_n = r_lo + (r_hi - r_lo)
+  gamma_n, k_n = r_n^2, d_n = 2 zeta sqrt(m) r_n: every constraint is then a polynomial in the
+  variables, finite with finite derivatives at k = 0 (sqrt(k) has an infinite derivative there,
+  which put NaN into the Jacobian of a window starting at k = 0);
 - ``e`` (free damping only): d_n = d_lo + dd e_n [N s/m];
 - ``c`` (V3 only): b_n = b_ref c_n [N s/m].
 
@@ -55,11 +59,21 @@ class DampingRule:
     c: float = 0.0
     label: str = ""
 
+    @property
+    def root(self) -> bool:
+        """The rule has a sqrt(k) term (damping-ratio rule): the stiffness variable is then the
+        normalised sqrt(k) (see :class:`WindowModel`)."""
+        return self.c != 0.0
+
     def of(self, k):
         """d [N s/m] of stiffness ``k`` [N/m] under the rule (float, array or CasADi expression)."""
         if self.c != 0.0:
             return self.a + self.s * k + self.c * (ca.sqrt(k) if isinstance(k, (ca.SX, ca.MX)) else np.sqrt(k))
         return self.a + self.s * k
+
+    def of_root(self, r):
+        """d at k = r^2 (r = sqrt(k) [sqrt(N/m)]): polynomial in r, smooth at k = 0."""
+        return self.a + self.s * r * r + self.c * r
 
 
 @dataclass(frozen=True)
@@ -86,11 +100,41 @@ class WindowModel:
     def p(self) -> int:
         return 1 + int(self.damping.free) + int(self.storage == "v3")
 
+    @property
+    def root(self) -> bool:
+        """gamma normalises sqrt(k) instead of k (coupled damping-ratio rule, see module docstring)."""
+        return (not self.damping.free) and self.damping.root
+
+    def _roots(self) -> Tuple[float, float]:
+        r_lo = float(np.sqrt(self.k_lo))
+        return r_lo, float(np.sqrt(self.k_lo + self.dk)) - r_lo
+
+    def k_of(self, g):
+        """Stiffness [N/m] of the normalised variable gamma (numpy or CasADi)."""
+        if self.root:
+            r_lo, dr = self._roots()
+            r = r_lo + dr * g
+            return r * r
+        return self.k_lo + self.dk * g
+
+    def gamma_of(self, k: np.ndarray) -> np.ndarray:
+        """The normalised variable gamma of stiffness samples k [N/m] (inverse of :meth:`k_of`)."""
+        if self.root:
+            r_lo, dr = self._roots()
+            return (np.sqrt(np.maximum(k, 0.0)) - r_lo) / dr
+        return (k - self.k_lo) / self.dk
+
     # ------------------------------------------------------------ variable maps
     def physical(self, X: np.ndarray) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
         """(k, d, b) from normalised variables X of shape (m, p)."""
-        k = self.k_lo + self.dk * X[:, 0]
-        d = self.d_lo + self.dd * X[:, 1] if self.damping.free else self.damping.of(k)
+        k = self.k_of(X[:, 0])
+        if self.damping.free:
+            d = self.d_lo + self.dd * X[:, 1]
+        elif self.root:
+            r_lo, dr = self._roots()
+            d = self.damping.of_root(r_lo + dr * X[:, 0])
+        else:
+            d = self.damping.of(k)
         b = self.b_ref * X[:, -1] if self.storage == "v3" else None
         return k, d, b
 
@@ -110,7 +154,7 @@ class WindowModel:
         -------
         ndarray, shape (m, p)
         """
-        cols = [(k - self.k_lo) / self.dk]
+        cols = [self.gamma_of(k)]
         if self.damping.free:
             cols.append((d - self.d_lo) / self.dd)
         if self.storage == "v3":
@@ -132,9 +176,13 @@ class WindowModel:
         P = ca.SX.sym("P", 5)
         cols = [[z[j * p + i] for j in range(3)] for i in range(p)]  # cols[var][stencil pos]
         g3 = cols[0]
-        k3 = tuple(self.k_lo + self.dk * g for g in g3)
+        k3 = tuple(self.k_of(g) for g in g3)
         if self.damping.free:
             d3 = tuple(self.d_lo + self.dd * e for e in cols[1])
+        elif self.root:
+            r_lo, dr = self._roots()
+            d3 = tuple(self.damping.of_root(r_lo + dr * g) for g in g3)
+            g3 = [(k - self.k_lo) / self.dk for k in k3]  # the objective tracks k, normalised linearly
         else:
             d3 = tuple(self.damping.of(k) for k in k3)
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
