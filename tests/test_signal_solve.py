@@ -23,10 +23,10 @@ from vicopt.atomic import OutputSet, atomic_path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-#: A problem whose design takes well over ten seconds (a zero stiffness level: the designer
-#: iterates long), so that SIGTERM reliably arrives inside IPOPT.
-SLOW = ("name: zero\nrate_hz: 500\nduration_s: 20\nbeta: 10\naxes:\n  x:\n    mass: 10\n"
-        "    stiffness: [[0, 0], [5, 22], [12, 2]]\n    damping_ratio: 0.1\n")
+#: A problem whose design with ``--solver ipopt`` takes well over ten seconds (two 1 kHz windows
+#: of several thousand samples, about 28 s), so that SIGTERM reliably arrives inside IPOPT.
+SLOW = ("name: slow\nrate_hz: 1000\nduration_s: 20\nbeta: 10\naxes:\n  x:\n    mass: 10\n"
+        "    stiffness: [[0, 2], [5, 22], [12, 2]]\n    damping_ratio: 0.1\n")
 
 
 def _listing(d: Path):
@@ -77,7 +77,7 @@ def test_sigterm_during_ipopt_writes_nothing(tmp_path):
     previous = b"t,previous\n0,1\n"
     (tmp_path / "off.csv").write_bytes(previous)
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "vicopt", "solve", "z.yaml", "--storage", "v4", "-o", "off.csv"]
+    cmd = [sys.executable, "-m", "vicopt", "solve", "z.yaml", "--storage", "v4", "--solver", "ipopt", "-o", "off.csv"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
