@@ -189,6 +189,7 @@ def run_one(data: Dict, mode: str) -> Dict:
     from vicopt.filters import filter_problem
     from vicopt.metrics import ise
     from vicopt.problem import problem_from_dict
+    from vicopt.profile import Profile
 
     storage = mode.split("-")[0]
     problem = problem_from_dict(data)
@@ -208,7 +209,19 @@ def run_one(data: Dict, mode: str) -> Dict:
     rec.update(valid=True, success=bool(res.success), status=res.status.value, kkt=res.kkt_error,
                holds=cert.holds, ise=res.ise, ise_filter=ise(filt, desired), detail=res.detail[:300])
     rec["no_worse"] = rec["ise"] <= rec["ise_filter"]
-    rec["ok"] = rec["success"] and rec["holds"] and rec["no_worse"]
+    # "never worse" per axis, against the filter's output where it is a feasible point of the
+    # design: where it holds the design's certificate (V2: with the design's alpha, which is
+    # SAMPLED_ALPHA below the alpha filter (19) runs with, so filter (19)'s output can fail it)
+    t = problem.times()
+    floors = {}
+    for n in problem.axis_names:
+        fax = Profile(t=t, axes={n: filt.axes[n]})
+        if check(fax, storage, alpha=res.alpha).holds:
+            des = Profile(t=t, axes={n: desired.axes[n]})
+            floors[n] = ise(Profile(t=t, axes={n: res.profile.axes[n]}), des) <= ise(fax, des)
+    rec["filter_infeasible_axes"] = [n for n in problem.axis_names if n not in floors]
+    rec["no_worse_feasible"] = all(floors.values())
+    rec["ok"] = rec["success"] and rec["holds"] and rec["no_worse_feasible"]
     return rec
 
 
@@ -221,13 +234,16 @@ def summarise(records: List[Dict]) -> List[str]:
             continue
         valid = [r for r in rs if r.get("valid")]
         ok = sum(r["ok"] for r in valid)
+        below = sum(r["no_worse"] for r in valid)
+        infeasible = sum(bool(r["filter_infeasible_axes"]) for r in valid)
         st: Dict[str, int] = {}
         for r in valid:
             st[r["status"]] = st.get(r["status"], 0) + 1
         w = np.array([r["wall_s"] for r in valid]) if valid else np.zeros(1)
         c = np.array([r.get("cpu_s", np.nan) for r in valid]) if valid else np.zeros(1)
-        out.append(f"{m:8s}: {ok}/{len(valid)} certified and never worse than the filter"
-                   f" ({len(rs) - len(valid)} not valid for {m}); statuses "
+        out.append(f"{m:8s}: {ok}/{len(valid)} certified and never worse than the filter where its output is "
+                   f"a feasible point ({below}/{len(valid)} ISE <= filter's; on {infeasible} the filter's output "
+                   f"fails the design's certificate on some axis; {len(rs) - len(valid)} not valid for {m}); statuses "
                    + ", ".join(f"{k} {v}" for k, v in sorted(st.items()))
                    + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s"
                    + f"; CPU p50 {np.median(c):.2f} s, p95 {np.percentile(c, 95):.2f} s, max {c.max():.2f} s")

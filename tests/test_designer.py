@@ -294,3 +294,30 @@ def test_zero_stiffness_is_solved_fast_and_the_filter_is_optimal():
     rise = type(prof)(t=prof.t, axes={"x": type(ax)(k=k, d=2 * 0.1 * np.sqrt(k * 10.0), mass=10.0)})
     cert = check(rise, "v4")
     assert not cert.holds and any(r["condition"] == "(29)" and not r["holds"] for r in cert.rows())
+
+
+def test_v3_refuses_a_zero_desired_damping_with_the_checkers_reason():
+    """V3 needs 0 < b <= d ((26) and b > 0 of the checker) at every sample: with a desired damping
+    of 0, which the design keeps on its levels, no b exists. The refusal names the checker's
+    conditions, the axis and the time; the checker itself fails V3 there for any b."""
+    from vicopt.errors import InputError
+    from vicopt.profile import AxisProfile, Profile
+
+    levels, times, kw = EDGE_CASES["zeta0"]
+    problem = _problem(levels, times, **kw)
+    with pytest.raises(InputError) as info:
+        design(problem, resolve(problem, {"storage": "v3"}))
+    msg = str(info.value)
+    assert "(26) d - b >= 0 and b > 0" in msg and "axis x" in msg and "t = 0.005 s" in msg
+    desired = problem.desired_profile()
+    ax = desired.axes["x"]
+    assert np.all(ax.d == 0.0)
+    for b in (np.zeros_like(ax.d), np.full_like(ax.d, 1e-3), np.full_like(ax.d, 1e-9)):
+        cert = check(Profile(t=desired.t, axes={"x": AxisProfile(k=ax.k, d=ax.d, mass=ax.mass, extra={"b": b})}), "v3")
+        failing = {r["condition"] for r in cert.rows() if not r["holds"]}
+        assert failing & {"(26)", "b>0"}, failing
+    # a damping that drops to 0 on the last level only: refused too, naming where
+    problem2 = _problem([40.0, 40.0, 120.0], [0.0, 1.0, 2.0], rate=200.0, duration=4.0, mass=2.0,
+                        damping=[5.0, 12.0, 0.0])
+    with pytest.raises(InputError, match=r"axis x has a desired damping of 0 from t = 2\.000 s"):
+        design(problem2, resolve(problem2, {"storage": "v3"}))

@@ -463,6 +463,13 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
                 iters += r.result.iterations
             r = cache[key]
             left_moves, right_moves = unsettled_edges(r.gamma, r.gamma_left, r.gamma_right)
+            if r.rule.free:  # free damping: the damping must settle onto the fixed level too
+                dl, dr = unsettled_edges(r.d / spans[1], dbar[w.lo - 1] / spans[1], dbar[min(w.hi + 1, N)] / spans[1])
+                left_moves, right_moves = left_moves or dl, right_moves or dr
+            if r.status is SolveStatus.FAILED:
+                # no solution on this window (e.g. a damping rise at a low constant stiffness,
+                # which V2's (13) lets rise only at 2 k per second, does not fit): grow both sides
+                left_moves = right_moves = True
             g = grow(w, left_moves, right_moves, N, opts.causal)
             changed |= (g.lo, g.hi) != key
             grown.append(g)

@@ -92,6 +92,23 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     return prof, reps, iters + it3, b_s + b3, s_s + s3
 
 
+def _v3_refusal(problem: Problem, desired: Profile) -> str:
+    """Why V3 cannot serve a desired damping of 0: the checker's own conditions. V3 holds when
+    (26) d - b >= 0 and b > 0 hold at every interior sample (``vicopt.conditions``, rows "(26)"
+    and "b>0"), so d > 0 there; the design's damping is the desired one wherever it holds a level
+    (outside its windows, and on coupled windows at the levels), so a desired damping of 0 at a
+    sample leaves no b. (The checker's rounding tolerance on (26), 1e-12 of the axis's largest
+    damping, is not a margin to design into.)"""
+    t = problem.times()
+    for name, ax in desired.axes.items():
+        zero = np.flatnonzero(ax.d[1:-1] <= 0.0)
+        if zero.size:
+            return (f"V3's conditions (26) d - b >= 0 and b > 0 need d > 0 at every sample; axis {name} has a "
+                    f"desired damping of 0 from t = {t[zero[0] + 1]:.3f} s ({zero.size} samples), which the design "
+                    f"keeps; use storage v4 or a positive damping")
+    return "V3's conditions (26) d - b >= 0 and b > 0 need d > 0; a desired damping is 0"
+
+
 def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] = None) -> DesignResult:
     """Design the profile of ``problem`` for ``opts.storage`` (see module docstring).
 
@@ -122,8 +139,7 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     if storage == "v2":  # (12) strict, for the sampled-data certificate (storages.SAMPLED_ALPHA)
         alpha *= 1.0 - SAMPLED_ALPHA
     if storage == "v3" and alpha <= 0:
-        raise InputError("storage", "v3", "needs every desired damping > 0 (V3's b must satisfy "
-                         "0 < b_min <= b <= d); a desired damping is 0")
+        raise InputError("storage", "v3", _v3_refusal(problem, desired))
     filt = filter_profile(problem, storage)
     inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
