@@ -1,8 +1,8 @@
 """The sampled-data (zero-order-hold) certificate, vicopt.sampled.
 
-Independent references: the per-period forms against a brute-force Van Loan exponential
-(scipy.linalg.expm of the loop augmented with the held force and the integral of the state);
-the dissipation against scipy's adaptive quadrature of a closed-form trajectory; a violation
+Independent references: the per-period forms against the brute-force Van Loan exponential of
+tests/vanloan_util.py (scipy.linalg.expm of the loop augmented with the held force and the
+integral of the state); the dissipation against scipy's adaptive quadrature of a closed-form trajectory; a violation
 against scipy's solve_ivp of the held loop over the worst period; the 1-D closed loop of compare
 against the predicted storage change of every period.
 """
@@ -18,37 +18,12 @@ from vicopt.conditions import check
 from vicopt.profile import AxisProfile, Profile
 from vicopt.sampled import (check_sampled, period_forms, period_margins, storage_matrices)
 import vicopt.sampled as sampled
+from vanloan_util import van_loan_forms
 
 
 def _profile(k, d, m, dt):
     t = np.arange(len(k)) * dt
     return Profile(t=t, axes={"x": AxisProfile(k=np.asarray(k, float), d=np.asarray(d, float), mass=m)})
-
-
-def _aug(k, d, m, dt):
-    """exp of the loop augmented with f (held) and w = int x: rows x_{n+1} and int x, in z."""
-    A = np.array([[0.0, 1.0], [-k / m, -d / m]])
-    Ab = np.zeros((5, 5))
-    Ab[:2, :2] = A
-    Ab[:2, 2] = [0.0, 1.0 / m]
-    Ab[3:5, :2] = np.eye(2)
-    E = expm(Ab * dt)
-    return E[:2, :3], E[3:5, :3]
-
-
-def _brute(k, d, m, dt, P, port):
-    """int r f - (V_{n+1}(x_{n+1}) - V_n(x_n)) as a 3x3 form, directly from its definition."""
-    out = []
-    for n in range(len(k) - 1):
-        G, W = _aug(k[n], d[n], m, dt)
-        row = np.array([port[n] / m, 1.0]) @ W            # int r dt as a row in z; times f
-        S = np.zeros((3, 3))
-        S[2, :] += row / 2
-        S[:, 2] += row / 2
-        V0 = np.zeros((3, 3))
-        V0[:2, :2] = P[n] / 2
-        out.append(S + V0 - G.T @ P[n + 1] @ G / 2)
-    return np.array(out)
 
 
 def _normalised_min_eig(M, k, m, dt):
@@ -65,7 +40,7 @@ def test_forms_match_brute_force_exponential(dt, kmax, storage):
     port = rng.uniform(0.5, 5, 7)
     for pt in (None, port):
         M = period_forms(k, d, m, dt, P, pt)
-        Mb = _brute(k, d, m, dt, P, P[:-1, 0, 1] if pt is None else pt)
+        Mb = van_loan_forms(k, d, m, dt, P, pt)
         assert np.max(np.abs(M - Mb)) <= 1e-13 * np.max(np.abs(Mb))
 
 

@@ -1,8 +1,8 @@
 """The held V3 storage that certifies V4-type profiles under a zero-order hold (docs/sampled.md).
 
 Independent references: the per-period forms of the held storage (with its per-period port)
-against a brute-force Van Loan exponential (scipy.linalg.expm of the loop augmented with the
-held force and the integral of the state); a violation against scipy's solve_ivp of the held
+against the brute-force Van Loan exponential of tests/vanloan_util.py (scipy.linalg.expm of the
+loop augmented with the held force and the integral of the state); a violation against scipy's solve_ivp of the held
 loop over the worst period; the e-direction entry against its leading-order formula
 (formulas.v3_held) as dt -> 0. The smooth V4 filter's output is checked on the shipped problems
 and on seeded random continuous problems it was not tuned on.
@@ -13,7 +13,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
-from scipy.linalg import expm
 
 from conftest import PROBLEMS
 from vicopt.conditions import check
@@ -23,31 +22,12 @@ from vicopt.problem import Problem, load_problem
 from vicopt.profile import AxisProfile, Profile
 from vicopt.sampled import (check_sampled, held_bounds, held_epsilon, held_port, held_rise, held_storage,
                             period_forms, period_margins)
+from vanloan_util import van_loan_forms
 
 
 def _profile(k, d, m, dt):
     t = np.arange(len(k)) * dt
     return Profile(t=t, axes={"x": AxisProfile(k=np.asarray(k, float), d=np.asarray(d, float), mass=m)})
-
-
-def _brute(k, d, m, dt, P, port):
-    """int r f - (V_{n+1}(x_{n+1}) - V_n(x_n)) as a 3x3 form, from its definition (Van Loan)."""
-    out = []
-    for n in range(len(k) - 1):
-        A = np.zeros((5, 5))
-        A[:2, :2] = [[0.0, 1.0], [-k[n] / m, -d[n] / m]]
-        A[:2, 2] = [0.0, 1.0 / m]
-        A[3:5, :2] = np.eye(2)
-        E = expm(A * dt)
-        G, W = E[:2, :3], E[3:5, :3]                     # x_{n+1} and int x dt, as rows in z
-        row = np.array([port[n] / m, 1.0]) @ W           # int r dt; times the held f
-        S = np.zeros((3, 3))
-        S[2, :] += row / 2
-        S[:, 2] += row / 2
-        V0 = np.zeros((3, 3))
-        V0[:2, :2] = P[n] / 2
-        out.append(S + V0 - G.T @ P[n + 1] @ G / 2)
-    return np.array(out)
 
 
 def _ramp(n, dt, m, k0, k1, zeta):
@@ -65,7 +45,7 @@ def test_held_forms_match_brute_force_exponential(dt, k1, zeta):
     assert eps == pytest.approx(2 * np.max(held_rise(d)) + 2 * dt * dt * k.max() / m)
     port = held_port(k, d, m, dt, P)
     M = period_forms(k, d, m, dt, P, port)
-    Mb = _brute(k, d, m, dt, P, port)
+    Mb = van_loan_forms(k, d, m, dt, P, port)
     assert np.max(np.abs(M - Mb)) <= 1e-12 * np.max(np.abs(Mb))
     # where the free response holds, the chosen port does at least as well as port b and as the
     # mean of b over the period (it maximises the force direction's Schur complement)

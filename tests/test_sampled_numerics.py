@@ -2,8 +2,8 @@
 closed form on degenerate matrices.
 
 Independent values: closed forms of the free mass and of the undamped spring (their one-period
-storage change is known exactly), scipy's expm of the loop augmented with the held force and
-the state's integral (Van Loan), numpy's eigvalsh.
+storage change is known exactly), the Van Loan exponential of tests/vanloan_util.py (scipy's
+expm of the loop augmented with the held force and the integral of the state), numpy's eigvalsh.
 """
 
 import math
@@ -11,37 +11,16 @@ import warnings
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
 import vicopt.sampled as sampled
 from vicopt.profile import AxisProfile, Profile
 from vicopt.sampled import check_sampled, period_forms, period_margins, storage_matrices
+from vanloan_util import van_loan_forms
 
 
 def _profile(k, d, m, dt):
     t = np.arange(len(k)) * dt
     return Profile(t=t, axes={"x": AxisProfile(k=np.asarray(k, float), d=np.asarray(d, float), mass=m)})
-
-
-def _van_loan(k, d, m, dt, P):
-    """int r f - (V_{n+1}(x_{n+1}) - V_n(x_n)) per period from expm of the augmented loop."""
-    out = []
-    for n in range(len(k) - 1):
-        A = np.array([[0.0, 1.0], [-k[n] / m, -d[n] / m]])
-        Ab = np.zeros((5, 5))
-        Ab[:2, :2] = A
-        Ab[:2, 2] = [0.0, 1.0 / m]
-        Ab[3:5, :2] = np.eye(2)
-        E = expm(Ab * dt)
-        G, W = E[:2, :3], E[3:5, :3]
-        row = np.array([P[n, 0, 1] / m, 1.0]) @ W        # int r dt as a row in z (times f)
-        S = np.zeros((3, 3))
-        S[2, :] += row / 2
-        S[:, 2] += row / 2
-        V0 = np.zeros((3, 3))
-        V0[:2, :2] = P[n] / 2
-        out.append(S + V0 - G.T @ P[n + 1] @ G / 2)
-    return np.array(out)
 
 
 CASES = {
@@ -117,7 +96,7 @@ def test_zero_stiffness_and_zero_damping_stretches_match_van_loan(storage):
         warnings.simplefilter("error")
         M = period_forms(k, d, m, dt, P)
         mu = period_margins(k, d, m, dt, P)
-    Mb = _van_loan(k, d, m, dt, P)
+    Mb = van_loan_forms(k, d, m, dt, P)
     assert np.max(np.abs(M - Mb)) <= 1e-12 * np.max(np.abs(Mb))
     assert np.all(np.isfinite(mu))
     # margins: smallest eigenvalue of M scaled by the documented N_n (k floored at 1e-6 of the
