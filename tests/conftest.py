@@ -77,3 +77,14 @@ def random_problems(draw, max_axes=3, explicit_damping=True, damping_follows_sti
 
 def make_problem(data: dict):
     return problem_from_dict(data)
+
+
+def run_cli(capsys, argv):
+    """``vicopt ARGV`` in this process: (exit status, stdout, stderr); argparse's exit is caught."""
+    from vicopt.cli import main
+    try:
+        rc = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse errors: one line, exit 2
+        rc = exc.code
+    cap = capsys.readouterr()
+    return rc, cap.out, cap.err

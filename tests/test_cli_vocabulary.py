@@ -9,21 +9,13 @@ from pathlib import Path
 
 import pytest
 
+from conftest import run_cli
 from vicopt.cli import build_parser, main
 from vicopt.profile_io import read_profile_csv
 from vicopt.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = str(ROOT / "problems" / "paper_1d.yaml")
-
-
-def _run(capsys, argv):
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
 
 
 def test_every_command_that_reads_a_problem_takes_it_first():
@@ -47,15 +39,15 @@ def test_storage_only_names_storage_functions():
 
 def test_old_spellings_work_with_one_note(tmp_path, capsys):
     new, old = tmp_path / "new.csv", tmp_path / "old.csv"
-    assert _run(capsys, ["filter", PAPER, "--method", "v4", "-o", new])[0] == 0
-    rc, _, err = _run(capsys, ["filter", PAPER, "--storage", "v4", "-o", old])
+    assert run_cli(capsys, ["filter", PAPER, "--method", "v4", "-o", new])[0] == 0
+    rc, _, err = run_cli(capsys, ["filter", PAPER, "--storage", "v4", "-o", old])
     assert rc == 0 and err.count("deprecated") == 1 and "--method" in err
     problem = load_problem(PAPER)
     assert read_profile_csv(new, problem).axes["x"].k.tolist() == read_profile_csv(old, problem).axes["x"].k.tolist()
-    rc, out_new, _ = _run(capsys, ["check", PAPER, new, "--storage", "v2"])
-    rc_old, out_old, err = _run(capsys, ["check", old, "--problem", PAPER, "--storage", "v2"])
+    rc, out_new, _ = run_cli(capsys, ["check", PAPER, new, "--storage", "v2"])
+    rc_old, out_old, err = run_cli(capsys, ["check", old, "--problem", PAPER, "--storage", "v2"])
     assert (rc, out_new) == (rc_old, out_old) and "deprecated" in err and "PROBLEM PROFILE" in err
-    rc, _, err = _run(capsys, ["demo", PAPER, "--outdir", tmp_path / "demo"])
+    rc, _, err = run_cli(capsys, ["demo", PAPER, "--outdir", tmp_path / "demo"])
     assert rc == 0 and "--outdir is deprecated" in err and (tmp_path / "demo" / "report.md").is_file()
 
 
@@ -71,13 +63,13 @@ def test_old_spellings_work_with_one_note(tmp_path, capsys):
 def test_wrong_forms_are_refused_in_one_line(tmp_path, capsys, argv, says):
     (tmp_path / "a_file").write_text("x")
     before = sorted(p.name for p in tmp_path.iterdir())
-    rc, _, err = _run(capsys, [a.replace("{tmp}", str(tmp_path)) for a in argv])
+    rc, _, err = run_cli(capsys, [a.replace("{tmp}", str(tmp_path)) for a in argv])
     assert rc == 2 and says in err and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
 def test_argument_errors_keep_the_usage(capsys):
-    rc, _, err = _run(capsys, ["filter", PAPER, "--method", "v7", "-o", "x.csv"])
+    rc, _, err = run_cli(capsys, ["filter", PAPER, "--method", "v7", "-o", "x.csv"])
     assert rc == 2 and "invalid choice" in err and "(usage: vicopt filter" in err
     assert len(err.strip().splitlines()) == 1
 
@@ -168,7 +160,7 @@ def test_the_other_kind_of_output_is_refused_in_one_line(tmp_path, capsys, key, 
     before = sorted(p.name for p in tmp_path.iterdir())
     out = wrong.replace("{tmp}", str(tmp_path))
     argv = [a.replace("{O}", out).replace("{tmp}", str(tmp_path)) for a in ARGV[key]]
-    rc, stdout, err = _run(capsys, argv)
+    rc, stdout, err = run_cli(capsys, argv)
     assert rc == 2 and stdout == "" and len(err.strip().splitlines()) == 1, err
     assert err.startswith(f"vicopt {key.split()[0]}: error: -o: ") and says in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == before
@@ -178,8 +170,8 @@ def test_the_other_kind_of_output_is_refused_in_one_line(tmp_path, capsys, key, 
                                       ("ros2-bag", "bag")])
 def test_export_writes_where_its_rule_says(tmp_path, capsys, fmt, out):
     profile = tmp_path / "p.csv"
-    assert _run(capsys, ["filter", PAPER, "--method", "v4-smooth", "-o", profile])[0] == 0
-    rc, _, err = _run(capsys, ["export", PAPER, profile, "--format", fmt, "-o", tmp_path / out])
+    assert run_cli(capsys, ["filter", PAPER, "--method", "v4-smooth", "-o", profile])[0] == 0
+    rc, _, err = run_cli(capsys, ["export", PAPER, profile, "--format", fmt, "-o", tmp_path / out])
     assert rc == 0, err
     assert (tmp_path / out).is_dir() == (OUTPUT_KINDS[f"export {fmt}"] == "DIR")
     assert (tmp_path / out).exists()

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import make_problem
+from conftest import make_problem, run_cli
 
 from vicopt.baselines.tank import TankParams
 from vicopt.reports.compare import closed_loop, table_row
@@ -51,7 +51,6 @@ def test_large_tank_applies_the_desired_profile():
 # ------------------------------------------------------------------ the loop1d section
 import math  # noqa: E402
 
-from vicopt.cli import main  # noqa: E402
 from vicopt.errors import InputError  # noqa: E402
 from vicopt.problem import problem_from_dict  # noqa: E402
 from vicopt.reports.compare import tank_settings  # noqa: E402
@@ -210,15 +209,6 @@ def test_every_loop1d_field_is_checked(loop1d, field):
     assert err.value.field == field
 
 
-def _cli(capsys, argv):
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:
-        rc = exc.code
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
-
-
 @pytest.mark.parametrize("extra, flags, says", [
     ("loop1d: {tank: {hard_cap: true}}\n", [], "loop1d.tank.max_energy_j: must be given"),
     ("loop1d: {environment: {stiffness_n_per_m: .nan}}\n", [], "loop1d.environment.stiffness_n_per_m"),
@@ -231,7 +221,7 @@ def test_compare_refuses_a_bad_loop_in_one_line_and_writes_nothing(tmp_path, cap
 
     prob = tmp_path / "p.yaml"
     prob.write_text(yaml.safe_dump(STEP) + extra)
-    rc, out, err = _cli(capsys, ["compare", prob, "-o", tmp_path / "out", "--no-v3", *flags])
+    rc, out, err = run_cli(capsys, ["compare", prob, "-o", tmp_path / "out", "--no-v3", *flags])
     assert rc == 2 and says in err and len(err.strip().splitlines()) == 1 and out == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.yaml"]
 

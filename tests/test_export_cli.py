@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from vicopt.cli import main
+from conftest import run_cli
 from vicopt.filters import filter_problem
 from vicopt.problem import load_problem
 from vicopt.conditions import check
@@ -43,19 +43,10 @@ def files(tmp_path):
     return prob, prof, out
 
 
-def _run(capsys, argv):
-    try:
-        rc = main(argv)
-    except SystemExit as exc:  # argparse errors (unknown format): one line, exit 2
-        rc = exc.code
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
-
-
 @pytest.mark.parametrize("fmt,name", [("csv", "o.csv"), ("json", "o.json"), ("ros2-bag", "bag"), ("c", "cdir")])
 def test_every_format_writes(capsys, files, fmt, name):
     prob, prof, out = files
-    rc, so, se = _run(capsys, ["export", str(prob), str(prof), "--format", fmt, "-o", str(out / name)])
+    rc, so, se = run_cli(capsys, ["export", str(prob), str(prof), "--format", fmt, "-o", str(out / name)])
     assert rc == 0 and se == "" and so.startswith(f"wrote {out / name}")
     assert sorted(p.name for p in out.iterdir()) == [name]  # no temporary leftovers
     problem = load_problem(prob)
@@ -116,7 +107,7 @@ def test_bad_profiles_exit_2_and_write_nothing(capsys, files, how, field, fmt):
     bad = prof.parent / "bad.csv"
     bad.write_text(_mutated_csv(prof, how))
     target = out / ("x.json" if fmt == "json" else "x")  # -o: a .json FILE, a bag DIR
-    rc, so, se = _run(capsys, ["export", str(prob), str(bad), "--format", fmt, "-o", str(target)])
+    rc, so, se = run_cli(capsys, ["export", str(prob), str(bad), "--format", fmt, "-o", str(target)])
     assert rc == 2 and so == ""
     assert se.count("\n") == 1 and se.startswith(f"vicopt export: error: {field}"), se
     assert list(out.iterdir()) == []
@@ -128,7 +119,7 @@ def test_wrong_rate_grid_exit_2(capsys, files):
     other.write_text(PROBLEM.replace("rate_hz: 100", "rate_hz: 200"))
     fast = prob.parent / "fast.csv"
     fast.write_text(profile_to_csv_text(filter_problem(load_problem(other), "v4-smooth")))
-    rc, so, se = _run(capsys, ["export", str(prob), str(fast), "--format", "csv",
+    rc, so, se = run_cli(capsys, ["export", str(prob), str(fast), "--format", "csv",
                                "-o", str(out / "x.csv")])
     assert rc == 2 and "profile column t" in se and se.count("\n") == 1
     assert list(out.iterdir()) == []
@@ -147,7 +138,7 @@ def test_wrong_rate_grid_exit_2(capsys, files):
 def test_bad_options_exit_2_and_write_nothing(capsys, files, extra, needle):
     prob, prof, out = files
     target = out / ("x.json" if "json" in extra else "x")  # -o: a .json FILE, a bag DIR
-    rc, so, se = _run(capsys, ["export", str(prob), str(prof), "-o", str(target), *extra])
+    rc, so, se = run_cli(capsys, ["export", str(prob), str(prof), "-o", str(target), *extra])
     assert rc == 2 and needle in se and se.count("\n") == 1, se
     assert list(out.iterdir()) == []
 
@@ -157,10 +148,10 @@ def test_failing_certificate_exit_1_unless_allowed(capsys, files):
     v4 = prof.parent / "v4.csv"
     write_profile_csv(filter_problem(load_problem(prob), "v4"), v4)  # (36) fails (30) on decreases
     argv = ["export", str(prob), str(v4), "--format", "ros2-bag", "-o", str(out / "bag")]
-    rc, so, se = _run(capsys, argv)
+    rc, so, se = run_cli(capsys, argv)
     assert rc == 1 and "certificate fails" in se and se.count("\n") == 1
     assert list(out.iterdir()) == []
-    rc, so, se = _run(capsys, argv + ["--allow-failing"])
+    rc, so, se = run_cli(capsys, argv + ["--allow-failing"])
     assert rc == 0 and "FAILS" in so
 
 
@@ -168,7 +159,7 @@ def test_unwritable_output_exit_2(capsys, files):
     prob, prof, out = files
     blocker = out / "file"
     blocker.write_text("x")
-    rc, so, se = _run(capsys, ["export", str(prob), str(prof), "--format", "json",
+    rc, so, se = run_cli(capsys, ["export", str(prob), str(prof), "--format", "json",
                                "-o", str(blocker / "sub" / "o.json")])
     assert rc == 2 and se.startswith("vicopt export: error: -o") and se.count("\n") == 1
     assert sorted(p.name for p in out.iterdir()) == ["file"] and blocker.read_text() == "x"
@@ -176,7 +167,7 @@ def test_unwritable_output_exit_2(capsys, files):
 
 def test_csv_cli_output_equals_input_profile(capsys, files):
     prob, prof, out = files
-    rc, _, _ = _run(capsys, ["export", str(prob), str(prof), "--format", "csv", "-o", str(out / "o.csv")])
+    rc, _, _ = run_cli(capsys, ["export", str(prob), str(prof), "--format", "csv", "-o", str(out / "o.csv")])
     assert rc == 0
     a = np.loadtxt(prof, delimiter=",", skiprows=1)
     b = np.loadtxt(out / "o.csv", delimiter=",", skiprows=1)

@@ -15,10 +15,11 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict
 
 import pytest
 
+from conftest import run_cli
 from vicopt.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,16 +42,6 @@ def snapshot(root: Path) -> Dict[str, str]:
             out[rel] = ("link:" + os.readlink(p) if os.path.islink(p)
                         else hashlib.sha256(Path(p).read_bytes()).hexdigest())
     return out
-
-
-def run_cli(capsys, argv: List[str]):
-    """``vicopt ARGV`` in this process: (exit status, stdout, stderr)."""
-    try:
-        rc = main([str(a) for a in argv])
-    except SystemExit as exc:  # argparse
-        rc = exc.code
-    cap = capsys.readouterr()
-    return rc, cap.out, cap.err
 
 
 def assert_one_line_error(rc, err, status=2, contains=()):
