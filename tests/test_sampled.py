@@ -305,7 +305,8 @@ def test_reports_carry_the_sampled_verdict(paper_problem):
     from conftest import PROBLEMS
     out = simulate_problem(load_problem(PROBLEMS / "needle_short.yaml"), method="v4-smooth")
     run = next(iter(out.runs.values()))
-    expect = check_sampled(run.profile(), out.storage)
+    expect = check_sampled(run.profile(), "v3-held")  # a V4 run's held verdict: the held V3 storage
+    assert out.rows[0]["profile_sampled"]["storage"] == "v3-held"
     assert out.rows[0]["profile_sampled"]["holds"] == expect.holds
     assert out.rows[0]["profile_sampled"]["min_margin"] == expect.min_margin
     assert "sampled" in table(out.rows)

@@ -29,6 +29,7 @@ Schema (all sections optional; SI units)::
       trigger: depth                     # depth | time: desired level from the tip's layer or from `axes`
       storage: v4                        # v1 | v2 | v4: storage function of the balance
       substeps: 2                        # integration sub-steps per control period
+      hold: torque                       # torque | impedance: what the controller holds over a period
       tank:                              # energy-tank baseline (method tank), one tank per x, y, z
         initial_energy_j: 0.05           # T(0) [J]
         threshold_j: 0.001               # epsilon [J]: below it the stiffness variation is blocked
@@ -169,6 +170,9 @@ class SimulationSpec(_Strict):
     trigger: Literal["depth", "time"] = Field(default="depth", description="depth- or time-triggered desired profile")
     storage: Literal["v1", "v2", "v4"] = Field(default="v4", description="storage function of the balance")
     substeps: int = Field(default=2, ge=1, le=64, description="semi-implicit Euler sub-steps per control period")
+    hold: Literal["torque", "impedance"] = Field(
+        default="torque", description="held over a period: the joint torque of t_n, or only the impedance "
+                                      "(k_n, d_n) with the law re-evaluated at every sub-step")
     rotation_stiffness_n_m_per_rad: float = Field(default=150.0, gt=0, description="K_o [N m/rad]")
     rotation_damping_ratio: float = Field(default=1.0, ge=0, description="zeta_o: D_o = 2 zeta_o sqrt(K_o M_o)")
     rotation_inertia_kg_m2: float = Field(default=0.5, gt=0, description="M_o [kg m^2]")

@@ -37,6 +37,11 @@ def add_arguments(p) -> None:
                         "(time); default: simulation.trigger for needle problems, else time")
     p.add_argument("--storage", choices=("v1", "v2", "v4"), help="storage of the balance (default v4)")
     p.add_argument("--substeps", type=int, help="integration sub-steps per control period (default 2)")
+    p.add_argument("--hold", choices=("torque", "impedance"),
+                   help="what the controller holds over a period: the joint torque of t_n (torque, a real "
+                        "sampled-data controller) or only the impedance k_n, d_n, with the law evaluated again "
+                        "at every sub-step (impedance, the model the sampled certificate covers); default: "
+                        "simulation.hold, else torque")
     p.add_argument("--bag", action="store_true",
                    help="also write each run as OUTDIR/bags/<method>/, a rosbag2 of VicControllerState at the "
                         "control rate, as cartesian_vic_controller publishes it (input of vicopt audit)")
@@ -61,7 +66,7 @@ def run(args) -> int:
         raise InputError("--substeps", args.substeps, "must be between 1 and 64")
     profile = read_profile_csv(args.profile, problem) if args.profile else None
     outcome = simulate_problem(problem, method=args.method, trigger=args.trigger, storage=args.storage,
-                               substeps=args.substeps, profile=profile)
+                               substeps=args.substeps, profile=profile, hold=args.hold)
 
     with OutputSet(inputs=[args.problem, args.profile]) as staged:
         tmp = staged.scratch(out / "plots")  # inside OUTDIR: its parent may be read-only

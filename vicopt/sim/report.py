@@ -20,13 +20,13 @@ runs measure -1.4e-8 of V_max at 2 sub-steps and -1.2e-5 converged, docs/simulat
 
 from __future__ import annotations
 
-from typing import Dict, List, Mapping
+from typing import Dict, List, Mapping, Optional
 
 import numpy as np
 
 from .. import storage as stg
 from ..conditions import check, held_rate
-from ..sampled import sampled_summary
+from ..sampled import HELD_CERTIFICATE, sampled_summary
 from .robot import STATE
 from .run import SimResult
 from .scenario import Scenario
@@ -136,6 +136,35 @@ def punctures(res: SimResult, sc: Scenario) -> List[Dict[str, object]]:
     return out
 
 
+def profile_sampled(profile, storage: str, alpha: float) -> Optional[Dict[str, object]]:
+    """The sampled (held) verdict of an applied profile, with the storage that certifies it held.
+
+    As ``vicopt compare`` and ``vicopt solve`` do: a V2 profile is checked held by V2 itself (with
+    the problem's alpha), a V4 profile by the held V3 storage
+    (:data:`vicopt.sampled.HELD_CERTIFICATE`, docs/sampled.md), not by V4's own storage, which fails
+    held for any profile whose damping varies. None for V1 (no sampled form).
+
+    Parameters
+    ----------
+    profile : Profile
+        The applied profile (k [N/m], d [N s/m] held over each period).
+    storage : {"v1", "v2", "v4"}
+        The storage of the run's balance.
+    alpha : float
+        alpha of V2 [1/s] (used for V2 only).
+
+    Returns
+    -------
+    dict or None
+        :func:`vicopt.sampled.sampled_summary` with ``storage`` (the storage checked) added.
+    """
+    held = HELD_CERTIFICATE.get(storage)
+    if held is None:
+        return None
+    summ = sampled_summary(profile, held, alpha=alpha if held == "v2" else None)
+    return None if summ is None else {"storage": held, **summ}
+
+
 def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
     """The figures of ``report.json`` for one run.
 
@@ -152,7 +181,8 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
     -------
     dict
         Timing, storage balance (min, where, final, max V) [J], tracking error [m], force [N],
-        saturation count, punctures, the profile certificate and the sampled (held) verdict.
+        saturation count, punctures, the profile certificate and the sampled (held) verdict
+        (:func:`profile_sampled`).
     """
     alpha = sc.problem.alpha()
     ser = storage_series(res, storage, alpha)
@@ -171,6 +201,7 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
         "control_rate_hz": float(sc.problem.rate_hz),
         "duration_s": res.duration_s,
         "substeps": res.substeps,
+        "hold": res.hold,
         "backend": res.backend,
         "wall_time_s": res.wall_time_s,
         "real_time_factor": res.real_time_factor,
@@ -194,7 +225,7 @@ def summarize(res: SimResult, sc: Scenario, storage: str) -> Dict[str, object]:
         "punctures": punctures(res, sc) if sc.env.type == "needle" else [],
         "profile_certificate_holds": bool(cert.holds),
         "profile_certificate_min_relative": {k: float(v) for k, v in worst.items()},
-        "profile_sampled": sampled_summary(res.profile(), storage, alpha=alpha if storage == "v2" else None),
+        "profile_sampled": profile_sampled(res.profile(), storage, alpha),
         "finite": bool(np.all(np.isfinite(res.X)) and np.all(np.isfinite(res.Y))),
         "payload_kg": float(sc.problem.robot.payload_kg) if sc.problem.robot is not None else 0.0,
     }
@@ -212,6 +243,9 @@ def table(rows: List[Mapping[str, object]]) -> str:
             ("certified", "profile_certificate_holds", "{}"), ("sampled", "profile_sampled", "{}")]
     if rows:
         cols[-2] = (f"{str(rows[0]['storage']).upper()} cert", "profile_certificate_holds", "{}")
+        held = next((r["profile_sampled"]["storage"] for r in rows if r.get("profile_sampled")), None)
+        if held is not None:  # the storage of the held verdict (v3-held for V4 runs)
+            cols[-1] = (f"sampled {held}", "profile_sampled", "{}")
     if any("tank_blocked_fraction" in r for r in rows):
         cols += [("tank blocked", "tank_blocked_fraction", "{:.3f}"), ("blocks", "tank_block_events", "{}"),
                  ("T_min [J]", "tank_energy_min_j", "{:.2e}"),

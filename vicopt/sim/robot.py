@@ -11,7 +11,8 @@ One control period Delta t (2 ms at 500 Hz) is one call of the step function bui
    qdd = H^-1 (tau - h(q, qd) - J^T f_env(q, qd)); qd += h qdd; q += h qd.
    The first sub-step reuses the evaluation of step 1 (kinematics, H, h, J, f; the plant's
    Cholesky factor is taken of H plus the payload term), further sub-steps evaluate the dynamics
-   and the environment anew.
+   and the environment anew. With ``hold="impedance"`` (:data:`HOLDS`) only (k_n, d_n) are held:
+   every sub-step also evaluates the impedance law anew (the loop the sampled certificate covers).
 
 Why symplectic Euler: it conserves the energy of the free undamped robot up to a bounded O(h)
 oscillation (no drift; ``tests/test_sim_robot.py``), costs one dynamics evaluation per sub-step,
@@ -225,7 +226,14 @@ def solve_ik(robot: RobotModel, p_target: np.ndarray, R_target: np.ndarray, q_se
     raise ValueError(f"inverse kinematics did not converge for the tool at {np.round(p_target, 4).tolist()} m")
 
 
-def build_step(chain_model, substeps: int):
+#: What the controller holds over a control period (``vicopt simulate --hold``): ``torque``, the
+#: joint torque computed at t_n (a real sampled-data controller); ``impedance``, only the gains
+#: (k_n, d_n), with the whole impedance law re-evaluated at every integration sub-step (the model
+#: the sampled certificate covers, docs/simulation.md "Held torque, held impedance").
+HOLDS = ("torque", "impedance")
+
+
+def build_step(chain_model, substeps: int, hold: str = "torque"):
     """The closed-loop step as a CasADi Function ``vic_step(x, u, p) -> (x_next, y)``.
 
     Parameters
@@ -233,6 +241,14 @@ def build_step(chain_model, substeps: int):
     chain_model : ChainModel
     substeps : int
         S >= 1 semi-implicit Euler sub-steps per control period.
+    hold : {"torque", "impedance"}
+        ``torque``: the torque of t_n is held over the period (zero-order hold). ``impedance``:
+        the impedance law (:func:`~vicopt.sim.controller.impedance_torque`: the feedback
+        k_n e + d_n edot with the period's k_n, d_n, the measured force f, the model terms and
+        the null space) is evaluated again at the start of every sub-step, at the integrated
+        state, the sub-step's force f_i and the reference p_r(t_n + s h) of the period's
+        second-order Taylor form; saturated like the first. The outputs (torque, ``n_sat``)
+        stay those of t_n.
 
     Returns
     -------
@@ -246,6 +262,9 @@ def build_step(chain_model, substeps: int):
     from .controller import impedance_torque
     from .dynamics import chain, cholesky_apply, cholesky_factor
     from .tissue import needle, wall
+
+    if hold not in HOLDS:
+        raise ValueError(f"hold must be one of {', '.join(HOLDS)}, not {hold!r}")
 
     x = ca.SX.sym("x", STATE.size)
     u = ca.SX.sym("u", INPUT.size)
@@ -276,6 +295,12 @@ def build_step(chain_model, substeps: int):
     tau_cmd, e_rot = impedance_torque(st, q, v, ref, gains, f6, L_H)
     tau_cmd = P["ctrl_on"] * tau_cmd
     tau = ca.fmin(ca.fmax(tau_cmd, -P["tau_max"]), P["tau_max"])
+
+    def torque_at(sti, qi, vi, fi, s_time):
+        """The saturated impedance torque at a sub-step (``hold="impedance"``), reference at t_n + s_time."""
+        ref_i = {"p": p_ref_at(s_time), "v": ref["v"] + ref["a"] * s_time, "a": ref["a"], "R": ref["R"]}
+        tau_i, _ = impedance_torque(sti, qi, vi, ref_i, gains, fi, cholesky_factor(sti.H))
+        return ca.fmin(ca.fmax(P["ctrl_on"] * tau_i, -P["tau_max"]), P["tau_max"])
     n_sat = 0
     for i in range(NV):
         n_sat = n_sat + ca.if_else(ca.fabs(tau_cmd[i]) > P["tau_max"][i], 1, 0)
@@ -300,11 +325,14 @@ def build_step(chain_model, substeps: int):
     work_e = ca.SX.zeros(3)
     st_next = None
     for s in range(substeps):
+        tau_i = tau
         if s > 0:
             sti = st_next
             fi, _, envi = environment(sti, envi)
+            if hold == "impedance":
+                tau_i = torque_at(sti, qi, vi, fi, s * h)
         Li, hi = plant(sti)
-        qdd = cholesky_apply(Li, tau - hi - ca.mtimes(sti.J.T, fi))
+        qdd = cholesky_apply(Li, tau_i - hi - ca.mtimes(sti.J.T, fi))
         vi = vi + h * qdd
         qi = qi + h * vi
         st_next = chain(chain_model, qi, vi, P["gravity"])

@@ -54,6 +54,8 @@ class SimResult:
         Stiffness [N/m] and damping [N s/m] applied on x, y, z.
     wall_time_s : float
         Wall-clock time of the loop (filter included when it runs in the loop) [s].
+    hold : str
+        What the controller held over each period (:data:`~vicopt.sim.robot.HOLDS`).
     """
 
     method: str
@@ -70,6 +72,7 @@ class SimResult:
     backend: str
     substeps: int
     meta: Dict[str, object] = field(default_factory=dict)
+    hold: str = "torque"
 
     def out(self, name: str) -> np.ndarray:
         """Output column(s) by :data:`~vicopt.sim.robot.OUTPUT` name."""
@@ -95,7 +98,7 @@ class SimResult:
 
 
 class Simulator:
-    """Compiled closed-loop steps of one scenario (one per sub-step count), reused across runs.
+    """Compiled closed-loop steps of one scenario (one per sub-step count and hold), reused across runs.
 
     Parameters
     ----------
@@ -107,18 +110,24 @@ class Simulator:
     def __init__(self, scenario: Scenario, compile: bool = True):
         self.scenario = scenario
         self._compile = compile
-        self._steps: Dict[int, CompiledStep] = {}
+        self._steps: Dict[tuple, CompiledStep] = {}
         self.setup_time_s = 0.0
 
-    def compiled(self, substeps: int) -> CompiledStep:
-        """The compiled step with ``substeps`` sub-steps per period, built on first use and kept (its build time is
-        added to ``setup_time_s``)."""
-        if substeps not in self._steps:
+    def compiled(self, substeps: int, hold: str = "torque") -> CompiledStep:
+        """The compiled step with ``substeps`` sub-steps per period and ``hold`` (torque or impedance,
+        :func:`~vicopt.sim.robot.build_step`), built on first use and kept (its build time is added to
+        ``setup_time_s``)."""
+        key = (substeps, hold)
+        if key not in self._steps:
             t0 = time.perf_counter()
-            step = build_step(self.scenario.robot.chain(), substeps)
-            self._steps[substeps] = CompiledStep(step, compile=self._compile)
+            step = build_step(self.scenario.robot.chain(), substeps, hold)
+            self._steps[key] = CompiledStep(step, compile=self._compile)
             self.setup_time_s += time.perf_counter() - t0
-        return self._steps[substeps]
+        return self._steps[key]
+
+    def _hold(self, hold: Optional[str]) -> str:
+        """The hold of a run: the argument, else the problem's ``simulation.hold``."""
+        return hold or self.scenario.sim.hold
 
     # ------------------------------------------------------------------ inputs
     def _inputs(self) -> np.ndarray:
@@ -129,14 +138,15 @@ class Simulator:
         U[:, INPUT["a_ref"]] = sc.a_ref
         return U
 
-    def _result(self, method, trigger, X, Y, U, wall, cs, substeps, meta) -> SimResult:
+    def _result(self, method, trigger, X, Y, U, wall, cs, substeps, meta, hold) -> SimResult:
         sc = self.scenario
         n = len(sc.t)
         return SimResult(method=method, trigger=trigger, t=sc.t, X=X[:n].copy(), Y=Y.copy(),
                          k=U[:, INPUT["k"]].copy(), d=U[:, INPUT["d"]].copy(), p_ref=sc.p_ref, v_ref=sc.v_ref,
-                         masses=sc.masses, wall_time_s=wall, backend=cs.backend, substeps=substeps, meta=meta)
+                         masses=sc.masses, wall_time_s=wall, backend=cs.backend, substeps=substeps, meta=meta,
+                         hold=hold)
 
-    def _bound_buffers(self, substeps: Optional[int]):
+    def _bound_buffers(self, substeps: Optional[int], hold: str):
         """Buffers of a per-period loop, bound to the compiled step (no allocation per step).
 
         Returns (substeps, step, U, X, Y, keep): ``keep`` holds the parameter and dt arrays the
@@ -144,7 +154,7 @@ class Simulator:
         """
         sc = self.scenario
         S = substeps or sc.sim.substeps
-        cs = self.compiled(S)
+        cs = self.compiled(S, hold)
         U = self._inputs()
         n = len(sc.t)
         X = np.zeros((n + 1, STATE.size))
@@ -156,7 +166,8 @@ class Simulator:
 
     # ------------------------------------------------------------------ time-scheduled
     def run_profile(self, profile: Profile, method: str, substeps: Optional[int] = None,
-                    params: Optional[np.ndarray] = None, x0: Optional[np.ndarray] = None) -> SimResult:
+                    params: Optional[np.ndarray] = None, x0: Optional[np.ndarray] = None,
+                    hold: Optional[str] = None) -> SimResult:
         """Run a profile on the problem grid (x, y, z axes) in compiled chunks.
 
         Parameters
@@ -172,6 +183,8 @@ class Simulator:
             robot).
         x0 : ndarray, shape (STATE.size,), optional
             Replaces the scenario's initial state.
+        hold : {"torque", "impedance"}, optional
+            What the controller holds over a period; default the problem's ``simulation.hold``.
 
         Returns
         -------
@@ -189,7 +202,8 @@ class Simulator:
         for a in TRANSLATION:
             if a not in profile.axes:
                 raise InputError("profile", a, "missing translation axis")
-        cs = self.compiled(S)
+        hold = self._hold(hold)
+        cs = self.compiled(S, hold)
         U = self._inputs()
         U[:, INPUT["k"]] = np.column_stack([profile.axes[a].k for a in TRANSLATION])
         U[:, INPUT["d"]] = np.column_stack([profile.axes[a].d for a in TRANSLATION])
@@ -200,12 +214,22 @@ class Simulator:
         t0 = time.perf_counter()
         cs.run(sc.x0 if x0 is None else x0, p, sc.dt, U, X, Y)
         wall = time.perf_counter() - t0
-        return self._result(method, "time", X, Y, U, wall, cs, S, {})
+        return self._result(method, "time", X, Y, U, wall, cs, S, {}, hold)
 
     # ------------------------------------------------------------------ depth-triggered
-    def run_depth_triggered(self, method: str, substeps: Optional[int] = None) -> SimResult:
+    def run_depth_triggered(self, method: str, substeps: Optional[int] = None,
+                            hold: Optional[str] = None) -> SimResult:
         """Run with the desired level chosen from the simulated needle's layer at every t_n and
         ``method`` (``raw`` or a filter of :data:`vicopt.filters.METHODS`) in the loop.
+
+        Parameters
+        ----------
+        method : str
+            ``raw`` or a filter method.
+        substeps : int, optional
+            Sub-steps per control period; default the scenario's.
+        hold : {"torque", "impedance"}, optional
+            As in :meth:`run_profile`.
 
         Raises
         ------
@@ -230,7 +254,8 @@ class Simulator:
             stepper = None if method == "raw" else make_stepper(pb, TRANSLATION[idx[0]], method)
             plan.append((stepper, 2.0 * zeta * math.sqrt(mass), np.array(idx) + INPUT["k"].start,
                          np.array(idx) + INPUT["d"].start))
-        S, cs, U, X, Y, _bound = self._bound_buffers(substeps)
+        hold = self._hold(hold)
+        S, cs, U, X, Y, _bound = self._bound_buffers(substeps, hold)
         n_total = len(sc.t)
         i_mode, i_layer = STATE.index("mode"), STATE.index("layer")
         times = sc.t.tolist()
@@ -256,7 +281,7 @@ class Simulator:
                 row[dcols] = d
             advance(n)
         wall = time.perf_counter() - t0
-        return self._result(method, "depth", X, Y, U, wall, cs, S, {"filters": len(plan), "k_des": k_des})
+        return self._result(method, "depth", X, Y, U, wall, cs, S, {"filters": len(plan), "k_des": k_des}, hold)
 
     def _check_depth_axes(self, levels) -> None:
         """The depth trigger needs damping ratios and axes that start at the outside level."""
@@ -280,7 +305,8 @@ class Simulator:
         return p, (J[0:3] @ v).tolist()
 
     # ------------------------------------------------------------------ energy tank in the loop
-    def run_tank(self, params: TankParams, trigger: str = "depth", substeps: Optional[int] = None) -> SimResult:
+    def run_tank(self, params: TankParams, trigger: str = "depth", substeps: Optional[int] = None,
+                 hold: Optional[str] = None) -> SimResult:
         """Run the energy-tank baseline (:class:`vicopt.baselines.tank.TankVIC`, one tank per x, y, z) in the loop.
 
         The desired level is the raw one: from the needle's layer (``trigger="depth"``, as
@@ -297,6 +323,8 @@ class Simulator:
             Where the desired level comes from.
         substeps : int, optional
             Sub-steps per control period; default the scenario's.
+        hold : {"torque", "impedance"}, optional
+            As in :meth:`run_profile`.
 
         Returns
         -------
@@ -328,7 +356,8 @@ class Simulator:
         else:
             k_min = [float(min(kd_sched[i][0])) for i in range(3)]
         tanks = [TankVIC(float(sc.masses[i]), sc.dt, k_min[i], params) for i in range(3)]
-        S, cs, U, X, Y, _bound = self._bound_buffers(substeps)
+        hold = self._hold(hold)
+        S, cs, U, X, Y, _bound = self._bound_buffers(substeps, hold)
         n_total = len(sc.t)
         i_mode, i_layer = STATE.index("mode"), STATE.index("layer")
         times = sc.t.tolist()
@@ -365,4 +394,4 @@ class Simulator:
         wall = time.perf_counter() - t0
         meta = {"tank_T": T, "k_des": k_des, "tank_k_min": k_min,
                 "tank_counters": [tk.counters() for tk in tanks], "tank_params": params}
-        return self._result("tank", trigger, X, Y, U, wall, cs, S, meta)
+        return self._result("tank", trigger, X, Y, U, wall, cs, S, meta, hold)

@@ -86,7 +86,8 @@ def _offline_profile(problem: Problem, storage: str):
 
 def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Optional[str] = None,
                      storage: Optional[str] = None, substeps: Optional[int] = None,
-                     profile: Optional[Profile] = None, simulator=None) -> SimulationOutcome:
+                     profile: Optional[Profile] = None, simulator=None,
+                     hold: Optional[str] = None) -> SimulationOutcome:
     """Run one or all methods of a problem in closed loop on the simulated iiwa 14.
 
     Parameters
@@ -108,6 +109,11 @@ def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Op
         A profile on the problem grid, run time-scheduled under the label ``csv``.
     simulator : Simulator, optional
         Reuse the compiled steps of an earlier call on the same problem.
+    hold : {"torque", "impedance"}, optional
+        What the controller holds over a control period (:data:`vicopt.sim.robot.HOLDS`): the
+        joint torque of t_n (a real sampled-data controller), or only the impedance (k_n, d_n)
+        with the law re-evaluated at every integration sub-step (the model the sampled
+        certificate covers). Default ``simulation.hold``, else ``torque``.
 
     Returns
     -------
@@ -122,6 +128,7 @@ def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Op
     """
     from ..filters import filter_problem
     from .report import summarize, table
+    from .robot import HOLDS
     from .run import Simulator
     from .scenario import build_scenario
 
@@ -133,8 +140,11 @@ def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Op
         raise InputError("--storage", storage, "must be v1, v2 or v4")
     if substeps is not None and not 1 <= substeps <= 64:
         raise InputError("--substeps", substeps, "must be between 1 and 64")
+    if hold is not None and hold not in HOLDS:
+        raise InputError("--hold", hold, f"must be one of {', '.join(HOLDS)}")
     sim_spec = problem.simulation or SimulationSpec()
     storage = storage or sim_spec.storage
+    hold = hold or sim_spec.hold
     if simulator is not None:
         scenario = simulator.scenario
         if scenario.problem is not problem:
@@ -177,11 +187,11 @@ def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Op
     runs, rows = {}, []
     for label, kind, payload in jobs:
         if kind == "depth":
-            res = simulator.run_depth_triggered(payload, substeps=S)
+            res = simulator.run_depth_triggered(payload, substeps=S, hold=hold)
         elif kind == "tank":
-            res = simulator.run_tank(tank_params(sim_spec.tank), trigger=payload, substeps=S)
+            res = simulator.run_tank(tank_params(sim_spec.tank), trigger=payload, substeps=S, hold=hold)
         else:
-            res = simulator.run_profile(payload, label, substeps=S)
+            res = simulator.run_profile(payload, label, substeps=S, hold=hold)
         summary = summarize(res, scenario, storage)
         if label == "offline":
             summary.update(designer_info)
@@ -200,6 +210,7 @@ def simulate_problem(problem: Problem, method: Optional[str] = None, trigger: Op
         report["methods"] = {r["method"]: r for r in rows}
         report["table"] = table(rows).splitlines()
     report.update({"problem": problem.name, "setup_time_s": simulator.setup_time_s, "skipped": skipped,
-                   "integrator": f"semi-implicit Euler, {S or scenario.sim.substeps} sub-steps per period, ZOH torque"})
+                   "integrator": f"semi-implicit Euler, {S or scenario.sim.substeps} sub-steps per period, "
+                                 + ("ZOH torque" if hold == "torque" else "held impedance (law at every sub-step)")})
     return SimulationOutcome(runs=runs, rows=rows, report=report, skipped=skipped, scenario=scenario,
                              simulator=simulator, storage=storage, designer_info=designer_info)
