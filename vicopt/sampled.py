@@ -33,7 +33,9 @@ quadratic form accurate to rounding where it is of order dt^3 (the velocity dire
 dt^5 (the force direction). exp(A_n s) and its integral are power series in A_n reduced to
 span{I, A_n} by Cayley-Hamilton (A^2 = -(d/m) A - (k/m) I), summed to rounding (no scipy), and
 the integral of D_n is an 8-node Gauss-Legendre rule (exact for the polynomial part up to degree
-15; the remainder is below 1e-20 relative for |lambda| dt <= 1).
+15; the remainder is below 1e-20 relative for |lambda| dt <= 1). A run of consecutive periods
+with identical inputs (held levels) is computed once and its margin repeated
+(:func:`period_margins`, bit-identical to computing every period).
 
 Reported margin of period n: the smallest value of z^T M_n z / N_n(z) [-], with the scale
 N_n(z) = 1/2 k_n e^2 + 1/2 m e'^2 + dt^2 f^2 / (2 m), i.e. the mechanical energy of the held loop
@@ -154,17 +156,42 @@ def _gauss_nodes(rho_dt: float) -> int:
     return 8
 
 
-def _form_entries(k, d, m, dt, P, port=None):
-    """Entries (i, j), i <= j, of the per-period forms M_n (see :func:`period_forms`): arrays (N,)."""
-    k = np.asarray(k, float)
-    d = np.asarray(d, float)
-    kn, dn = k[:-1], d[:-1]
-    kappa, delta = kn / m, dn / m
-    rho = float(np.sqrt(np.max(np.abs(kappa))) + np.max(np.abs(delta))) if kn.size else 0.0
+def _axis_rho(kn: np.ndarray, dn: np.ndarray, m: float, dt: float) -> float:
+    """rho >= |lambda(A_n)| of every period of an axis [1/s]: sqrt(max k/m) + max d/m.
+
+    It sets the series' length and the quadrature (the same for every period of the axis, so a
+    period's form does not depend on which other periods are computed with it).
+
+    Raises
+    ------
+    InputError
+        A rate too slow for the stiffest axis (rho dt > 50) or a non-finite profile.
+    """
+    rho = float(np.sqrt(np.max(np.abs(kn / m))) + np.max(np.abs(dn / m))) if kn.size else 0.0
     if not np.isfinite(rho) or rho * dt > 50.0:
         raise InputError("rate_hz", 1.0 / dt,
                          f"too slow for the stiffest axis (|lambda| dt = {rho * dt:.3g} > 50)")
-    pn, bn = P[:-1, 0, 0], P[:-1, 0, 1]
+    return rho
+
+
+def _form_entries(k, d, m, dt, P, port=None):
+    """Entries (i, j), i <= j, of the per-period forms M_n (see :func:`period_forms`): arrays (N,),
+    and the port of each period."""
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    kn, dn = k[:-1], d[:-1]
+    rho = _axis_rho(kn, dn, m, dt)
+    ks = _energy_scale(kn, m, d, dt)
+    return _period_entries(kn, dn, m, dt, P[:-1], P[1:], rho, ks, port)
+
+
+def _period_entries(kn, dn, m, dt, P0, P1, rho, ks, port=None):
+    """The forms of independent periods: held (kn, dn) [N/m, N s/m], storages P0 at the start and
+    P1 at the end (each (N, 2, 2)), the axis's rho [1/s] (:func:`_axis_rho`) and the scale's
+    stiffness ks [N/m] (:func:`_energy_scale`, for the "best" port). Each period's entries depend
+    only on its own inputs and on rho, so a subset of periods gives the same values."""
+    kappa, delta = kn / m, dn / m
+    pn, bn = P0[:, 0, 0], P0[:, 0, 1]
     Q11 = 2.0 * bn * kn / m
     Q12 = kn + bn * dn / m - pn
     Q22 = 2.0 * (dn - bn)
@@ -190,7 +217,7 @@ def _form_entries(k, d, m, dt, P, port=None):
     else:
         Dm, he, hv, Ie = _split_forms(kappa, delta, m, dt, Q11, Q12, Q22, int(np.ceil(rho * dt)), rho)
         D = {(i, j): Dm[:, i, j] for i in range(3) for j in range(i, 3)}
-    dp11, dp12, dp22 = P[1:, 0, 0] - P[:-1, 0, 0], P[1:, 0, 1] - P[:-1, 0, 1], P[1:, 1, 1] - P[:-1, 1, 1]
+    dp11, dp12, dp22 = P1[:, 0, 0] - P0[:, 0, 0], P1[:, 0, 1] - P0[:, 0, 1], P1[:, 1, 1] - P0[:, 1, 1]
     out = {}
     for i in range(3):
         for j in range(i, 3):
@@ -199,7 +226,7 @@ def _form_entries(k, d, m, dt, P, port=None):
                 jump = jump + dp22 * (hv[i] * hv[j])
             out[i, j] = D[i, j] - 0.5 * jump
     if isinstance(port, str):  # "best": the port of each period that maximises its f-direction
-        port = bn + m * _best_port(out, Ie, k, m, dt, d)
+        port = bn + m * _best_port(out, Ie, ks, m, dt)
     if port is not None:
         # port r = e' + (port_n/m) e over period n instead of P_n's b_n: the supply differs from
         # x^T P_n B f by ((port_n - b_n)/m) e f, integrated exactly (f held)
@@ -211,16 +238,15 @@ def _form_entries(k, d, m, dt, P, port=None):
     return out, port
 
 
-def _scales(k: np.ndarray, m: float, dt: float, d: Optional[np.ndarray] = None):
+def _scales(ks: np.ndarray, m: float, dt: float):
     """Scale of z = (e, e', f) per period: M_n scaled by these is relative to N_n(z) (module docstring).
 
-    k_n is floored by :func:`_energy_scale` (with ``d``: 1e-6 of the largest max(k, d^2/m)).
+    ``ks`` is the periods' k_n floored by :func:`_energy_scale` [N/m].
     """
-    ks = _energy_scale(np.asarray(k, float)[:-1], m, d, dt)
     return np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt
 
 
-def _best_port(E, Ie, k, m, dt, d=None) -> np.ndarray:
+def _best_port(E, Ie, ks, m, dt) -> np.ndarray:
     """c_n = (port_n - b_n)/m [1/s] that maximises the Schur complement of M_n's f-direction.
 
     A port parameter c adds c (Ie_e/2, Ie_v/2, Ie_f) to row f of M_n (Ie: int_0^dt e ds as a
@@ -230,7 +256,7 @@ def _best_port(E, Ie, k, m, dt, d=None) -> np.ndarray:
     definite no port helps (the free response fails) and c = 0 (port b_n). Computed in the
     scaled variables of the margin.
     """
-    s0, s1, s2 = _scales(k, m, dt, d)
+    s0, s1, s2 = _scales(ks, m, dt)
     a, bb, cc = E[0, 0] * s0 * s0, E[0, 1] * s0 * s1, E[1, 1] * s1 * s1
     u0, u1 = E[0, 2] * s0 * s2, E[1, 2] * s1 * s2
     g0, g1, gam = 0.5 * Ie[0] * s0 * s2, 0.5 * Ie[1] * s1 * s2, Ie[2] * s2 * s2
@@ -606,8 +632,15 @@ def _energy_scale(k: np.ndarray, m: float, d: Optional[np.ndarray] = None, dt: O
 
 
 def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
-                   port: Union[np.ndarray, str, None] = None, force: str = "held") -> np.ndarray:
+                   port: Union[np.ndarray, str, None] = None, force: str = "held",
+                   reuse_repeats: bool = True) -> np.ndarray:
     """Relative margin of every period: min over z of z^T M_n z / N_n(z) [-] (module docstring).
+
+    A period's margin depends only on its own inputs (k_n, d_n, P_n, P_{n+1} and its port) and
+    on two numbers of the whole axis (rho of :func:`_axis_rho`, the floor of the scale), so a
+    period whose inputs all equal the previous period's has the previous margin: with
+    ``reuse_repeats`` each run of identical consecutive periods is computed once and its margin
+    repeated (docs/sampled.md "Speed"; bit-identical to computing every period).
 
     Parameters
     ----------
@@ -625,6 +658,9 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     force : {"held", "none"}, optional
         ``held``: over states and held forces (3 x 3); ``none``: over states with no external
         force (the 2 x 2 state block of M_n, the free response).
+    reuse_repeats : bool, optional
+        Compute a run of identical consecutive periods once (default); False computes every
+        period (the reference the tests compare with).
 
     Returns
     -------
@@ -639,13 +675,55 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
     """
     if force not in FORCES:
         raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
-    E, _ = _form_entries(k, d, m, dt, P, None if force == "none" and isinstance(port, str) else port)
-    sc = _scales(k, m, dt, d)
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    P = np.asarray(P, float)
+    if force == "none" and isinstance(port, str):
+        port = None
+    elif port is not None and not isinstance(port, str):
+        port = np.asarray(port, float)
+    kn, dn, P0, P1 = k[:-1], d[:-1], P[:-1], P[1:]
+    rho = _axis_rho(kn, dn, m, dt)
+    ks = _energy_scale(kn, m, d, dt)
+    starts = _run_starts(kn, dn, P0, P1, port) if reuse_repeats else None
+    if starts is not None:
+        kn, dn, P0, P1, ks = kn[starts], dn[starts], P0[starts], P1[starts], ks[starts]
+        if isinstance(port, np.ndarray):
+            port = port[starts]
+    E, _ = _period_entries(kn, dn, m, dt, P0, P1, rho, ks, port)
+    sc = _scales(ks, m, dt)
     En = {(i, j): v * sc[i] * sc[j] for (i, j), v in E.items()}
     if force == "none":
         a, b, c = En[0, 0], En[0, 1], En[1, 1]
-        return 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)
-    return _min_eig_sym3(En)
+        mu = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)
+    else:
+        mu = _min_eig_sym3(En)
+    if starts is None:
+        return mu
+    return np.repeat(mu, np.diff(np.append(starts, k.size - 1)))
+
+
+def _run_starts(kn, dn, P0, P1, port) -> Optional[np.ndarray]:
+    """First period of each run of consecutive periods with equal inputs (k_n, d_n, P_n,
+    P_{n+1} and an explicit port), or None where no period repeats the previous one.
+
+    Equality is ``==`` of the floats (a NaN equals nothing, so a NaN period is computed alone).
+    """
+    n = kn.size
+    if n < 2:
+        return None
+    cols = [kn, dn, P0[:, 0, 0], P0[:, 0, 1], P0[:, 1, 1], P1[:, 0, 0], P1[:, 0, 1], P1[:, 1, 1]]
+    if isinstance(port, np.ndarray):
+        cols.append(port)
+    same = cols[0][1:] == cols[0][:-1]
+    for c in cols[1:]:
+        same &= c[1:] == c[:-1]
+    if not same.any():
+        return None
+    new = np.empty(n, bool)
+    new[0] = True
+    np.logical_not(same, out=new[1:])
+    return np.flatnonzero(new)
 
 
 def storage_margins(P: np.ndarray, k: np.ndarray, m: float, d: Optional[np.ndarray] = None,
@@ -760,7 +838,8 @@ class SampledCertificate:
 
 
 def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
-                  alpha: Optional[float] = None, force: str = "held") -> SampledCertificate:
+                  alpha: Optional[float] = None, force: str = "held",
+                  reuse_repeats: bool = True) -> SampledCertificate:
     """The sampled-data certificate of a profile held over each period (module docstring).
 
     Parameters
@@ -777,6 +856,9 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
     force : {"held", "none"}
         Held external force (the certificate) or none (the free response).
+    reuse_repeats : bool
+        Compute each run of identical consecutive periods once (:func:`period_margins`; the
+        same margins, bit for bit); False computes every period.
     """
     if storage not in SAMPLED_STORAGES:
         raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
@@ -797,7 +879,7 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
             port = "best"
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
-        mu = period_margins(k, d, m, dt, P, port=port, force=force)
+        mu = period_margins(k, d, m, dt, P, port=port, force=force, reuse_repeats=reuse_repeats)
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
         # v3-held: the last storage is the smallest of its family, singular by construction
         last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
