@@ -321,3 +321,41 @@ def test_v3_refuses_a_zero_desired_damping_with_the_checkers_reason():
                         damping=[5.0, 12.0, 0.0])
     with pytest.raises(InputError, match=r"axis x has a desired damping of 0 from t = 2\.000 s"):
         design(problem2, resolve(problem2, {"storage": "v3"}))
+
+
+# ------------------------------------------------------------------ 1 -> 1e6 -> 1 N/m (issue 9)
+def _v4_margins_written_out(k, d, m, dt):
+    """(29) k - ddot and (30) 2 (d/m)(k - ddot) - kdot + dddot at the interior samples, relative to
+    k and 2 d k / m, with the central and three-point differences written out here."""
+    kd = (k[2:] - k[:-2]) / (2 * dt)
+    dd = (d[2:] - d[:-2]) / (2 * dt)
+    ddd = (d[2:] - 2 * d[1:-1] + d[:-2]) / dt ** 2
+    kc, dc = k[1:-1], d[1:-1]
+    return (kc - dd) / kc, (2 * dc / m * (kc - dd) - kd + ddd) / (2 * dc * kc / m)
+
+
+def test_huge_step_is_solved_certified_and_beats_the_filters():
+    """problems/huge_step.yaml: six decades of stiffness in one window (log-k variable, conditions
+    relative to their own scale). Was: the interior point stopped "infeasible" from the filter's
+    output, IPOPT at its iteration limit, and the axis was the filter's output."""
+    import time
+    from pathlib import Path
+
+    from vicopt.problem import load_problem
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "huge_step.yaml")
+    desired = problem.desired_profile()
+    ok = (SolveStatus.CONVERGED, SolveStatus.ACCEPTABLE)
+    t0 = time.process_time()
+    v4 = design(problem, resolve(problem, {"storage": "v4"}))
+    v2 = design(problem, resolve(problem, {"storage": "v2"}))
+    assert time.process_time() - t0 < 20.0  # CPU seconds (was 7 s, ending as the filter's output)
+    assert v4.status in ok and v2.status in ok, (v4.summary, v2.summary)
+    assert check(v4.profile, "v4").holds and check(v2.profile, "v2", alpha=v2.alpha).holds
+    smooth = ise(filter_problem(problem, "v4-smooth"), desired)
+    assert v4.ise <= 0.5 * smooth  # measured 0.695 s against 1.500 s
+    assert v2.ise <= ise(filter_problem(problem, "v2"), desired)
+    ax = v4.profile.axes["x"]
+    assert float(np.max(ax.k)) > 0.9e6  # the design reaches the high level, the filter 6 N/m
+    r29, r30 = _v4_margins_written_out(ax.k, ax.d, ax.mass, problem.dt)
+    assert np.min(r29) >= -1e-6 and np.min(r30) >= -1e-6

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from vicopt.designer import ipm, ipopt
-from vicopt.designer.nlp import from_stage_functions, stage_pair
+from vicopt.designer.nlp import Termination, from_stage_functions, nlpsol_termination, stage_pair
 from vicopt.designer.vectorize import VectorFunction
 
 
@@ -86,11 +86,28 @@ def test_coupled_stages_agree_with_ipopt_and_with_the_analytic_rate_limit():
 def test_infeasible_problem_is_detected_and_said():
     # x_i >= 2 but x_i <= 1
     n = 200
-    res = ipm.solve(_track_with_floor(np.zeros(n), np.full(n, 2.0), n_bounds=(0.0, 1.0)), np.full(n, 0.5))
-    assert not res.success
-    assert res.status.startswith("infeasible"), res.status
+    nlp = _track_with_floor(np.zeros(n), np.full(n, 2.0), n_bounds=(0.0, 1.0))
+    res = ipm.solve(nlp, np.full(n, 0.5))
+    assert not res.success and not res.acceptable
+    assert res.termination is Termination.INFEASIBLE, res.status
+    assert "infeasible" in res.status  # and the message says so
     assert res.primal_infeasibility > 0.9
     assert res.iterations < 150
+    # IPOPT's own verdict on the same problem maps onto the same termination
+    ref = ipopt.solve(nlp, np.full(n, 0.5))
+    assert ref.termination is Termination.INFEASIBLE and not ref.success, ref.status
+
+
+def test_terminations_of_nlpsol_statuses():
+    assert nlpsol_termination("Solve_Succeeded", True) is Termination.CONVERGED
+    assert nlpsol_termination("Solved_To_Acceptable_Level", True) is Termination.ACCEPTABLE
+    assert nlpsol_termination("Maximum_Iterations_Exceeded", False) is Termination.MAX_ITER
+    assert nlpsol_termination("Invalid_Number_Detected", False) is Termination.ERROR
+    # the solver's success flag decides: an unnamed success converged, a named success that the
+    # solver flags as failed is an error
+    assert nlpsol_termination("", True) is Termination.CONVERGED
+    assert nlpsol_termination("Solve_Succeeded", False) is Termination.ERROR
+    assert [t for t in Termination if t.success] == [Termination.CONVERGED, Termination.ACCEPTABLE]
 
 
 # ------------------------------------------------------------------ vectorize vs CasADi

@@ -20,7 +20,7 @@ from ..conditions import central_second
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from . import fatrop, ipm, ipopt
-from .nlp import SolverResult
+from .nlp import SolverResult, Termination
 from .options import MIN_TIME_TOL, MOVE_TOL
 from .result import AxisReport, SolveStatus, WindowReport, worst_kkt
 from .transcription import DampingRule, WindowModel, stage_nlp
@@ -52,6 +52,9 @@ IPM_MU_MIN_V3_FREE = 1e-8
 #: (IPOPT took 90-150 s on 48,000-sample windows; beyond this the axis falls back to the filter).
 IPOPT_FALLBACK_MAX_VARS = 12000
 IPOPT_FALLBACK_MAX_ITER = 200
+
+#: Iteration limit of the interior point on a wide window (transcription.WIDE_RANGE).
+WIDE_MAX_ITER = 1000
 
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
@@ -162,7 +165,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
-        if not res.success and res.status.startswith("infeasible") and arrive is None and _satisfies(nlp, x0):
+        if not res.success and res.termination is Termination.INFEASIBLE and arrive is None and _satisfies(nlp, x0):
             # the start satisfies every designed constraint but the interior point finds no
             # strictly feasible point near it: the feasible set has no interior there (k = 0 and
             # d = 0 at a window's edge: (29) k - ddot >= 0 then forbids any rise of d, hence of k
@@ -170,7 +173,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # (it ran for minutes on such a window); the start stands.
             kkt = _start_kkt(nlp, x0)
             start = replace(res, x=np.asarray(x0, float).copy(), primal_infeasibility=0.0, f=_objective(nlp, x0),
-                            kkt_error=kkt, success=kkt <= SOLVER_TOL, acceptable=False,
+                            kkt_error=kkt,
+                            termination=Termination.CONVERGED if kkt <= SOLVER_TOL else res.termination,
                             status=f"the start (online filter's output) satisfies every designed constraint, "
                                    f"KKT error {kkt:.2g} with zero constraint multipliers, and is kept; the "
                                    f"interior point found no strictly feasible point ({res.status})")
@@ -283,9 +287,12 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         d_max = max(float(np.max(dl)), float(rule.of(np.array([k_hi]))[0]), d_floor)
     b_ref = d_max
     b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
+    wide = WindowModel.is_wide(k_lo, k_hi)
     model = WindowModel(storage=storage, mass=m, dt=problem.dt, alpha=alpha, k_lo=k_lo, dk=dk, damping=rule,
                         d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
-                        rho=opts.regularisation, w_d=opts.damping_weight)
+                        rho=opts.regularisation, w_d=opts.damping_weight, wide=wide)
+    if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
+        max_iter = max(max_iter, WIDE_MAX_ITER)
     n, p = w.n, model.p
     idx = slice(w.lo, w.hi + 1)
     centres = np.arange(w.lo - 1, w.hi + 2)  # stages of the free samples and their neighbours

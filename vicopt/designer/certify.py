@@ -130,7 +130,7 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         des = single(t, name, desired.axes[name])
         fax = filt.axes[name]
         not_admissible = filter_admissible(opts, fax, desired.axes[name].k)
-        reason = ""
+        reason, tracks_worse = "", False  # tracks_worse: certified, but its ISE exceeds the filter's
         if rep.status is SolveStatus.FAILED:
             reason = rep.detail
         else:
@@ -140,11 +140,11 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
             else:
                 e_ax, e_f = ise(single(t, name, ax), des), ise(single(t, name, fax), des)
                 if e_ax > e_f and not not_admissible:
-                    reason = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s"
+                    reason, tracks_worse = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s", True
         if not reason:
             continue
         fcert = axis_certificate(t, name, fax, storage, alpha)
-        if reason.startswith("ISE") and not fcert.holds:
+        if tracks_worse and not fcert.holds:
             # the filter's output is no feasible point here (it fails the certificate): the
             # certified design stands
             out[name] = replace(rep, detail="; ".join(x for x in (rep.detail, f"{reason}, but the filter's output "

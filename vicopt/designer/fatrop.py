@@ -14,7 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .nlp import SolverResult, StageNLP
+from .nlp import SolverResult, StageNLP, nlpsol_termination
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
@@ -70,7 +70,8 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
     gv = np.asarray(sol["g"]).ravel().reshape(m, 2 * p + ms)[:, 2 * p:]
     ok = bool(st.get("success", False))
     status = "converged" if ok else f"fatrop return status {st.get('return_status', 'unknown')}"
-    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok,
+    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]),
+                        termination=nlpsol_termination(str(st.get("return_status", "")), ok),
                         status=status, iterations=int(st.get("iter_count", 0)),
                         primal_infeasibility=float(max(0.0, -np.min(gv, initial=0.0))), kkt_error=float("nan"),
                         solver="fatrop")

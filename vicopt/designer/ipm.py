@@ -43,7 +43,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
 
-from .nlp import SolverResult, StageNLP
+from .nlp import SolverResult, StageNLP, Termination
 
 #: KKT error accepted when the iterate is feasible and the error has stalled at the final mu.
 ACCEPTABLE_KKT = 1e-4
@@ -182,7 +182,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     best_late, stall_late = np.inf, 0
     best_theta, stall_inf = np.inf, 0
     delta_prev = 0.0
-    status, success = "maximum iterations reached", False
+    status, term = "maximum iterations reached", Termination.MAX_ITER
     kkt = np.inf
     use_best = False
     best = None  # (kkt, x, s, z) of the feasible iterate with the smallest KKT error so far
@@ -213,7 +213,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
         # solution to the tolerance whatever the barrier parameter it was computed for
         if kkt0 <= tol and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
-            status, success = "converged", True
+            status, term = "converged", Termination.CONVERGED
             break
         # acceptable point: feasible, barrier parameter small, KKT error small and stalled (the
         # barrier parameter itself may stall above mu_min when the barrier error cannot reach
@@ -224,7 +224,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             else:
                 stall += 1
             if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= 1e-6):
-                status, success = "converged (acceptable)", True
+                status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
         if mu <= 10.0 * mu_min and np.all(c > 0):
@@ -233,13 +233,14 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             else:
                 stall_late += 1
             if stall_late >= STALL_LIMIT and kkt0 > STALL_KKT:
-                status = f"stalled: KKT error {kkt0:.2g} not halved in {STALL_LIMIT} iterations at mu = {mu:.2g}"
+                status, term = (f"stalled: KKT error {kkt0:.2g} not halved in {STALL_LIMIT} iterations at mu = {mu:.2g}",
+                                Termination.STALLED)
                 break
         # near the final mu the KKT error of an earlier feasible iterate may not be reached again
         # (rounding of the condensed system at kHz rates): return that iterate
         if (mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
                 and stall_late >= BEST_STALL):
-            status, success, use_best = "converged (acceptable)", True, True
+            status, term, use_best = "converged (acceptable)", Termination.ACCEPTABLE, True
             break
         # infeasibility: the constraint violation no longer decreases (the l1 merit has found a
         # point that is stationary for the violation, not a feasible one)
@@ -252,6 +253,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             if stall_inf >= INFEASIBLE_STALL and theta > INFEASIBLE_THETA:
                 status = (f"infeasible: the constraint violation stalled at {theta:.3g} (normalised units) "
                           f"for {INFEASIBLE_STALL} iterations")
+                term = Termination.INFEASIBLE
                 break
         # barrier error and mu update
         while True:
@@ -286,7 +288,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 else:
                     delta *= 10.0 if delta_prev == 0 else 8.0
         if factor is None:
-            status = "inertia correction failed"
+            status, term = "inertia correction failed", Termination.INERTIA
             break
         delta_prev = delta
         dx = cho_solve_banded((factor, True), rhs, check_finite=False)
@@ -315,9 +317,9 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 # no progress left to make: the predicted decrease is below rounding; acceptable
                 # only if the KKT error is, otherwise say so (not a success)
                 if kkt <= ACCEPTABLE_KKT:
-                    status, success = "converged (acceptable)", True
+                    status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 else:
-                    status = f"no further decrease at KKT error {kkt:.2g}"
+                    status, term = f"no further decrease at KKT error {kkt:.2g}", Termination.NO_DECREASE
                 break
         else:
             nu = max(nu, 1.1 * float(np.max(np.abs(z + dz), initial=0.0)))
@@ -346,9 +348,9 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             if n_fail > 5:
                 feasible_now = bool(np.all(c >= -tol))
                 if feasible_now and mu <= 10.0 * mu_min and kkt <= ACCEPTABLE_KKT:
-                    status, success = "converged (acceptable, no further decrease)", True
+                    status, term = "converged (acceptable, no further decrease)", Termination.ACCEPTABLE
                 else:
-                    status = "line search failed"
+                    status, term = "line search failed", Termination.LINE_SEARCH
                 break
             alpha = 0.0
             xt, st, ct, ft = x, s, c, float(np.sum(f_s))
@@ -373,13 +375,13 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     # acceptable tolerance; after a success, when the last one does not (or after the stop on
     # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier
     # parameter, the least biased, even when its KKT error is a little larger)
-    last_ok = success and kkt <= ACCEPTABLE_KKT and not use_best
+    last_ok = term.success and kkt <= ACCEPTABLE_KKT and not use_best
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
         kkt, x, s, z = best
-        if not success or kkt > tol:
-            status, success = ("converged (acceptable)" if not success else status), True
+        if not term.success or kkt > tol:
+            status = "converged (acceptable)" if not term.success else status
+            term = Termination.ACCEPTABLE
     f_val, c = _merit_parts(nlp, lay, x, s, mu)
     viol = float(max(0.0, -np.min(c, initial=0.0)))
-    return SolverResult(x=x, z=z, f=f_val, success=success, status=status, iterations=it,
-                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm",
-                        acceptable=success and status != "converged")
+    return SolverResult(x=x, z=z, f=f_val, termination=term, status=status, iterations=it,
+                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm")

@@ -11,7 +11,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .nlp import SolverResult, StageNLP
+from .nlp import SolverResult, StageNLP, nlpsol_termination
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500) -> SolverResult:
@@ -55,7 +55,8 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
         kkt = max(float(hist["inf_pr"][-1]), float(hist["inf_du"][-1]))
     except (KeyError, IndexError, TypeError):
         kkt = float("nan")
-    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]), success=ok, status=status,
+    return SolverResult(x=x, z=np.asarray(sol["lam_g"]).ravel(), f=float(sol["f"]),
+                        termination=nlpsol_termination(status, ok), status=status,
                         iterations=int(st.get("iter_count", 0)),
                         primal_infeasibility=float(max(0.0, -np.min(g, initial=0.0))), kkt_error=kkt,
-                        solver="ipopt", acceptable=status == "Solved_To_Acceptable_Level")
+                        solver="ipopt")

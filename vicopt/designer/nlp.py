@@ -13,6 +13,7 @@ interior point), :mod:`.ipopt` or :mod:`.fatrop`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 from typing import Callable, Tuple
 
 import casadi as ca
@@ -60,6 +61,69 @@ class StageNLP:
     stage_function: object = None
 
 
+class Termination(Enum):
+    """How a solver run ended (a value, not a message: callers test it, never the text).
+
+    Successes: ``CONVERGED`` (the solver's tolerance) and ``ACCEPTABLE`` (its acceptable
+    tolerance, :data:`vicopt.designer.ipm.ACCEPTABLE_KKT` for the interior point). Failures:
+    ``INFEASIBLE`` (no feasible point found: the constraint violation stalled, IPOPT's
+    Infeasible_Problem_Detected), ``STALLED`` (feasible, the KKT error no longer decreases),
+    ``NO_DECREASE`` (no predicted merit decrease left above rounding), ``LINE_SEARCH`` (the line
+    search or IPOPT's restoration failed), ``INERTIA`` (no inertia correction made the Newton
+    matrix factorisable), ``MAX_ITER`` (iteration limit), ``ERROR`` (any other solver status,
+    e.g. an invalid number).
+    """
+
+    CONVERGED = "converged"
+    ACCEPTABLE = "acceptable"
+    INFEASIBLE = "infeasible"
+    STALLED = "stalled"
+    NO_DECREASE = "no further decrease"
+    LINE_SEARCH = "line search failed"
+    INERTIA = "inertia correction failed"
+    MAX_ITER = "maximum iterations"
+    ERROR = "solver error"
+
+    @property
+    def success(self) -> bool:
+        """Converged, to the tolerance or to the acceptable tolerance."""
+        return self in (Termination.CONVERGED, Termination.ACCEPTABLE)
+
+
+#: IPOPT's (and fatrop's) return status names as terminations; others are ERROR.
+_NLPSOL_TERMINATIONS = {
+    "Solve_Succeeded": Termination.CONVERGED,
+    "Solved_To_Acceptable_Level": Termination.ACCEPTABLE,
+    "Infeasible_Problem_Detected": Termination.INFEASIBLE,
+    "Maximum_Iterations_Exceeded": Termination.MAX_ITER,
+    "Restoration_Failed": Termination.LINE_SEARCH,
+    "Search_Direction_Becomes_Too_Small": Termination.NO_DECREASE,
+}
+
+
+def nlpsol_termination(return_status: str, success: bool) -> Termination:
+    """The :class:`Termination` of a CasADi ``nlpsol`` run (IPOPT, fatrop).
+
+    Parameters
+    ----------
+    return_status : str
+        ``solver.stats()["return_status"]``.
+    success : bool
+        ``solver.stats()["success"]``.
+
+    Returns
+    -------
+    Termination
+        CONVERGED for a success whose status is not named; ERROR for an unnamed failure.
+    """
+    term = _NLPSOL_TERMINATIONS.get(return_status)
+    if term is None:
+        return Termination.CONVERGED if success else Termination.ERROR
+    if term.success != success:  # the solver's own flag decides between success and failure
+        return Termination.CONVERGED if success else Termination.ERROR
+    return term
+
+
 @dataclass
 class SolverResult:
     """Outcome of one solver run on a :class:`StageNLP`.
@@ -72,12 +136,10 @@ class SolverResult:
         Constraint multipliers (solver-specific layout).
     f : float
         Objective at ``x``.
-    success : bool
-        The solver reports convergence (to its tolerance, or to its acceptable tolerance).
-    acceptable : bool
-        Converged only to the acceptable tolerance (see :data:`vicopt.designer.ipm.ACCEPTABLE_KKT`).
+    termination : Termination
+        How the run ended; ``success`` and ``acceptable`` derive from it.
     status : str
-        The solver's own message.
+        The solver's own message (for reports only; test ``termination``).
     iterations : int
     primal_infeasibility : float
         max(0, -min c(x)) [normalised constraint units].
@@ -91,13 +153,22 @@ class SolverResult:
     x: np.ndarray
     z: np.ndarray
     f: float
-    success: bool
+    termination: Termination
     status: str
     iterations: int
     primal_infeasibility: float
     kkt_error: float
     solver: str = "ipm"
-    acceptable: bool = False
+
+    @property
+    def success(self) -> bool:
+        """The solver converged, to its tolerance or to its acceptable tolerance."""
+        return self.termination.success
+
+    @property
+    def acceptable(self) -> bool:
+        """Converged only to the acceptable tolerance (:data:`vicopt.designer.ipm.ACCEPTABLE_KKT`)."""
+        return self.termination is Termination.ACCEPTABLE
 
 
 def stage_pair(z: ca.SX, P: ca.SX, f: ca.SX, c: ca.SX) -> Tuple[ca.Function, ca.Function]:

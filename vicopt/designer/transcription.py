@@ -10,6 +10,13 @@ Decision variables per free sample n (normalised, sample-major):
 - ``e`` (free damping only): d_n = d_lo + dd e_n [N s/m];
 - ``c`` (V3 only): b_n = b_ref c_n [N s/m].
 
+A window whose stiffness levels span more than :data:`WIDE_RANGE` (k_hi / k_lo, k_lo > 0; e.g. a
+1 -> 1e6 N/m step) is *wide*: gamma normalises log k, k_n = k_lo (k_hi / k_lo)^gamma_n, for every
+damping mode, and each condition is divided by its own scale (below). With a linear or sqrt(k)
+variable and one constant normaliser per condition, the samples near k_lo had constraint values
+~1e-9 (the normaliser is that of k_hi) and gamma changes of ~1e-6: the interior point and IPOPT
+both stopped "infeasible" or at their iteration limits from the online filter's output.
+
 With coupled damping d_n = D(k_n): D(k) = a + s k (d affine in k between the two levels of a
 transition, the paper's (15)-(16)) or D(k) = 2 zeta sqrt(m k) (damping-ratio rule).
 
@@ -30,7 +37,9 @@ parameter (the checker has no condition there), and the "fixed neighbours" beyon
 placeholders that enter no active stage. Likewise a window may start at sample 1.
 
 Constraints per free sample: each condition of the storage strategy as
-(expr - margin * scale) / norm >= 0, margin = :data:`DESIGN_MARGIN`.
+(expr - margin * scale) / norm >= 0, margin = :data:`DESIGN_MARGIN`; on a wide window
+(expr - margin * scale) / (scale + WIDE_FLOOR * norm) >= 0, the condition's margin relative to
+its own scale (the checker's relative margin; the same feasible set, since scale >= 0).
 """
 
 from __future__ import annotations
@@ -48,6 +57,14 @@ from .storages import STRATEGIES, Stencil
 #: checker's scale. The checker accepts expr >= -1e-6 * scale, so the designed profile passes
 #: even with a solver residual of up to DESIGN_MARGIN + 1e-6 relative.
 DESIGN_MARGIN = 1e-6
+
+#: A window is *wide* (log-stiffness variable, conditions relative to their own scale) when
+#: k_lo > 0 and k_hi / k_lo exceeds this.
+WIDE_RANGE = 1e3
+
+#: Floor of a wide window's per-condition denominator, relative to the condition's constant
+#: normaliser (the scale is 0 where the damping is 0).
+WIDE_FLOOR = 1e-9
 
 @dataclass(frozen=True)
 class DampingRule:
@@ -95,6 +112,12 @@ class WindowModel:
     rho: float
     w_d: float
     margin: float = DESIGN_MARGIN
+    wide: bool = False
+
+    @staticmethod
+    def is_wide(k_lo: float, k_hi: float) -> bool:
+        """The levels k_lo, k_hi [N/m] make a wide window (see module docstring)."""
+        return k_lo > 0.0 and k_hi > WIDE_RANGE * k_lo
 
     @property
     def p(self) -> int:
@@ -103,7 +126,10 @@ class WindowModel:
     @property
     def root(self) -> bool:
         """gamma normalises sqrt(k) instead of k (coupled damping-ratio rule, see module docstring)."""
-        return (not self.damping.free) and self.damping.root
+        return (not self.damping.free) and self.damping.root and not self.wide
+
+    def _log_ratio(self) -> float:
+        return float(np.log((self.k_lo + self.dk) / self.k_lo))
 
     def _roots(self) -> Tuple[float, float]:
         r_lo = float(np.sqrt(self.k_lo))
@@ -111,6 +137,9 @@ class WindowModel:
 
     def k_of(self, g):
         """Stiffness [N/m] of the normalised variable gamma (numpy or CasADi)."""
+        if self.wide:
+            x = self._log_ratio() * g
+            return self.k_lo * (ca.exp(x) if isinstance(x, (ca.SX, ca.MX)) else np.exp(x))
         if self.root:
             r_lo, dr = self._roots()
             r = r_lo + dr * g
@@ -119,6 +148,8 @@ class WindowModel:
 
     def gamma_of(self, k: np.ndarray) -> np.ndarray:
         """The normalised variable gamma of stiffness samples k [N/m] (inverse of :meth:`k_of`)."""
+        if self.wide:
+            return np.log(np.maximum(k, 1e-300) / self.k_lo) / self._log_ratio()
         if self.root:
             r_lo, dr = self._roots()
             return (np.sqrt(np.maximum(k, 0.0)) - r_lo) / dr
@@ -182,15 +213,17 @@ class WindowModel:
         elif self.root:
             r_lo, dr = self._roots()
             d3 = tuple(self.damping.of_root(r_lo + dr * g) for g in g3)
-            g3 = [(k - self.k_lo) / self.dk for k in k3]  # the objective tracks k, normalised linearly
         else:
             d3 = tuple(self.damping.of(k) for k in k3)
+        if self.root or self.wide:
+            g3 = [(k - self.k_lo) / self.dk for k in k3]  # the objective tracks k, normalised linearly
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
                      d_max=self.d_max, free_damping=self.damping.free)
         conds = STRATEGIES[self.storage](st)
         on = P[4]
-        c = ca.vertcat(*[on * (cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale) / cd.norm
+        c = ca.vertcat(*[on * (cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale)
+                         / ((cd.scale + WIDE_FLOOR * cd.norm) if self.wide else cd.norm)
                          + (1 - on) for cd in conds])
         dt = self.dt
 
