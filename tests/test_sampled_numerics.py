@@ -133,3 +133,98 @@ def test_min_eig_of_degenerate_matrices():
     want = np.array([np.linalg.eigvalsh(a)[0] for a in A])
     scale = np.array([max(np.max(np.abs(a)), 1e-300) for a in A])
     assert np.all(np.abs(got - want) <= np.maximum(1e-12 * scale, 1e-12)), np.abs(got - want) / scale
+
+
+# ------------------------------------------------------------------ v3-held at d = 0
+def _paper_like(zeta, n=2000, dt=0.002, m=10.0):
+    """paper_1d's step 2 -> 22 N/m through a cosine ramp, damping by ratio zeta."""
+    g = np.clip((np.arange(n + 1) * dt - 1.0) / 1.0, 0.0, 1.0)
+    k = 2.0 + 20.0 * (0.5 - 0.5 * np.cos(np.pi * g))
+    return k, 2.0 * zeta * np.sqrt(k * m), m, dt
+
+
+@pytest.mark.parametrize("force", ["held", "none"])
+def test_v3_held_at_damping_ratio_zero_fails_with_the_reason_not_nan(force):
+    """d = 0 everywhere: b = (1 - eps) d = 0, outside the V3 family (23) (0 < b <= d), for any
+    eps. The margins are finite (those of b = 0, the mechanical energy) and the axis fails with
+    the reason, as the V3 sample check (b > 0) does."""
+    k, d, m, dt = _paper_like(0.0)
+    prof = _profile(k, d, m, dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cert = check_sampled(prof, "v3-held", force=force)
+    ax = cert.axes[0]
+    assert np.all(np.isfinite(ax.margin)) and np.all(np.isfinite(ax.storage_margin))
+    assert not cert.holds and not ax.holds
+    assert ax.reason is not None and "d = 0" in ax.reason and f"{d.size} of {d.size} samples" in ax.reason
+    assert ax.row()["reason"] == ax.reason and ax.row()["holds"] is False
+    text = sampled.format_sampled(cert)
+    assert "x: v3-held does not apply: d = 0" in text and "nan" not in text.lower()
+    summ = sampled.sampled_summary(prof, "v3-held")
+    assert summ["holds"] is False and summ["reason"].startswith("x: d = 0")
+    assert "does not apply on x: d = 0" in sampled.summary_text(summ)
+    from vicopt.conditions import check
+    assert not check(sampled.held_b_profile(prof)[0], "v3").holds       # the sample check agrees
+
+
+def test_v3_held_where_the_damping_leaves_zero_names_the_first_zero_sample():
+    """d = 0 on a stretch only, then positive: still no member of (23) at those samples (and the
+    rise from 0 is a ratio r_n = 1, eps = 1); the reason names the first zero sample."""
+    k, d, m, dt = _paper_like(0.3)
+    d[300:400] = 0.0
+    cert = check_sampled(_profile(k, d, m, dt), "v3-held")
+    ax = cert.axes[0]
+    assert not cert.holds and np.all(np.isfinite(ax.margin))
+    assert "at 100 of 2001 samples (first t = 0.6 s)" in ax.reason
+
+
+def test_v3_held_with_epsilon_one_fails_with_the_reason():
+    """d > 0 everywhere but a damping jump of ratio >= 1/2 in one period: eps = 1, b = 0."""
+    k, d, m, dt = _paper_like(0.3)
+    d[1000:] *= 4.0                                          # r = 3/5 at t = 1.998 s
+    ax = check_sampled(_profile(k, d, m, dt), "v3-held").axes[0]
+    assert ax.epsilon == 1.0 and not ax.holds
+    assert "epsilon = 1" in ax.reason and "r_n = 0.6 at t = 1.998 s" in ax.reason
+    # below the limit the storage exists and no reason is given
+    k, d, m, dt = _paper_like(0.3)
+    ok = check_sampled(_profile(k, d, m, dt), "v3-held").axes[0]
+    assert ok.reason is None and ok.note is None and ok.epsilon < 1.0
+
+
+def test_v3_held_without_a_held_plan_says_so_in_one_line():
+    """2 (omega dt)^2 > 1/2 (held_bounds has no plan): the check says so, naming the axis and the
+    value, and the note alone does not change the verdict."""
+    m, dt, n = 1.0, 0.002, 200
+    k = np.full(n + 1, 80_000.0)                             # omega dt = 0.566, 2 (omega dt)^2 = 0.64
+    d = np.full(n + 1, 40.0)
+    assert sampled.held_bounds(k.max(), d.max(), m, dt)[1] is None
+    cert = check_sampled(_profile(k, d, m, dt), "v3-held")
+    ax = cert.axes[0]
+    assert ax.note is not None and "2 (omega dt)^2 = 0.64 > 0.5" in ax.note
+    assert ax.reason is None and ax.holds == (ax.n_violations == 0 and ax.n_storage_violations == 0)
+    lines = [ln for ln in sampled.format_sampled(cert).splitlines() if "no held plan" in ln]
+    assert len(lines) == 1 and lines[0].startswith("x: no held plan: 2 (omega dt)^2 = 0.64")
+    # at a faster rate the plan exists and there is no note
+    assert check_sampled(_profile(k, d, m, dt / 4), "v3-held").axes[0].note is None
+
+
+def test_cli_check_v3_held_at_damping_ratio_zero(tmp_path, capsys):
+    """The problem's damping_ratio 0: check --storage v3-held --sampled exits 1 (a result, not bad
+    input), with one line naming the axis and why, and no NaN in the table or the JSON."""
+    import json
+
+    from conftest import run_cli
+    prob = tmp_path / "z.yaml"
+    prob.write_text("name: z\nrate_hz: 500\nduration_s: 2\nbeta: 10\naxes:\n  x:\n    mass: 10\n"
+                    "    stiffness: [[0, 2], [1.0, 22]]\n    damping_ratio: 0\n")
+    prof = tmp_path / "s.csv"
+    assert run_cli(capsys, ["filter", prob, "--method", "v4-smooth", "-o", prof])[0] == 0
+    rc, out, err = run_cli(capsys, ["check", prob, prof, "--storage", "v3-held", "--sampled",
+                                    "--json", tmp_path / "c.json"])
+    assert rc == 1, out + err
+    lines = [ln for ln in out.splitlines() if "does not apply" in ln]
+    assert len(lines) == 1 and lines[0].startswith("x: v3-held does not apply: d = 0") and "nan" not in out.lower()
+    rep = json.loads((tmp_path / "c.json").read_text())
+    assert "NaN" not in (tmp_path / "c.json").read_text()
+    rows = rep["sampled"]["axes"]
+    assert rows[0]["holds"] is False and rows[0]["reason"].startswith("d = 0")

@@ -576,6 +576,75 @@ def held_storage(k: np.ndarray, d: np.ndarray, m: float, dt: float,
     return P, float(eps)
 
 
+def held_refusal(k: np.ndarray, d: np.ndarray, m: float, dt: float, eps: float,
+                 t: Optional[np.ndarray] = None) -> Optional[str]:
+    """Why the held V3 storage does not exist on an axis (one line), or None where it does.
+
+    The family (23) needs 0 < b_n <= d_n at every sample ((26) and b > 0 of the V3 sample
+    check). With b = (1 - epsilon) d that fails where d_n = 0 (there is no b at all, at any
+    epsilon: with a damping ratio of 0 everywhere the V3 storage does not exist) and, on the
+    whole axis, where epsilon reaches 1 (b = 0: the damping rises by a ratio r_n of 1/2 or more
+    in one period, e.g. from 0, or 2 (omega dt)^2 >= 1). The per-period margins are still
+    computed (finite; with b = 0 they are those of the mechanical energy ½ k e² + ½ m e'²), but
+    they do not certify anything in (23), so the axis fails with this reason.
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m] of one axis.
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    eps : float
+        epsilon of the storage [-] (:func:`held_epsilon`).
+    t : ndarray, shape (N + 1,), optional
+        Sample times [s] (default n dt), for the first time named.
+    """
+    d = np.asarray(d, float)
+    t = np.arange(d.size) * dt if t is None else np.asarray(t, float)
+    zero = np.flatnonzero(~(d > 0))
+    if zero.size:
+        return (f"d = {d[zero[0]]:g} N s/m at {zero.size} of {d.size} samples (first t = {t[zero[0]]:.6g} s), "
+                "and the V3 family (23) has no storage with 0 < b <= d there")
+    if not eps < 1.0:
+        rise = held_rise(d)
+        i = int(np.argmax(rise)) if rise.size else 0
+        w2 = max(float(np.max(np.asarray(k, float))), 0.0) / m
+        r = float(rise[i]) if rise.size else 0.0
+        return (f"epsilon = 1, so b = (1 - epsilon) d = 0 (largest damping rise ratio r_n = {r:.3g} "
+                f"at t = {t[i]:.6g} s, {HELD_OMEGA_FACTOR:g} (omega dt)^2 = {HELD_OMEGA_FACTOR * w2 * dt * dt:.3g}); "
+                "the V3 family (23) needs b > 0")
+    return None
+
+
+def held_plan_note(k: np.ndarray, d: np.ndarray, m: float, dt: float) -> Optional[str]:
+    """One line saying that the held plan does not exist on an axis, or None where it does.
+
+    The smooth V4 filter (and the offline V4 design) plan for the largest epsilon their output
+    can get (:func:`held_bounds`); where HELD_OMEGA_FACTOR (omega dt)^2 > HELD_EPS_LIMIT
+    (omega^2 = max k / m) no rise cap keeps epsilon within the limit, and they run without these
+    bounds: a profile may still pass the check, but nothing made it do so.
+
+    Parameters
+    ----------
+    k, d : ndarray, shape (N + 1,)
+        Held stiffness [N/m] and damping [N s/m] of one axis.
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    """
+    k_max = max(float(np.max(np.asarray(k, float))), 0.0) if np.size(k) else 0.0
+    d_max = max(float(np.max(np.asarray(d, float))), 0.0) if np.size(d) else 0.0
+    if held_bounds(k_max, d_max, m, dt)[1] is not None:
+        return None
+    x = HELD_OMEGA_FACTOR * k_max / m * dt * dt
+    return (f"no held plan: {HELD_OMEGA_FACTOR:g} (omega dt)^2 = {x:.3g} > {HELD_EPS_LIMIT:g} "
+            f"(omega^2 = max k / m = {k_max / m:.4g} 1/s^2, dt = {dt:g} s): the rate is too slow for this "
+            "stiffness, the smooth V4 filter keeps no held bounds here (docs/sampled.md)")
+
+
 def held_port(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray) -> np.ndarray:
     """Port parameter of each period [N s/m], shape (N,): r = e' + (port_n/m) e over period n.
 
@@ -777,6 +846,12 @@ class SampledAxis(WorstSample):
     rtol: float
     #: epsilon of the held V3 storage (``v3-held``: b = (1 - epsilon) d) [-]; None otherwise
     epsilon: Optional[float] = None
+    #: why the storage does not exist on this axis (``v3-held`` where b = 0: :func:`held_refusal`);
+    #: the axis then fails whatever its margins. None: it exists.
+    reason: Optional[str] = None
+    #: a remark that does not change the verdict (``v3-held`` without a held plan:
+    #: :func:`held_plan_note`); None otherwise
+    note: Optional[str] = None
 
     @property
     def n_violations(self) -> int:
@@ -793,18 +868,18 @@ class SampledAxis(WorstSample):
 
     @property
     def holds(self) -> bool:
-        return self.n_violations == 0 and self.n_storage_violations == 0
+        return self.reason is None and self.n_violations == 0 and self.n_storage_violations == 0
 
     def row(self) -> Dict[str, object]:
         """The axis's verdict as a report row: worst period margin [-] and its time [s], tolerance, violations, the
-        storage's own margin and ``holds``."""
+        storage's own margin, ``holds``, epsilon, ``reason`` and ``note``."""
         i = int(np.argmin(self.storage_margin))
         return {"axis": self.axis, "min_margin": self.min_margin, "t_min_s": self.t_min,
                 "tolerance": self.tolerance, "violations": self.n_violations,
                 "storage_min_margin": self.min_storage_margin,
                 "storage_t_min_s": float(self.t_samples[i]),
                 "storage_violations": self.n_storage_violations, "holds": self.holds,
-                "epsilon": self.epsilon}
+                "epsilon": self.epsilon, "reason": self.reason, "note": self.note}
 
 
 @dataclass(frozen=True)
@@ -873,10 +948,12 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
     out: List[SampledAxis] = []
     for name, ax in profile.axes.items():
         k, d, m = np.asarray(ax.k, float), np.asarray(ax.d, float), float(ax.mass)
-        port, eps = None, None
+        port, eps, reason, note = None, None, None, None
         if storage == HELD_STORAGE:
             P, eps = held_storage(k, d, m, dt)
             port = "best"
+            reason = held_refusal(k, d, m, dt, eps, profile.t)
+            note = held_plan_note(k, d, m, dt)
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
         mu = period_margins(k, d, m, dt, P, port=port, force=force, reuse_repeats=reuse_repeats)
@@ -884,7 +961,8 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         # v3-held: the last storage is the smallest of its family, singular by construction
         last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
         out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],
-                               storage_margins(P[:last], k[:last], m, d[:last], dt), rtol, eps))
+                               storage_margins(P[:last], k[:last], m, d[:last], dt), rtol, eps,
+                               reason, note))
     return SampledCertificate(storage, force, rtol, a if storage == "v2" else None, dt, out)
 
 
@@ -899,6 +977,11 @@ def format_sampled(cert: SampledCertificate) -> str:
         lines.append(f"{r['axis']:<5} {r['min_margin']:>13.4g} {r['t_min_s']:>10.3f} {r['violations']:>10d} "
                      f"{r['storage_min_margin']:>11.4g} {r['storage_t_min_s']:>10.3f} "
                      f"{r['storage_violations']:>10d}  {'ok' if r['holds'] else 'FAIL'}")
+    for r in cert.rows():
+        if r.get("reason"):
+            lines.append(f"{r['axis']}: {cert.storage} does not apply: {r['reason']}")
+        if r.get("note"):
+            lines.append(f"{r['axis']}: {r['note']}")
     eps = [f"{r['axis']} {r['epsilon']:.4g}" for r in cert.rows() if r.get("epsilon") is not None]
     if eps:
         lines.append("held V3 storage (23): b = (1 - eps) d, p = k + b d/m - bdot (1 - dt d/(2m)) - dt b k/m; "
@@ -917,7 +1000,7 @@ def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = Non
     profile : Profile
         The profile held over each period.
     storage : str
-        ``v2`` or ``v4``; any other storage (and a one-sample profile) gives None.
+        ``v2``, ``v4`` or ``v3-held``; any other storage (and a one-sample profile) gives None.
     alpha : float, optional
         alpha of V2 [1/s]; default the profile's own (:func:`vicopt.conditions.profile_alpha`).
 
@@ -925,7 +1008,8 @@ def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = Non
     -------
     dict or None
         ``holds``, ``min_margin`` [-] (worst period over all axes), ``t_min_s`` [s], ``axis``,
-        ``violations`` (periods failing, all axes), ``storage_violations``.
+        ``violations`` (periods failing, all axes), ``storage_violations``, ``reason`` (the first
+        axis on which the storage does not exist, ``"axis: why"``, or None).
     """
     if storage not in SAMPLED_STORAGES or profile.n_samples < 2:
         return None
@@ -933,12 +1017,16 @@ def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = Non
     worst = min(cert.axes, key=lambda a: a.min_margin)
     return {"holds": cert.holds, "min_margin": worst.min_margin, "t_min_s": worst.t_min, "axis": worst.axis,
             "violations": sum(a.n_violations for a in cert.axes),
-            "storage_violations": sum(a.n_storage_violations for a in cert.axes)}
+            "storage_violations": sum(a.n_storage_violations for a in cert.axes),
+            "reason": next((f"{a.axis}: {a.reason}" for a in cert.axes if a.reason), None)}
 
 
 def summary_text(summary: Optional[Dict[str, object]]) -> str:
     """``HOLDS``/``FAILS`` with the worst period, for one report line or table cell."""
     if summary is None:
         return "n/a"
-    return (f"{'HOLDS' if summary['holds'] else 'FAILS'}, worst period {summary['min_margin']:.3g} "
+    text = (f"{'HOLDS' if summary['holds'] else 'FAILS'}, worst period {summary['min_margin']:.3g} "
             f"at {summary['t_min_s']:.3f} s ({summary['axis']}), {summary['violations']} periods failing")
+    if summary.get("reason"):
+        text += f"; the storage does not apply on {summary['reason']}"
+    return text
