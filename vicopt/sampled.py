@@ -590,12 +590,8 @@ def held_refusal(k: np.ndarray, d: np.ndarray, m: float, dt: float, eps: float,
 
     Parameters
     ----------
-    k, d : ndarray, shape (N + 1,)
-        Held stiffness [N/m] and damping [N s/m] of one axis.
-    m : float
-        Mass [kg].
-    dt : float
-        Period [s].
+    k, d, m, dt
+        The axis's held stiffness and damping, mass and period, as :func:`held_epsilon`.
     eps : float
         epsilon of the storage [-] (:func:`held_epsilon`).
     t : ndarray, shape (N + 1,), optional
@@ -628,12 +624,8 @@ def held_plan_note(k: np.ndarray, d: np.ndarray, m: float, dt: float) -> Optiona
 
     Parameters
     ----------
-    k, d : ndarray, shape (N + 1,)
-        Held stiffness [N/m] and damping [N s/m] of one axis.
-    m : float
-        Mass [kg].
-    dt : float
-        Period [s].
+    k, d, m, dt
+        The axis's held stiffness and damping, mass and period, as :func:`held_epsilon`.
     """
     k_max = max(float(np.max(np.asarray(k, float))), 0.0) if np.size(k) else 0.0
     d_max = max(float(np.max(np.asarray(d, float))), 0.0) if np.size(d) else 0.0
