@@ -210,3 +210,54 @@ def test_failure_after_an_acceptable_iterate_returns_that_iterate():
     assert np.max(np.abs(res.x - np.maximum(a, 0.0))) < 1e-3
     # the same without the NaNs converges (the fault, not the problem, stopped it)
     assert ipm.solve(nlp, np.full(n, 0.5), mu_min=1e-12).status == "converged"
+
+
+def test_reported_mu_gives_the_barrier_bias_at_a_bound_that_is_the_target():
+    # min (x - 1)^2 with x <= 1: the target is the bound (degenerate, zero multiplier). On the
+    # central path x = 1 - sqrt(mu / 2) (stationarity of (x - 1)^2 - mu log(1 - x)); an iterate
+    # accepted at KKT error e has complementarity 2 (1 - x)^2 <= e: 1 - x lies between the two
+    n = 300
+    res = ipm.solve(_track_with_floor(np.ones(n), np.full(n, -5.0), n_bounds=(-10.0, 1.0)), np.zeros(n))
+    assert res.success and res.mu > 0.0
+    gap = 1.0 - res.x
+    assert np.all(gap >= 0.7 * np.sqrt(res.mu / 2.0))
+    assert np.all(gap <= 1.01 * np.sqrt(max(res.mu, res.kkt_error) / 2.0))
+
+
+def test_an_edge_off_by_the_barrier_bias_is_settled():
+    from vicopt.designer.windows import unsettled_edges
+
+    g = np.r_[np.zeros(100), np.linspace(0.0, 1.0, 100), np.full(800, 1.0 - 5e-4)]  # plateau 5e-4 low
+    assert unsettled_edges(g, 0.0, 1.0) == (False, True)
+    assert unsettled_edges(g, 0.0, 1.0, bias=3e-4) == (False, False)
+    moving = np.r_[g[:-50], np.linspace(1.0 - 5e-4, 1.0 - 5e-3, 50)]  # still moving at the edge
+    assert unsettled_edges(moving, 0.0, 1.0, bias=3e-4) == (False, True)
+
+
+@pytest.mark.parametrize("k_lo, k_hi, target", [(1.0, 9.0, 1.0), (0.0, 4.0, 0.0), (4.0, 9.0, 0.0)])
+def test_barrier_bias_in_k_when_the_variable_is_the_normalised_sqrt_k(k_lo, k_hi, target):
+    # the designer's damping-ratio variable: s in [0, 1], k = (r_lo + dr s)^2, tracked in
+    # g = (k - k_lo) / dk. At a target on a bound, g's offset from it is sqrt(mu / 2w) to first
+    # order (between sqrt(mu / 4w) and sqrt(mu / 2w) at k_lo = 0), at most ~sqrt(e / 2w)
+    # (axis._barrier_bias); w = 1 here
+    from vicopt.designer.axis import _barrier_bias
+
+    n = 300
+    r_lo, dr, dk = np.sqrt(k_lo), np.sqrt(k_hi) - np.sqrt(k_lo), k_hi - k_lo
+    params = np.vstack([np.r_[0.0, np.full(n, target), 0.0], np.r_[0.0, np.ones(n), 0.0]])
+
+    def f(z, P):
+        g = ((r_lo + dr * z[1]) ** 2 - k_lo) / dk
+        return P[1] * (g - P[0]) ** 2
+
+    def c(z, P):
+        return [1.0 + 0 * z[1]]
+
+    res = ipm.solve(_nlp(f, c, params, np.zeros(n), np.ones(n)), np.full(n, 0.5))
+    assert res.success and res.mu > 0.0
+    g = ((r_lo + dr * res.x) ** 2 - k_lo) / dk
+    gap = np.abs(g - target)
+    assert np.all(gap >= 0.5 * np.sqrt(res.mu / 2.0))
+    bias = _barrier_bias(res, 1.0)
+    assert bias == pytest.approx(np.sqrt(max(res.mu, res.kkt_error) / 2.0))
+    assert np.all(gap <= 1.05 * bias)

@@ -77,6 +77,7 @@ class _WindowSolution:
     status: SolveStatus
     detail: str
     retry: Optional[Callable[[], "_WindowSolution"]] = None  # the deferred IPOPT fallback
+    bias: float = 0.0  # barrier offset of a plateau on a bound, normalised (windows.unsettled_edges)
 
 
 @dataclass
@@ -242,6 +243,33 @@ def _objective(nlp, x: np.ndarray) -> float:
     return float(np.sum(f))
 
 
+def _barrier_bias(res: SolverResult, w: float) -> float:
+    """How far inside a bound that is also its target the interior point leaves a plateau, in
+    the linearly normalised stiffness g = (k - k_lo) / dk that :func:`windows.unsettled_edges`
+    judges (``w`` the weight of the tracking term w (gbar - g)^2 of each stage).
+
+    The barrier sees the variable s of :class:`WindowModel` (s = g, or the normalised sqrt(k)
+    with the damping-ratio rule), bounded by 0 <= s <= 1. Near the bound, with h = |g - g_b| the
+    offset from the bound's level and delta = |s - s_b|, the barrier's stationarity
+    2 w h (dh/ddelta) = mu / delta reads 2 w h (delta dh/ddelta) = mu. For s = g, delta dh/ddelta
+    = h and h = sqrt(mu / 2w). For s = normalised sqrt(k) (r = r_lo + dr s, g = (r^2 - k_lo)/dk),
+    h = A delta + B delta^2 at the lower bound (A = 2 r_lo dr / dk, B = dr^2 / dk), so
+    delta dh/ddelta lies in [h, 2h] and h in [sqrt(mu / 4w), sqrt(mu / 2w)] (the lower end at
+    k_lo = 0); at the upper bound h = A delta - B delta^2 (A = 2 r_hi dr / dk >= 2B),
+    delta dh/ddelta = h - B delta^2 >= h (1 - delta / 2), h = sqrt(mu / 2w) (1 + O(delta)).
+    For the log-stiffness variable of a wide window (k = k_lo (k_hi / k_lo)^s, L = ln(k_hi / k_lo))
+    h = (k_lo / dk)(e^(L delta) - 1) at the lower bound, delta dh/ddelta = h L delta e^(L delta)
+    / (e^(L delta) - 1) >= h, so h <= sqrt(mu / 2w); at the upper bound h = (k_hi / dk)(1 - e^(-L
+    delta)), delta dh/ddelta = h (1 - L delta / 2 + ...), with L delta ~ h there.
+    The offset in g is sqrt(mu / 2w) in every variable to first order, and an iterate accepted
+    at KKT error e (complementarity 2 w h (delta dh/ddelta) <= e) is at most ~sqrt(e / 2w) off.
+    Returns sqrt(max(mu, e) / 2w) for a solution the interior point accepted, else 0 (a failed
+    window is grown as before).
+    """
+    ok = res.solver == "ipm" and res.success and np.isfinite(res.kkt_error)
+    return float(np.sqrt(max(res.mu, res.kkt_error) / (2.0 * w))) if ok else 0.0
+
+
 def _feasible(res: SolverResult) -> bool:
     """The last iterate satisfies every designed constraint (the interior point keeps its
     iterates feasible once they are); the certificate step checks it independently."""
@@ -342,7 +370,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         # window-edge settling is judged on k normalised linearly (the variable may be sqrt(k))
         g_lin = (np.array([kbar[w.lo - 1], kbar[min(w.hi + 1, N)]]) - k_lo) / dk
         return _WindowSolution(k, d, b, (k - k_lo) / dk, float(g_lin[0]), float(g_lin[1]), res, rule, t1 - t0,
-                               solve_s, status, detail, retry)
+                               solve_s, status, detail, retry, _barrier_bias(res, (dk / spans[0]) ** 2))
 
     def retry():  # the deferred IPOPT fallback, from the same start
         t3 = time.perf_counter()
@@ -469,7 +497,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
                 solve_s += r.solve_s
                 iters += r.result.iterations
             r = cache[key]
-            left_moves, right_moves = unsettled_edges(r.gamma, r.gamma_left, r.gamma_right)
+            left_moves, right_moves = unsettled_edges(r.gamma, r.gamma_left, r.gamma_right, r.bias)
             if r.rule.free:  # free damping: the damping must settle onto the fixed level too
                 dl, dr = unsettled_edges(r.d / spans[1], dbar[w.lo - 1] / spans[1], dbar[min(w.hi + 1, N)] / spans[1])
                 left_moves, right_moves = left_moves or dl, right_moves or dr

@@ -185,7 +185,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     status, term = "maximum iterations reached", Termination.MAX_ITER
     kkt = np.inf
     use_best = False
-    best = None  # (kkt, x, s, z) of the feasible iterate with the smallest KKT error so far
+    best = None  # (kkt, x, s, z, mu) of the feasible iterate with the smallest KKT error so far
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -209,7 +209,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             progress(it, mu, kkt0)
         feasible_it = bool(np.all(c > 0))
         if feasible_it and (best is None or kkt0 < best[0]):
-            best = (kkt0, x.copy(), s.copy(), z.copy())
+            best = (kkt0, x.copy(), s.copy(), z.copy(), mu)
         # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
         # solution to the tolerance whatever the barrier parameter it was computed for
         if kkt0 <= tol and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
@@ -377,11 +377,11 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     # parameter, the least biased, even when its KKT error is a little larger)
     last_ok = term.success and kkt <= ACCEPTABLE_KKT and not use_best
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
-        kkt, x, s, z = best
+        kkt, x, s, z, mu = best
         if not term.success or kkt > tol:
             status = "converged (acceptable)" if not term.success else status
             term = Termination.ACCEPTABLE
     f_val, c = _merit_parts(nlp, lay, x, s, mu)
     viol = float(max(0.0, -np.min(c, initial=0.0)))
     return SolverResult(x=x, z=z, f=f_val, termination=term, status=status, iterations=it,
-                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm")
+                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm", mu=float(mu))

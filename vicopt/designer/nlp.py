@@ -148,6 +148,10 @@ class SolverResult:
         primal and dual infeasibility; NaN when the solver does not report one).
     solver : str
         "ipm", "ipopt" or "fatrop".
+    mu : float
+        ipm: the barrier parameter of the returned iterate (its distance from a bound that is
+        also its target is about sqrt(mu / (2 w)), w the weight of the tracking term); 0 for
+        the other solvers.
     """
 
     x: np.ndarray
@@ -159,6 +163,7 @@ class SolverResult:
     primal_infeasibility: float
     kkt_error: float
     solver: str = "ipm"
+    mu: float = 0.0
 
     @property
     def success(self) -> bool:

@@ -133,9 +133,9 @@ def merge(windows: List[Window], causal: bool = False) -> List[Window]:
     return out
 
 
-def unsettled_edges(gamma: np.ndarray, left: float, right: float) -> tuple:
-    """Does the normalised solution differ from the fixed level by more than EDGE_TOL within the outer 5 % (at least
-    3 samples) of the window?
+def unsettled_edges(gamma: np.ndarray, left: float, right: float, bias: float = 0.0) -> tuple:
+    """Does the normalised solution differ from the fixed level by more than EDGE_TOL + 2 bias within the outer 5 %
+    (at least 3 samples) of the window?
 
     Parameters
     ----------
@@ -143,14 +143,21 @@ def unsettled_edges(gamma: np.ndarray, left: float, right: float) -> tuple:
         Normalised stiffness of the window's solution.
     left, right : float
         The fixed levels on each side.
+    bias : float
+        The barrier's offset of a solution whose target is also a bound: a plateau at the lowest
+        or highest level of the window sits about sqrt(mu / (2 w)) inside it for the interior
+        point's final barrier parameter mu, at most sqrt(e / (2 w)) for an iterate accepted at KKT
+        error e (w the weight of the tracking term). An edge off by that much is settled; growing
+        the window would not move it.
 
     Returns
     -------
     left_moves, right_moves : bool
     """
+    tol = EDGE_TOL + 2.0 * bias
     e = max(3, len(gamma) // 20)
-    return (bool(np.any(np.abs(gamma[:e] - left) > EDGE_TOL)),
-            bool(np.any(np.abs(gamma[-e:] - right) > EDGE_TOL)))
+    return (bool(np.any(np.abs(gamma[:e] - left) > tol)),
+            bool(np.any(np.abs(gamma[-e:] - right) > tol)))
 
 
 def grow(w: Window, left: bool, right: bool, N: int, causal: bool) -> Window:
