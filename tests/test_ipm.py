@@ -261,3 +261,31 @@ def test_barrier_bias_in_k_when_the_variable_is_the_normalised_sqrt_k(k_lo, k_hi
     bias = _barrier_bias(res, 1.0)
     assert bias == pytest.approx(np.sqrt(max(res.mu, res.kkt_error) / 2.0))
     assert np.all(gap <= 1.05 * bias)
+
+
+@pytest.mark.parametrize("n, p", [(1, 1), (2, 1), (7, 2), (1, 3), (4, 3), (30, 2)])
+def test_layout_scatter_matches_the_dense_assembly(n, p):
+    # the strided-slice scatter against a dense matrix assembled entry by entry: stage i is
+    # centred on block sample i - 1, its stencil entry a is the variable (i - 2) p + a
+    lay = ipm._Layout(n, p)
+    rng = np.random.default_rng(n * 10 + p)
+    w = 3 * p
+    v = rng.normal(size=(w, n + 2))
+    H = rng.normal(size=(w, w, n + 2))
+    H = H + H.transpose(1, 0, 2)
+    vec, A = np.zeros(n * p), np.zeros((n * p, n * p))
+    for i in range(n + 2):
+        for a in range(w):
+            r = (i - 2) * p + a
+            if 0 <= r < n * p:
+                vec[r] += v[a, i]
+                for b in range(w):
+                    c = (i - 2) * p + b
+                    if 0 <= c < n * p:
+                        A[r, c] += H[a, b, i]
+    band = lay.scatter_band(H)
+    ref = np.zeros_like(band)
+    for k in range(band.shape[0]):
+        ref[k, :max(0, n * p - k)] = np.diagonal(A, -k)
+    assert np.allclose(lay.scatter_vec(v), vec, rtol=1e-13, atol=1e-13)
+    assert np.allclose(band, ref, rtol=1e-13, atol=1e-13)

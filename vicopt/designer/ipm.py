@@ -77,21 +77,20 @@ STALL_KKT = 1e-2
 
 
 class _Layout:
-    """Index maps from stencil entries to the global sample-major vector and the band."""
+    """Index maps from stencil entries to the global sample-major vector and the band.
+
+    Stage i (i = 0 .. n + 1) is centred on block sample i - 1; its stencil entry a (0 .. 3p - 1)
+    is the global variable (i - 2) p + a. On a vector padded by 2p on the left and on the right,
+    that is i p + a: the entries a of all stages form one strided slice, so scattering a
+    stencil array is 3p slice additions (and the band, whose entry (a, b) lies on diagonal
+    a - b, 3p (3p + 1) / 2), with no index arrays. Entries on the padding are fixed samples and
+    are dropped.
+    """
 
     def __init__(self, n: int, p: int):
         self.n, self.p, self.w = n, p, 3 * p
-        j = np.arange(self.w)
-        i = np.arange(n + 2)  # stages centred on samples -1 .. n of the block
-        gidx = (i[None, :] - 2) * p + j[:, None]  # (3p, n + 2)
-        self.valid = (gidx >= 0) & (gidx < n * p)
-        self.gidx = np.where(self.valid, gidx, 0)
         self.bw = self.w - 1
-        r = self.gidx[:, None, :]
-        c = self.gidx[None, :, :]
-        vm = self.valid[:, None, :] & self.valid[None, :, :] & (r >= c)
-        self.band_mask = vm
-        self.band_flat = ((r - c) * (n * p) + c)[vm]
+        self._m = (n + 2) * p  # length of one strided slice
 
     def stencils(self, x: np.ndarray, left: np.ndarray, right: np.ndarray) -> np.ndarray:
         """Z of shape (3p, n + 2): column i is the stencil centred on block sample i - 1."""
@@ -99,12 +98,25 @@ class _Layout:
         return np.concatenate([X[:-2].T, X[1:-1].T, X[2:].T], axis=0)
 
     def scatter_vec(self, v: np.ndarray) -> np.ndarray:
-        return np.bincount(self.gidx[self.valid], weights=v[self.valid], minlength=self.n * self.p)
+        """Sum of the stencil entries v (3p, n + 2) onto the n p variables."""
+        p, m = self.p, self._m
+        out = np.zeros((self.n + 4) * p)
+        for a in range(self.w):
+            out[a:a + m:p] += v[a]
+        return out[2 * p:2 * p + self.n * p]
 
     def scatter_band(self, H: np.ndarray) -> np.ndarray:
-        size = self.n * self.p
-        flat = np.bincount(self.band_flat, weights=H[self.band_mask], minlength=(self.bw + 1) * size)
-        return flat.reshape(self.bw + 1, size)
+        """Lower band (LAPACK storage, band[k, j] = A[j + k, j]) of the sum of the stage
+        matrices H (3p, 3p, n + 2)."""
+        p, m, size = self.p, self._m, self.n * self.p
+        full = np.zeros((self.bw + 1, (self.n + 4) * p))
+        for a in range(self.w):
+            for b in range(a + 1):
+                full[a - b, b:b + m:p] += H[a, b]
+        band = full[:, 2 * p:2 * p + size].copy()
+        for k in range(1, self.bw + 1):  # A[j + k, j] beyond the last variable: a fixed sample
+            band[k, max(0, size - k):] = 0.0
+        return band
 
 
 #: Fraction-to-the-boundary parameter.
