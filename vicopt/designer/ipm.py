@@ -320,7 +320,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             return _barrier(xx, ss, mu, lb, ub, hl, hu)
 
         feasible = bool(np.all(c > 0))
-        dphi = float(grad @ dx) - mu * float(np.sum(ds / s)) - mu * float(np.sum(np.where(hl, dx / dl, 0.0)))
+        dphi = float(np.sum(grad * dx)) - mu * float(np.sum(ds / s)) - mu * float(np.sum(np.where(hl, dx / dl, 0.0)))
         dphi += mu * float(np.sum(np.where(hu, dx / du, 0.0)))
         if feasible:
             phi0 = float(np.sum(f_s)) + barrier(x, s)

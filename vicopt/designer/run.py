@@ -13,6 +13,7 @@ from dataclasses import replace
 from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..conditions import check, profile_alpha
 from ..errors import InputError
@@ -130,6 +131,16 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
         ``success`` is False only when not even the filter's output holds the certificate
         (status ``failed``); the caller decides (``vicopt solve`` raises SolveError).
     """
+    # one BLAS thread: the designer's linear algebra is banded, O(N) level-1/2 work (dot products,
+    # pbtrf at half-bandwidth 3p - 1, MUMPS in the IPOPT fallback) that threads do not speed up;
+    # OpenBLAS threads a dot product above 10,000 entries, and on a shared machine its waiting
+    # threads cost more than the product (r9-024 of the random suite, 12,000-sample windows:
+    # 2.24 s CPU with OpenBLAS's 2 threads, 0.90 s with 1)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _design(problem, opts, progress)
+
+
+def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable]) -> DesignResult:
     if opts.objective == "min-time":
         return design_min_time(problem, opts, progress)
     t_start = time.perf_counter()
