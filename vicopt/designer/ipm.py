@@ -22,7 +22,7 @@ barrier update mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is 
 Termination: scaled KKT error <= tol (it includes the complementarity max(s z), so the barrier
 parameter need not have reached mu_min), or "acceptable" when the iterate is feasible at
 mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
-<= ACCEPTABLE_KKT, has not halved in 15 iterations, or in 5 when it is <= 1e-6: the rounding
+<= ACCEPTABLE_KKT, has not halved in 15 iterations, or in 5 when it is <= ROUNDING_KKT: the rounding
 floor of the dual residual, about 4e-7 at 4 kHz, where rho / dt^4 enters the Hessian);
 "stalled" (not a success) when a KKT error above STALL_KKT has not halved in STALL_LIMIT
 iterations near mu_min; "infeasible" (not a success) when the constraint violation has not
@@ -57,9 +57,18 @@ INFEASIBLE_THETA = 1e-6
 #: A feasible iterate with a KKT error <= BEST_KKT is returned as acceptable when, near the final
 #: barrier parameter, the error has not halved for BEST_STALL iterations (the steps after a
 #: barrier decrease to ~mu_min can stay far from it at kHz rates, e.g. a KKT error of 2e-6 at
-#: mu = 1.8e-6, then 0.1 .. 10 for 40 iterations at mu = 2.5e-9 on a 4 kHz window).
-BEST_KKT = 1e-6
+#: mu = 1.8e-6, then 0.1 .. 10 for 40 iterations at mu = 2.5e-9 on a 4 kHz window; r9-154 of the
+#: random suite: 9.9e-6 at mu = 1.8e-6, then 0.05 .. 0.2 for 49 iterations until the STALL_LIMIT
+#: stop returned that iterate anyway). The rounding floor, as ROUNDING_KKT.
+BEST_KKT = 1e-5
 BEST_STALL = 10
+
+#: A KKT error at or below this that has not halved in 5 iterations at the final barrier
+#: parameter is the rounding floor of the dual residual (rho / dt^4 and the (30) d-ddot term
+#: 1 / dt^2 enter the Newton system): 4e-7 .. 4e-6 at 1-4 kHz, where the error then wanders
+#: within a factor 1.5 for the 15 iterations of the general test (r9-024 of the random suite,
+#: 4 kHz: 30 of its 95 iterations).
+ROUNDING_KKT = 1e-5
 
 #: Largest barrier parameter at which the acceptable test applies.
 ACCEPTABLE_MU = 1e-7
@@ -235,7 +244,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 best_kkt, stall = kkt0, 0
             else:
                 stall += 1
-            if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= 1e-6):
+            if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= ROUNDING_KKT):
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
