@@ -143,6 +143,24 @@ def test_vectorize_matches_casadi_including_nan_operands():
     assert np.all(np.isfinite(got[0, :12])) and np.all(np.isfinite(got[1, :12]))
 
 
+def test_vectorize_folds_constants_as_casadi_evaluates_them():
+    # constants enter the ufuncs as scalars and operations on constants only are folded when the
+    # replay is built: constant outputs, NaN and inf constants, fmin/fmax of a NaN constant
+    x = ca.SX.sym("x", 2)
+    c2, nan = ca.SX(2.0), ca.SX(np.nan)
+    exprs = [ca.sqrt(c2) * x[0], c2 ** 3 + x[1], ca.fmin(nan, x[0]), ca.fmax(x[1], nan), ca.SX(7.5),
+             ca.exp(c2) - c2 / x[0], 1.0 / ca.SX(0.0) + x[0] * 0, x[0] - 3.0, ca.fmin(nan, c2) * x[1]]
+    fun = ca.Function("f", [x], [ca.vertcat(*exprs)])
+    X = np.random.default_rng(5).normal(size=(2, 30))
+    X[0, :3] = np.nan
+    got = VectorFunction(fun)(X)[0]
+    want = _casadi_columns(fun, X)[0]
+    np.testing.assert_array_equal(np.isnan(got), np.isnan(want))
+    ok = ~np.isnan(want)
+    np.testing.assert_allclose(got[ok], want[ok], rtol=1e-14, atol=1e-15)
+    assert not any(ins[0] == "const" for ins in VectorFunction(fun).prog)
+
+
 def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
     from vicopt.designer.transcription import DampingRule, WindowModel
 

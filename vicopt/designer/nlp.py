@@ -201,6 +201,9 @@ def stage_pair(z: ca.SX, P: ca.SX, f: ca.SX, c: ca.SX) -> Tuple[ca.Function, ca.
     grad = ca.gradient(f, z)
     jac = ca.densify(ca.jacobian(c, z))
     hess = ca.densify(ca.hessian(f - ca.dot(lam, c), z)[0])
+    # common subexpressions eliminated (CasADi's cse): fewer instructions to replay per sample
+    f, c = ca.cse([f, c])
+    grad, jac, hess = ca.cse([grad, jac, hess])
     stage = ca.Function("stage", [z, P], [f, c], ["z", "P"], ["f", "c"])
     deriv = ca.Function("stage_derivatives", [z, P, lam], [grad, jac, hess],
                         ["z", "P", "lam"], ["grad_f", "jac_c", "hess_l"])

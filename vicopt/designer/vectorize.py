@@ -40,27 +40,52 @@ class VectorFunction:
         self.n_out = fun.n_out()
         self.out_nnz = [fun.nnz_out(i) for i in range(self.n_out)]
         self.sz_w = fun.sz_w()
+        # constants are folded into the program (operands passed to the ufuncs as Python floats,
+        # operations on constants only evaluated here once): no work row is filled per call
+        consts: Dict[int, float] = {}  # work slot -> the constant it holds at this point
         prog = []
+
+        def operand(slot: int):
+            return consts.get(slot, slot)
+
         for k in range(fun.n_instructions()):
             op = fun.instruction_id(k)
             ins = list(fun.instruction_input(k))
             outs = list(fun.instruction_output(k))
             if op == ca.OP_CONST:
-                prog.append(("const", outs[0], float(fun.instruction_constant(k))))
-            elif op == ca.OP_INPUT:
-                prog.append(("in", outs[0], ins[0], ins[1]))
-            elif op == ca.OP_OUTPUT:
-                prog.append(("out", ins[0], outs[0], outs[1]))
-            elif op == ca.OP_ASSIGN:
-                prog.append(("copy", outs[0], ins[0]))
+                consts[outs[0]] = float(fun.instruction_constant(k))
+                continue
+            if op == ca.OP_OUTPUT:
+                prog.append(("out", operand(ins[0]), outs[0], outs[1]))
+                continue
+            dest = outs[0]
+            if op == ca.OP_INPUT:
+                consts.pop(dest, None)
+                prog.append(("in", dest, ins[0], ins[1]))
+                continue
+            if op == ca.OP_ASSIGN:
+                src = [ins[0]]
+                fn = None
             elif op == ca.OP_TWICE:
-                prog.append(("bin", np.add, outs[0], ins[0], ins[0]))
+                src, fn = [ins[0], ins[0]], np.add
             elif op in _BINARY:
-                prog.append(("bin", _BINARY[op], outs[0], ins[0], ins[1]))
+                src, fn = [ins[0], ins[1]], _BINARY[op]
             elif op in _UNARY:
-                prog.append(("un", _UNARY[op], outs[0], ins[0]))
+                src, fn = [ins[0]], _UNARY[op]
             else:
                 raise NotImplementedError(f"{self.name}: CasADi operation {op} is not vectorised")
+            args = [operand(i) for i in src]
+            if all(isinstance(a, float) for a in args):  # constant folding (numpy's own semantics)
+                with np.errstate(all="ignore"):
+                    consts[dest] = float(args[0]) if fn is None else float(fn(*[np.float64(a) for a in args]))
+                continue
+            consts.pop(dest, None)
+            if fn is None:
+                prog.append(("copy", dest, args[0]))
+            elif len(args) == 2:
+                prog.append(("bin", fn, dest, args[0], args[1]))
+            else:
+                prog.append(("un", fn, dest, args[0]))
         self.prog = prog
         self._work: Dict[int, np.ndarray] = {}
 
@@ -73,15 +98,15 @@ class VectorFunction:
         for ins in self.prog:
             kind = ins[0]
             if kind == "bin":
-                ins[1](w[ins[3]], w[ins[4]], out=w[ins[2]])
+                a, b = ins[3], ins[4]
+                ins[1](a if type(a) is float else w[a], b if type(b) is float else w[b], out=w[ins[2]])
             elif kind == "un":
                 ins[1](w[ins[3]], out=w[ins[2]])
             elif kind == "in":
                 w[ins[1]] = args[ins[2]][ins[3]]
-            elif kind == "const":
-                w[ins[1]] = ins[2]
             elif kind == "out":
-                outs[ins[2]][ins[3]] = w[ins[1]]
+                a = ins[1]
+                outs[ins[2]][ins[3]] = a if type(a) is float else w[a]
             else:  # copy
                 w[ins[1]] = w[ins[2]]
         return outs
