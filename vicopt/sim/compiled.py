@@ -193,8 +193,10 @@ def _chunk_function(step):
     import casadi as ca
 
     nx, npar = STATE.size, PARAM.size
-    xp = ca.SX.sym("xp", nx + npar + 1)
-    u = ca.SX.sym("u", INPUT.size)
+    # an MX step (held impedance: a loop over the sub-steps) stays a call; SX would inline it
+    sym = ca.MX if step.is_a("MXFunction") else ca.SX
+    xp = sym.sym("xp", nx + npar + 1)
+    u = sym.sym("u", INPUT.size)
     x_next, y = step(xp[0:nx], u, xp[nx:nx + npar], xp[nx + npar])
     aug = ca.Function("vic_aug", [xp, u], [ca.vertcat(x_next, xp[nx:]), y])
     return aug.mapaccum("vic_chunk", CHUNK)

@@ -261,57 +261,30 @@ def build_step(chain_model, substeps: int, hold: str = "torque"):
 
     from .controller import impedance_torque
     from .dynamics import chain, cholesky_apply, cholesky_factor
-    from .tissue import needle, wall
 
     if hold not in HOLDS:
         raise ValueError(f"hold must be one of {', '.join(HOLDS)}, not {hold!r}")
 
+    if hold == "impedance":
+        return _build_step_held_impedance(chain_model, substeps)
     x = ca.SX.sym("x", STATE.size)
     u = ca.SX.sym("u", INPUT.size)
     p = ca.SX.sym("p", PARAM.size)
     dt = ca.SX.sym("dt")
     P = {name: p[sl] for name, sl in PARAM.slices.items()}
-    # phantom layers as the tissue module names them (k: pre-puncture stiffness "kt" here)
-    lay = {name: [P[key][i] for i in range(MAX_LAYERS)]
-           for name, key in (("top", "top"), ("bot", "bot"), ("k", "kt"), ("fp", "fp"), ("fc", "fc"), ("c", "c"))}
-    udir = P["direction"]
-
-    def environment(st, env):
-        depth = ca.dot(st.tool_p - P["surface"], udir)
-        rate = ca.dot(st.tool_v[0:3], udir)
-        f_needle, env_next = needle(depth, rate, env, lay, P["dv"])
-        force = P["sel_wall"] * wall(depth, rate, P["wall_k"], P["wall_b"]) + P["sel_needle"] * f_needle
-        f6 = ca.vertcat(force * udir, ca.SX.zeros(3))
-        return f6, depth, env_next
+    environment = _environment(P)
 
     q, v, env = x[STATE["q"]], x[STATE["v"]], x[STATE.index("s_cut"):STATE.size]
     st = chain(chain_model, q, v, P["gravity"])
     L_H = cholesky_factor(st.H)
     f6, depth, env = environment(st, env)
-    ref = {"p": u[INPUT["p_ref"]], "v": u[INPUT["v_ref"]], "a": u[INPUT["a_ref"]],
-           "R": ca.reshape(P["R_ref"], 3, 3)}
-    gains = {"m": P["m"], "k": u[INPUT["k"]], "d": u[INPUT["d"]], "ko": P["ko"], "do": P["do"],
-             "mo": P["mo"], "dn": P["dn"], "kn": P["kn"], "q_post": P["q_post"]}
+    ref, gains = _ref_and_gains(u, P)
     tau_cmd, e_rot = impedance_torque(st, q, v, ref, gains, f6, L_H)
     tau_cmd = P["ctrl_on"] * tau_cmd
     tau = ca.fmin(ca.fmax(tau_cmd, -P["tau_max"]), P["tau_max"])
-
-    def torque_at(sti, qi, vi, fi, s_time):
-        """The saturated impedance torque at a sub-step (``hold="impedance"``), reference at t_n + s_time."""
-        ref_i = {"p": p_ref_at(s_time), "v": ref["v"] + ref["a"] * s_time, "a": ref["a"], "R": ref["R"]}
-        tau_i, _ = impedance_torque(sti, qi, vi, ref_i, gains, fi, cholesky_factor(sti.H))
-        return ca.fmin(ca.fmax(P["ctrl_on"] * tau_i, -P["tau_max"]), P["tau_max"])
     n_sat = 0
     for i in range(NV):
         n_sat = n_sat + ca.if_else(ca.fabs(tau_cmd[i]) > P["tau_max"][i], 1, 0)
-    mp = P["payload"]
-
-    def plant(sti):
-        """Plant mass matrix factor and bias torques: the model's plus the payload point mass."""
-        Jv = sti.J[0:3, :]
-        H_p = sti.H + mp * ca.mtimes(Jv.T, Jv)
-        h_p = sti.h + mp * ca.mtimes(Jv.T, sti.drift[0:3] - P["gravity"])
-        return cholesky_factor(H_p), h_p
 
     h = dt / substeps
 
@@ -325,14 +298,11 @@ def build_step(chain_model, substeps: int, hold: str = "torque"):
     work_e = ca.SX.zeros(3)
     st_next = None
     for s in range(substeps):
-        tau_i = tau
         if s > 0:
             sti = st_next
             fi, _, envi = environment(sti, envi)
-            if hold == "impedance":
-                tau_i = torque_at(sti, qi, vi, fi, s * h)
-        Li, hi = plant(sti)
-        qdd = cholesky_apply(Li, tau_i - hi - ca.mtimes(sti.J.T, fi))
+        Li, hi = _plant(sti, P)
+        qdd = cholesky_apply(Li, tau - hi - ca.mtimes(sti.J.T, fi))
         vi = vi + h * qdd
         qi = qi + h * vi
         st_next = chain(chain_model, qi, vi, P["gravity"])
@@ -344,3 +314,130 @@ def build_step(chain_model, substeps: int, hold: str = "torque"):
     y = ca.vertcat(st.tool_p, st.tool_v[0:3], f6, tau, n_sat, depth, e_rot, st_next.tool_p, st_next.tool_v[0:3],
                    work_v, work_e)
     return ca.Function("vic_step", [x, u, p, dt], [x_next, y], ["x", "u", "p", "dt"], ["x_next", "y"])
+
+
+def _environment(P):
+    """The environment law on the parameters P: (state, phantom state) -> (wrench f6 of the robot on
+    the environment [N, N m], depth [m], next phantom state)."""
+    import casadi as ca
+
+    from .tissue import needle, wall
+
+    # phantom layers as the tissue module names them (k: pre-puncture stiffness "kt" here)
+    lay = {name: [P[key][i] for i in range(MAX_LAYERS)]
+           for name, key in (("top", "top"), ("bot", "bot"), ("k", "kt"), ("fp", "fp"), ("fc", "fc"), ("c", "c"))}
+    udir = P["direction"]
+
+    def environment(st, env):
+        depth = ca.dot(st.tool_p - P["surface"], udir)
+        rate = ca.dot(st.tool_v[0:3], udir)
+        f_needle, env_next = needle(depth, rate, env, lay, P["dv"])
+        force = P["sel_wall"] * wall(depth, rate, P["wall_k"], P["wall_b"]) + P["sel_needle"] * f_needle
+        f6 = ca.vertcat(force * udir, ca.SX.zeros(3))
+        return f6, depth, env_next
+
+    return environment
+
+
+def _ref_and_gains(u, P):
+    """The reference (position, velocity, acceleration at t_n, orientation) and the gains of a period."""
+    import casadi as ca
+
+    ref = {"p": u[INPUT["p_ref"]], "v": u[INPUT["v_ref"]], "a": u[INPUT["a_ref"]],
+           "R": ca.reshape(P["R_ref"], 3, 3)}
+    gains = {"m": P["m"], "k": u[INPUT["k"]], "d": u[INPUT["d"]], "ko": P["ko"], "do": P["do"],
+             "mo": P["mo"], "dn": P["dn"], "kn": P["kn"], "q_post": P["q_post"]}
+    return ref, gains
+
+
+def _plant(sti, P):
+    """Plant mass matrix factor and bias torques: the model's plus the payload point mass."""
+    import casadi as ca
+
+    from .dynamics import cholesky_factor
+
+    mp = P["payload"]
+    Jv = sti.J[0:3, :]
+    H_p = sti.H + mp * ca.mtimes(Jv.T, Jv)
+    h_p = sti.h + mp * ca.mtimes(Jv.T, sti.drift[0:3] - P["gravity"])
+    return cholesky_factor(H_p), h_p
+
+
+def _build_step_held_impedance(chain_model, substeps: int):
+    """:func:`build_step` with ``hold="impedance"``: the same period, with the sub-steps as one SX
+    Function (``vic_substep``) applied ``substeps`` times by CasADi ``mapaccum`` inside an MX
+    Function, so that the generated C has a loop over the sub-steps and its size (and compile time)
+    does not grow with S. Each sub-step evaluates, at its start: the kinematics and dynamics, the
+    environment (force f_i and the phantom state), the impedance law with the period's k_n, d_n at
+    the reference p_r(t_n + s) and f_i, saturated; then one semi-implicit Euler step and the
+    supply (``work_v``, ``work_e``) exactly as the torque-hold step does. The first sub-step's
+    torque is the one of t_n, so with one sub-step the two holds are the same period.
+    """
+    import casadi as ca
+
+    from .controller import impedance_torque
+    from .dynamics import chain, cholesky_apply, cholesky_factor
+
+    nq, nenv = NV, STATE.size - 2 * NV
+    nz = 2 * nq + nenv + 3 + 3 + 3 + 1       # q, v, env, e_i, work_v, work_e, s (time into the period)
+    nc = INPUT.size + PARAM.size + 1          # u, p, dt
+    z = ca.SX.sym("z", nz)
+    c = ca.SX.sym("c", nc)
+    u, p, dt = c[0:INPUT.size], c[INPUT.size:INPUT.size + PARAM.size], c[nc - 1]
+    P = {name: p[sl] for name, sl in PARAM.slices.items()}
+    environment = _environment(P)
+    ref, gains = _ref_and_gains(u, P)
+    h = dt / substeps
+    o = 0
+    qi, vi = z[o:o + nq], z[o + nq:o + 2 * nq]
+    o = 2 * nq
+    envi = z[o:o + nenv]
+    o += nenv
+    e_i, work_v, work_e, s_time = z[o:o + 3], z[o + 3:o + 6], z[o + 6:o + 9], z[o + 9]
+
+    def p_ref_at(s):
+        return ref["p"] + ref["v"] * s + 0.5 * ref["a"] * s**2
+
+    sti = chain(chain_model, qi, vi, P["gravity"])
+    fi, _, env_next = environment(sti, envi)
+    ref_i = {"p": p_ref_at(s_time), "v": ref["v"] + ref["a"] * s_time, "a": ref["a"], "R": ref["R"]}
+    tau_i, _ = impedance_torque(sti, qi, vi, ref_i, gains, fi, cholesky_factor(sti.H))
+    tau_i = ca.fmin(ca.fmax(P["ctrl_on"] * tau_i, -P["tau_max"]), P["tau_max"])
+    Li, hi = _plant(sti, P)
+    qdd = cholesky_apply(Li, tau_i - hi - ca.mtimes(sti.J.T, fi))
+    v_next = vi + h * qdd
+    q_next = qi + h * v_next
+    st_next = chain(chain_model, q_next, v_next, P["gravity"])
+    e_next = p_ref_at(s_time + h) - st_next.tool_p
+    z_next = ca.vertcat(q_next, v_next, env_next, e_next, work_v + fi[0:3] * (e_next - e_i),
+                        work_e + fi[0:3] * (0.5 * h) * (e_next + e_i), s_time + h)
+    sub = ca.Function("vic_substep", [z, c], [z_next])
+    loop = sub.mapaccum("vic_substeps", substeps)
+
+    # t_n (sensor, controller, outputs) and the end of the period (tool state at t_n+1), as SX Functions
+    x = ca.SX.sym("x", STATE.size)
+    q, v, env = x[STATE["q"]], x[STATE["v"]], x[STATE.index("s_cut"):STATE.size]
+    st = chain(chain_model, q, v, P["gravity"])
+    f6, depth, _ = environment(st, env)
+    tau_cmd, e_rot = impedance_torque(st, q, v, ref, gains, f6, cholesky_factor(st.H))
+    tau_cmd = P["ctrl_on"] * tau_cmd
+    tau = ca.fmin(ca.fmax(tau_cmd, -P["tau_max"]), P["tau_max"])
+    n_sat = 0
+    for i in range(NV):
+        n_sat = n_sat + ca.if_else(ca.fabs(tau_cmd[i]) > P["tau_max"][i], 1, 0)
+    z0 = ca.vertcat(q, v, env, ref["p"] - st.tool_p, ca.SX.zeros(6), 0)
+    head = ca.Function("vic_head", [x, c], [ca.vertcat(st.tool_p, st.tool_v[0:3], f6, tau, n_sat, depth, e_rot), z0])
+    zS = ca.SX.sym("zS", nz)
+    st_end = chain(chain_model, zS[0:nq], zS[nq:2 * nq], P["gravity"])
+    o = 2 * nq + nenv
+    tail = ca.Function("vic_tail", [zS, c], [zS[0:2 * nq + nenv], ca.vertcat(st_end.tool_p, st_end.tool_v[0:3],
+                                                                             zS[o + 3:o + 6], zS[o + 6:o + 9])])
+
+    xm, um = ca.MX.sym("x", STATE.size), ca.MX.sym("u", INPUT.size)
+    pm, dtm = ca.MX.sym("p", PARAM.size), ca.MX.sym("dt")
+    cm = ca.vertcat(um, pm, dtm)
+    y0, z0m = head(xm, cm)
+    Z = loop(z0m, ca.repmat(cm, 1, substeps))
+    x_next, y1 = tail(Z[:, substeps - 1], cm)
+    return ca.Function("vic_step", [xm, um, pm, dtm], [x_next, ca.vertcat(y0, y1)], ["x", "u", "p", "dt"],
+                       ["x_next", "y"])
