@@ -44,7 +44,7 @@ import numpy as np
 from .conditions import DEFAULT_RTOL, profile_alpha
 from .errors import InputError
 from .profile import Profile
-from .sampled import (FORCES, HELD_STORAGE, SAMPLED_STORAGES, SampledAxis, SampledCertificate, _scales,
+from .sampled import (FORCES, HELD_STORAGE, SAMPLED_STORAGES, SampledAxis, SampledCertificate, _energy_scale,
                       held_storage, storage_margins, storage_matrices)
 
 
@@ -138,8 +138,9 @@ def check_held_torque(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
         M = held_torque_forms(k, d, m, dt, P)
-        s0, s1, s2 = _scales(k, m, dt, d)
-        sc = np.stack(np.broadcast_arrays(s0, s1, s2), axis=-1)          # (N, 3)
+        # the scale N_n(z) = k_n e^2/2 + m e'^2/2 + dt^2 f^2/(2m) of vicopt.sampled (k_n floored alike)
+        ks = _energy_scale(k[:-1], m, d, dt)
+        sc = np.stack(np.broadcast_arrays(np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt), axis=-1)
         Ms = M * sc[:, :, None] * sc[:, None, :]
         mu = np.linalg.eigvalsh(Ms[:, :2, :2] if force == "none" else Ms)[:, 0]
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
