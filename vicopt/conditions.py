@@ -198,15 +198,12 @@ def profile_alpha(profile: Profile) -> float:
     return dmin / mmax
 
 
-def _v1(k, d, m, dt):
-    kd = central_first(k, dt)
-    di = d[1:-1]
-    sc = 2.0 * di * k[1:-1] / m
-    return [("(5)", "-kdot >= 0", -kd, sc), ("d>=0", "d >= 0", di, di)]
-
-
 def _rows(terms):
     return [(name, formulas.FORMULAS[name], margin, scale) for name, (margin, scale) in terms.items()]
+
+
+def _v1(k, d, m, dt):
+    return _rows(formulas.v1(k[1:-1], d[1:-1], central_first(k, dt), m))
 
 
 def _v2(k, d, m, dt, alpha):

@@ -20,6 +20,8 @@ X = Any  # float, numpy array or casadi.SX: only + - * / are used
 
 #: Paper formula of each condition (for reports), keyed by its equation number.
 FORMULAS = {
+    "(5)": "-kdot >= 0",
+    "d>=0": "d >= 0",
     "(12)": "d - alpha m >= 0",
     "(13)": "2 alpha k - kdot - alpha ddot >= 0",
     "(29)": "k - ddot >= 0",
@@ -28,6 +30,27 @@ FORMULAS = {
     "(26)": "d - b >= 0",
     "(27)": "(b/m)(k - bdot) - cdot/2 >= 0",
 }
+
+
+def v1(k: X, d: X, kdot: X, m: float) -> Dict[str, Tuple[X, X]]:
+    """Conditions of storage V1 (3): (5) -kdot >= 0 (no rise of the stiffness) and d >= 0.
+
+    Parameters
+    ----------
+    k, d : float, ndarray or casadi.SX
+        Stiffness [N/m] and damping [N s/m]; arrays of one shape.
+    kdot : same type and shape as ``k``
+        Stiffness rate [N/(m s)].
+    m : float
+        Mass [kg].
+
+    Returns
+    -------
+    dict
+        ``{"(5)": (-kdot, 2 d k / m), "d>=0": (d, d)}``: (margin, scale) per condition,
+        [N/(m s)] and [N s/m].
+    """
+    return {"(5)": (-kdot, 2 * d * k / m), "d>=0": (d, d)}
 
 
 def v2(k: X, d: X, kdot: X, ddot: X, m: float, alpha: float) -> Dict[str, Tuple[X, X]]:
@@ -103,11 +126,85 @@ def v3(k: X, d: X, b: X, kdot: X, ddot: X, bdot: X, bddot: X, m: float) -> Dict[
         (margin, scale) per condition: ``"(25)"``: (c, k) [N/m]; ``"(26)"``: (d - b, d)
         [N s/m]; ``"(27)"``: ((b/m)(k - bdot) - cdot/2, b k / m) [N/(m s)].
     """
-    c = k + b * (d - b) / m - bdot
+    c = v3_c(k, d, b, bdot, m)
     cdot = kdot + (bdot * (d - b) + b * (ddot - bdot)) / m - bddot
     return {"(25)": (c, k),
             "(26)": (d - b, d),
             "(27)": (b / m * (k - bdot) - 0.5 * cdot, b * k / m)}
+
+
+def v3_c(k: X, d: X, b: X, bdot: X, m: float) -> X:
+    """The coefficient c = k + b (d - b)/m - bdot of storage V3 (23) [N/m]; (25) is c >= 0.
+
+    Parameters
+    ----------
+    k, d, b : float, ndarray or casadi.SX
+        Stiffness [N/m], damping and port coefficient [N s/m]; arrays of one shape.
+    bdot : same type and shape as ``k``
+        Rate of b [N/m].
+    m : float
+        Mass [kg].
+
+    Returns
+    -------
+    same type and shape as ``k``
+        c [N/m].
+    """
+    return k + b * (d - b) / m - bdot
+
+
+def v4_forward(k: float, d: float, v_p: float, w_p: float, m: float, dt: float) -> Tuple[float, float, float, float]:
+    """(29) and (30) of :func:`v4` at sample n, in the forward rates of the next period.
+
+    A streaming filter at sample n chooses v = (k[n+1] - k[n]) / dt and w = (d[n+1] - d[n]) / dt,
+    the past fixes v_p, w_p (period n-1). The checker's differences at n are then
+    kdot = (v + v_p)/2, ddot = (w + w_p)/2, dddot = (w - w_p)/dt, and (30) is affine in (v, w):
+    (30) = c_d w + c_k v + c0, while (29) k - ddot >= 0 reads w <= w_29.
+
+    Parameters
+    ----------
+    k, d : float
+        Stiffness [N/m] and damping [N s/m] at sample n.
+    v_p, w_p : float
+        Forward rates of period n-1 [N/(m s)], [N/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+
+    Returns
+    -------
+    w_29 : float
+        2 k - w_p [N/m], the largest w that (29) allows.
+    c_d, c_k : float
+        1/dt - d/m [1/s] and -1/2 [-].
+    c0 : float
+        2 d k/m - (d/m) w_p - v_p/2 - w_p/dt [N/(m s)].
+    """
+    return 2.0 * k - w_p, 1.0 / dt - d / m, -0.5, (2.0 / m) * d * k - (d / m) * w_p - 0.5 * v_p - w_p / dt
+
+
+def v2_forward_cap(k: float, r_p: float, alpha: float) -> float:
+    """(13) of :func:`v2` at sample n, in the forward rate of the next period.
+
+    With r = kdot + alpha ddot over period n (forward differences) and r_p over period n-1, the
+    checker's central differences at n give (13) as (r + r_p)/2 <= 2 alpha k, i.e. r <= cap.
+
+    Parameters
+    ----------
+    k : float
+        Stiffness at sample n [N/m].
+    r_p : float
+        Forward rate kdot + alpha ddot of period n-1 [N/(m s)].
+    alpha : float
+        alpha of V2 [1/s].
+
+    Returns
+    -------
+    float
+        cap = 4 alpha k - r_p [N/(m s)].
+    """
+    return 4.0 * alpha * k - r_p
 
 
 class V4Coefficients(NamedTuple):
@@ -207,3 +304,31 @@ def v3_held(k0: X, k1: X, d0: X, d1: X, d2: X, m: float, dt: float, beta: float)
     dp = ((k1 - k0) + beta * (d1 * d1 - d0 * d0) / m - bd1 * (1 - 0.5 * dt * d1 / m)
           + bd0 * (1 - 0.5 * dt * d0 / m) - dt * beta * (d1 * k1 - d0 * k0) / m)
     return s - dp / dt, s
+
+
+def v3_held_forward(k: float, d: float, v_p: float, w_p: float, m: float, dt: float) -> Tuple[float, float, float]:
+    """:func:`v3_held` over period n-1, in the damping rate of period n.
+
+    Samples n-1, n, n+1 with k[n-1] = k - dt v_p, d[n-1] = d - dt w_p and d[n+1] = d + dt w: the
+    margin of :func:`v3_held` (arguments k[n-1], k, d[n-1], d, d[n+1]) is
+    beta (a0 + c_w w) - v_p, affine in w and in beta (the smooth V4 filter's lower bound on w).
+
+    Parameters
+    ----------
+    k, d, v_p, w_p, m, dt : float
+        As :func:`v4_forward`: k [N/m], d [N s/m] at sample n, the rates of period n-1
+        [N/(m s)], [N/m], the mass [kg] and the period [s].
+
+    Returns
+    -------
+    s : float
+        (d[n-1] + d) k[n-1] / m [N/(m s)]: the scale of the margin divided by beta.
+    a0 : float
+        [N/(m s)].
+    c_w : float
+        (1 - dt d/(2m)) / dt [1/s].
+    """
+    d0, k0 = d - dt * w_p, k - dt * v_p
+    s = (d0 + d) * k0 / m
+    a0 = s - (d * d - d0 * d0) / (m * dt) + (d * k - d0 * k0) / m - w_p * (1.0 - 0.5 * dt * d0 / m) / dt
+    return s, a0, (1.0 - 0.5 * dt * d / m) / dt

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .formulas import v3_c
+
 #: Allowance of a storage balance for integration and zero-order-hold error, relative to the
 #: largest storage value: a balance holds when B_min >= -BALANCE_RTOL max V (``vicopt simulate``
 #: and ``vicopt audit``; the shipped problems' certified runs measure -1.4e-8 of V_max at 2
@@ -58,7 +60,7 @@ def v3(e, edot, k, d, m, b, bdot):
     b, bdot : array_like, shape (n,)
         Storage parameter b(t) [N s/m] and its rate [N/m].
     """
-    c = k + b * (d - b) / m - bdot
+    c = v3_c(k, d, b, bdot, m)
     return 0.5 * m * edot**2 + b * e * edot + 0.5 * (c + b**2 / m) * e**2
 
 

@@ -106,8 +106,8 @@ def v2(st: Stencil) -> List[Condition]:
     out = [Condition("(13)", *t["(13)"], norm)]
     for name, i in (("(13) period n", 1), ("(13) period n-1", 0)):
         kp, dp = (st.k[i + 1] - st.k[i]) / st.dt, (st.d[i + 1] - st.d[i]) / st.dt
-        out.append(Condition(name, 2 * st.alpha * st.k[i] - kp - st.alpha * dp, 2 * st.alpha * st.k[i],
-                             norm, margin=SAMPLED_MARGIN))
+        held = formulas.v2(st.k[i], st.d[i], kp, dp, st.mass, st.alpha)["(13)"]
+        out.append(Condition(name, *held, norm, margin=SAMPLED_MARGIN))
     if st.free_damping:
         out.append(Condition("alpha-monotone", 2 * k - dd, 2 * k, 2 * st.k_max))
     return out

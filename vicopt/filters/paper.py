@@ -28,6 +28,7 @@ from typing import Tuple
 
 import numpy as np
 
+from ..formulas import v2_forward_cap
 from .segment import Segment
 
 LAWS = ("v2", "v4")
@@ -143,7 +144,7 @@ class MultiLevelFilter:
             g_new = _clip01(g + self.dt * _rate(self.law, seg, g, 1.0, self.beta))
             if self.law == "v2":
                 comb = seg.v2den  # alpha dd + dk: r = gammadot (dk + alpha dd)
-                cap = 4.0 * self.alpha * k - self.r_prev
+                cap = v2_forward_cap(k, self.r_prev, self.alpha)  # (13) at sample n
                 if comb > 0.0 and (g_new - g) * comb > cap * self.dt:
                     g_new = g + max(cap, 0.0) * self.dt / comb * (1.0 - 1e-12)
                     self.guarded += 1

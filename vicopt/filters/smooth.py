@@ -60,7 +60,7 @@ from __future__ import annotations
 import math
 from typing import Optional, Tuple
 
-from ..formulas import v4_coefficients
+from ..formulas import v3_held_forward, v4_coefficients, v4_forward
 from ..sampled import HELD_MARGIN, held_bounds
 
 _EPS = 2.220446049250313e-16
@@ -145,16 +145,12 @@ class SmoothV4Filter:
         """Smallest w = (d[n+1] - d[n]) / dt for which (27) of the held storage holds over period
         n-1 with margin HELD_MARGIN, for every epsilon in [0, eps_max] [N/m].
 
-        With beta = 1 - epsilon, 2 X = beta (A0 + c_w w) - v_p (:func:`vicopt.formulas.v3_held`
-        written with the rates, c_w = (1 - dt d/(2m))/dt): affine in beta, so the two ends of the interval suffice, and
-        only one matters: beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1.
+        With beta = 1 - epsilon, 2 X = beta (a0 + c_w w) - v_p (:func:`vicopt.formulas.v3_held_forward`):
+        affine in beta, so the two ends of the interval suffice, and only one matters:
+        beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1.
         """
-        dt, m = self.dt, self.m
-        d0, k0 = d - dt * w_p, k - dt * v_p
-        s = (d0 + d) * k0 / m
-        a0 = s - (d * d - d0 * d0) / (m * dt) + (d * k - d0 * k0) / m - w_p * (1.0 - 0.5 * dt * d0 / m) / dt
+        s, a0, c_w = v3_held_forward(k, d, v_p, w_p, self.m, self.dt)
         beta = 1.0 - self.eps_max if v_p > 0.0 else 1.0
-        c_w = (1.0 - 0.5 * dt * d / m) / dt
         return (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
@@ -177,15 +173,15 @@ class SmoothV4Filter:
             if ub < u:
                 u = ub
         v, w = u * ek, u * ed
-        # 3. exact (29) and (30) at sample n
-        w_hi = (2.0 * k - w_p) * (1.0 - 1e-12)
+        # 3. exact (29) and (30) at sample n (formulas.v4_forward: (30) = c_d w - v/2 + c0)
+        w_29, c_d, _, c0 = v4_forward(k, d, v_p, w_p, m, dt)
+        w_hi = w_29 * (1.0 - 1e-12)
         if w > w_hi:
             if w_hi > 0.0:
                 v, w = v * w_hi / w, w_hi
             else:
                 v, w = 0.0, w_hi
-        c_d = 1.0 / dt - d / m
-        c0 = (2.0 / m) * d * k - (d / m) * w_p - 0.5 * v_p - w_p / dt - self._tol
+        c0 = c0 - self._tol
         if c_d * w - 0.5 * v + c0 < 0.0:
             a_line = c_d * ed - 0.5 * ek
             if a_line < 0.0 and u > 0.0:
@@ -200,7 +196,7 @@ class SmoothV4Filter:
             if w > w_hi:
                 w = w_hi
                 v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
-            if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > 2.0 * k - w_p:
+            if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > w_29:
                 self.conflicts += 1
         # 4. the held V3 storage (docs/sampled.md): (27) over period n-1 on the held profile's
         # stencil for every epsilon in [0, eps_max] (a lower bound on w), the storage at n
