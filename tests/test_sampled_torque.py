@@ -79,3 +79,25 @@ def test_verdicts_and_a_simulated_gain():
             e1, v1, _ = _simulate_period(k, d, m, dt, d / m, [x0[0], x0[1], 0.0])
             gain = 0.5 * np.array([e1, v1]) @ P[1] @ np.array([e1, v1]) - 0.5 * x0 @ P[0] @ x0
             assert w[0] < 0 and gain > 0 and gain == pytest.approx(-w[0] * (x0 @ x0), rel=1e-6)
+
+
+def test_check_cli_hold_torque(tmp_path, capsys):
+    """``vicopt check ... --sampled --hold torque``: the held-torque verdict and exit status; the
+    JSON names the hold; --hold without --sampled is refused with one line (exit 2)."""
+    import json
+
+    from conftest import run_cli
+
+    prob = tmp_path / "p.yaml"
+    prob.write_text("name: c\nrate_hz: 500\nduration_s: 0.2\nbeta: 10\n"
+                    "axes:\n  x: {mass: 5, stiffness: [[0, 1000]], damping_ratio: 1.0}\n")
+    csv = tmp_path / "c.csv"
+    assert run_cli(capsys, ["filter", prob, "--method", "v2", "-o", csv])[0] == 0
+    base = ["check", prob, csv, "--storage", "v2", "--alpha", str(2 * 1.0 * (1000 * 5) ** 0.5 / 5), "--sampled"]
+    assert run_cli(capsys, base)[0] == 0                                   # held impedance
+    rc, out, _ = run_cli(capsys, base + ["--hold", "torque", "--json", tmp_path / "t.json"])
+    assert rc == 1 and "held torque" in out and "FAIL" in out              # held force: never passive
+    assert json.loads((tmp_path / "t.json").read_text())["sampled"]["hold"] == "torque"
+    assert run_cli(capsys, base + ["--hold", "torque", "--force", "none"])[0] == 0  # zeta = 1 > 1/2
+    rc, _, err = run_cli(capsys, base[:-1] + ["--hold", "torque"])
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "--hold" in err

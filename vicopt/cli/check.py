@@ -5,6 +5,9 @@ certificate of :mod:`vicopt.sampled` (the profile held over each period, as a co
 it); the sample certificate is printed above it for reference. ``v3-held`` is the storage of
 the V3 family (23) that certifies V4-type profiles as held: b = (1 - epsilon) d with epsilon
 from the profile (:func:`vicopt.sampled.held_storage`); its sample certificate is V3 with that b.
+``--hold torque`` (with ``--sampled``) checks the loop of a controller that holds its whole
+command over the period instead of the impedance (:mod:`vicopt.sampled_torque`, docs/sampled.md
+"A held torque").
 """
 
 from __future__ import annotations
@@ -39,6 +42,9 @@ def add_arguments(p) -> None:
                         "(docs/sampled.md); the exit status is this verdict")
     p.add_argument("--force", default="held", choices=["held", "none"],
                    help="with --sampled: external force held over each period (default) or none")
+    p.add_argument("--hold", default=None, choices=["impedance", "torque"],
+                   help="with --sampled: what the controller holds over a period, the impedance with "
+                        "continuous feedback (default) or its whole torque (docs/sampled.md, 'A held torque')")
 
 
 def format_certificate(cert: Certificate) -> str:
@@ -59,6 +65,8 @@ def run(args) -> int:
     check_alpha(args.alpha)
     if args.sampled and args.storage not in SAMPLED_STORAGES:
         raise InputError("--storage", args.storage, f"--sampled supports {', '.join(SAMPLED_STORAGES)}")
+    if args.hold is not None and not args.sampled:
+        raise InputError("--hold", args.hold, "needs --sampled (it chooses the loop of the sampled check)")
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
     if args.storage == HELD_STORAGE:
@@ -81,15 +89,21 @@ def run(args) -> int:
     if args.sampled:
         from ..sampled import check_sampled, format_sampled
         alpha = cert.alpha if args.storage == "v2" else args.alpha  # V2: the alpha that was tried last
-        sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
+        if args.hold == "torque":
+            from ..sampled_torque import check_held_torque
+            sampled = check_held_torque(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
+        else:
+            sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
     print(format_certificate(cert))
     if sampled is not None:
+        if args.hold == "torque":
+            print("held torque: the whole command of t_n held over the period (vicopt.sampled_torque)")
         print(format_sampled(sampled))
     if args.json:
         doc = {"storage": cert.storage, "holds": cert.holds, "rtol": cert.rtol, "alpha": cert.alpha,
                "margins": cert.rows()}
         if sampled is not None:
-            doc["sampled"] = sampled.to_dict()
+            doc["sampled"] = {**sampled.to_dict(), "hold": args.hold or "impedance"}
         try:
             text = json.dumps(doc, indent=2, allow_nan=False)  # -Infinity and NaN are not JSON
         except ValueError:
