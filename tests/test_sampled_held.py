@@ -175,3 +175,61 @@ def test_cli_check_v3_held(tmp_path):
     assert main(["check", str(prob), str(s), "--storage", "v4", "--sampled"]) == 1   # V4's own storage
     assert main(["check", str(prob), str(f), "--storage", "v3-held", "--sampled"]) == 1
     assert main(["check", str(prob), str(s), "--storage", "v3-held"]) == 0            # V3 with that b
+
+
+def _design(problem, monkeypatch=None, held=True, certify=True):
+    """The V4 design; held=False: without the held conditions; certify=False: without the held
+    certificate either (the design as it was before them)."""
+    from vicopt.designer import design
+    from vicopt.problem import DesignOptions
+    if not held:
+        import vicopt.designer.axis as axis_mod
+        monkeypatch.setattr(axis_mod, "held_bounds", lambda *a: (float("inf"), None))
+    if not certify:
+        import types
+        import vicopt.designer.certify as certify_mod
+        import vicopt.sampled as sampled_mod
+        monkeypatch.setattr(certify_mod, "held_failure", lambda *a: "")
+        monkeypatch.setattr(sampled_mod, "check_sampled", lambda *a, **k: types.SimpleNamespace(holds=True))
+    return design(problem, DesignOptions(storage="v4"))
+
+
+def test_offline_v4_design_passes_held_check_and_closed_loop(paper_problem, monkeypatch):
+    """paper_1d at 500 Hz: the V4 design passes the held check, costs <= 5 % ISE against the same
+    design without the held conditions, and in the 1-D loop of compare the held storage never
+    rises (<= 1e-6 V(0)), while the design without them fails the check and lets it rise."""
+    from vicopt.sim.loop1d import simulate_1d, loop_inputs
+    res = _design(paper_problem)
+    assert res.success and check(res.profile, "v4").holds
+    assert check_sampled(res.profile, "v3-held").holds
+    inputs = loop_inputs(paper_problem).kwargs()
+    run = simulate_1d(paper_problem, "x", profile=res.profile, **inputs)
+    held = run.storages["v3-held"]
+    assert held.max_drawdown <= 1e-6 * held.value[0]
+    assert run.storages["v4"].max_drawdown > 1e-6 * run.storages["v4"].value[0]   # V4 itself still rises
+    # the designer certifies its output: without the held conditions its optimum fails the held
+    # certificate and the axis falls back to the smooth filter's output, which passes it
+    fell = _design(paper_problem, monkeypatch, held=False)
+    assert fell.success and fell.axes["x"].status.value == "filter" and "held certificate" in fell.axes["x"].detail
+    assert check_sampled(fell.profile, "v3-held").holds
+    base = _design(paper_problem, monkeypatch, held=False, certify=False)
+    assert res.ise <= 1.05 * base.ise
+    assert not check_sampled(base.profile, "v3-held").holds
+    run0 = simulate_1d(paper_problem, "x", profile=base.profile, **inputs)
+    assert run0.storages["v3-held"].max_drawdown > 1e-5 * run0.storages["v3-held"].value[0]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_offline_v4_design_passes_held_check_on_random_problems(seed):
+    rng = np.random.default_rng(700 + seed)
+    rate = float(rng.choice([250, 500, 1000]))
+    m = float(rng.uniform(1, 10))
+    levels = np.exp(rng.uniform(np.log(5), np.log(2000), 3))
+    data = {"name": "random-held-design", "rate_hz": rate, "duration_s": 6.0, "beta": float(rng.uniform(5, 30)),
+            "axes": {"x": {"mass": m, "stiffness": [[0, float(levels[0])], [1.5, float(levels[1])],
+                                                    [4.0, float(levels[2])]],
+                           "damping_ratio": float(rng.uniform(0.1, 1.0))}}}
+    from vicopt.problem import problem_from_dict
+    res = _design(problem_from_dict(data))
+    assert res.success
+    assert check_sampled(res.profile, "v3-held").holds

@@ -158,9 +158,13 @@ def run(args) -> int:
     if not res.success:
         raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
-    from ..sampled import sampled_summary, summary_text
-    # V2: with the design's alpha (a fraction below min d / max m, designer.storages.SAMPLED_ALPHA)
-    sampled = sampled_summary(res.profile, res.storage, res.alpha)
+    from ..sampled import HELD_CERTIFICATE, sampled_summary, summary_text
+    # V2: with the design's alpha (a fraction below min d / max m, designer.storages.SAMPLED_ALPHA);
+    # V4: the held V3 storage (docs/sampled.md), which the designer certifies
+    held = HELD_CERTIFICATE.get(res.storage, res.storage)
+    sampled = sampled_summary(res.profile, held, res.alpha)
+    if sampled is not None:
+        sampled = {"storage": held, **sampled}
     rep = json.dumps({**report_dict(res, problem.name, wall), "sampled": sampled}, indent=2, default=float)
     with OutputSet(inputs=[args.problem]) as staged:  # both files or neither
         staged.write_text(out, text, "-o")
@@ -171,6 +175,6 @@ def run(args) -> int:
           f"ISE {res.ise:.6g} s, {res.iterations} iterations, {wall:.3f} s ({res.solver}), {res.summary}")
     print(f"  certificate {res.storage}: HOLDS, min relative margins "
           + ", ".join(f"{c} {v:.3g}" for c, v in cert.items()))
-    print(f"  sampled (zero-order hold) {res.storage}: {summary_text(sampled)}")
+    print(f"  sampled (zero-order hold) {held}: {summary_text(sampled)}")
     print(f"  starts before each switch by [s]: {leads}" + ("" if not opts.causal else " (causal)"))
     return 0

@@ -19,6 +19,7 @@ import numpy as np
 from ..conditions import central_second
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
+from ..sampled import held_bounds
 from . import fatrop, ipm, ipopt
 from .nlp import SolverResult, Termination
 from .options import MIN_TIME_TOL, MOVE_TOL
@@ -316,9 +317,13 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     b_ref = d_max
     b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
     wide = WindowModel.is_wide(k_lo, k_hi)
+    held_cap, held_eps = float("inf"), None
+    if storage == "v4":  # the held V3 storage's bounds, from the whole axis (vicopt.sampled.held_bounds)
+        held_cap, held_eps = held_bounds(float(np.max(kbar)), float(np.max(dbar)), m, problem.dt)
     model = WindowModel(storage=storage, mass=m, dt=problem.dt, alpha=alpha, k_lo=k_lo, dk=dk, damping=rule,
                         d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
-                        rho=opts.regularisation, w_d=opts.damping_weight, wide=wide)
+                        rho=opts.regularisation, w_d=opts.damping_weight, wide=wide, held_cap=held_cap,
+                        held_eps=held_eps)
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
         max_iter = max(max_iter, WIDE_MAX_ITER)
     n, p = w.n, model.p

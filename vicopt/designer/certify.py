@@ -19,6 +19,7 @@ from ..filters import filter_problem
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
+from ..sampled import HELD_STORAGE, check_sampled
 from .result import AxisReport, SolveStatus
 
 def single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
@@ -57,6 +58,19 @@ def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, al
     Certificate
     """
     return check(single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
+
+
+def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str) -> str:
+    """Why a V4 axis fails its held-profile certificate (the held V3 storage, docs/sampled.md),
+    or "" when it holds (and for other storages)."""
+    if storage != "v4":
+        return ""
+    cert = check_sampled(single(t, name, ax), HELD_STORAGE)
+    if cert.holds:
+        return ""
+    a = cert.axes[0]
+    return (f"held certificate ({HELD_STORAGE}) fails: worst period {a.min_margin:.3g} at t = {a.t_min:.3f} s, "
+            f"{a.n_violations} periods, {a.n_storage_violations} storage samples")
 
 
 def failed_rows(cert) -> str:
@@ -137,6 +151,8 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
             cert = axis_certificate(t, name, ax, storage, alpha)
             if not cert.holds:
                 reason = "certificate fails: " + failed_rows(cert)
+            elif held_failure(t, name, ax, storage):  # not expected: the design imposes it
+                reason = held_failure(t, name, ax, storage)
             else:
                 e_ax, e_f = ise(single(t, name, ax), des), ise(single(t, name, fax), des)
                 if e_ax > e_f and not not_admissible:
@@ -144,20 +160,23 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         if not reason:
             continue
         fcert = axis_certificate(t, name, fax, storage, alpha)
-        if tracks_worse and not fcert.holds:
+        f_held = held_failure(t, name, fax, storage)
+        f_ok = fcert.holds and not f_held
+        f_why = failed_rows(fcert) if not fcert.holds else f_held
+        if tracks_worse and not f_ok:
             # the filter's output is no feasible point here (it fails the certificate): the
             # certified design stands
             out[name] = replace(rep, detail="; ".join(x for x in (rep.detail, f"{reason}, but the filter's output "
-                                                                   f"fails the certificate: {failed_rows(fcert)}") if x))
+                                                                   f"fails the certificate: {f_why}") if x))
             continue
         if not_admissible:
             out[name] = replace(rep, status=SolveStatus.FAILED, detail=f"{reason}; no fallback: {not_admissible}")
-        elif fcert.holds:
+        elif f_ok:
             axes[name] = fax
             out[name] = replace(rep, status=SolveStatus.FILTER, detail=reason)
         else:
             out[name] = replace(rep, status=SolveStatus.FAILED,
-                                detail=f"{reason}; the filter's output fails too: {failed_rows(fcert)}")
+                                detail=f"{reason}; the filter's output fails too: {f_why}")
     return Profile(t=prof.t, axes=axes, meta=prof.meta), out
 
 

@@ -172,6 +172,12 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
         else:
             reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
         cert = check(prof, storage, alpha=cert_alpha)
+    if storage == "v4":  # the held-profile certificate (docs/sampled.md): failing it is a solver bug
+        from ..sampled import HELD_STORAGE, check_sampled
+        held = check_sampled(prof, HELD_STORAGE)
+        if not held.holds:
+            reason = f"held certificate ({HELD_STORAGE}) fails: worst period {held.min_margin:.3g}"
+            reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
     status = SolveStatus.worst([r.status for r in reports.values()])
     detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
     kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])

@@ -21,12 +21,14 @@ difference (x_{n+1} - x_{n-1}) / (2 dt), three-point second difference
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import casadi as ca
 
 from .. import formulas
+from ..sampled import HELD_MARGIN
 
 Triple = Tuple[ca.SX, ca.SX, ca.SX]
 
@@ -70,6 +72,10 @@ class Stencil:
     k_max: float
     d_max: float
     free_damping: bool
+    #: rise cap and epsilon bound of the held V3 storage (vicopt.sampled.held_bounds); V4 only,
+    #: None: no held conditions
+    held_cap: float = math.inf
+    held_eps: Optional[float] = None
 
     def first(self, x: Triple) -> ca.SX:
         """Central first difference at the centre sample."""
@@ -81,10 +87,30 @@ class Stencil:
 
 
 def v4(st: Stencil) -> List[Condition]:
-    """(29) k - ddot >= 0 [N/m]; (30) 2 (d/m)(k - ddot) - kdot + dddot >= 0 [N/(m s)]."""
+    """(29) k - ddot >= 0 [N/m]; (30) 2 (d/m)(k - ddot) - kdot + dddot >= 0 [N/(m s)].
+
+    With ``held_eps`` set, also the conditions under which the held V3 storage certifies the
+    profile as the controller applies it (docs/sampled.md), for the period from the stencil's
+    first sample to its centre: (27) on the held stencil (formulas.v3_held) with margin
+    HELD_MARGIN at epsilon = 0 and epsilon = held_eps (it is affine in 1 - epsilon, so every
+    epsilon in between holds), the damping's rise ratio <= held_cap, and the storage positive
+    on the forward difference with twice HELD_MARGIN.
+    """
     t = formulas.v4(st.k[1], st.d[1], st.first(st.k), st.first(st.d), st.second(st.d), st.mass)
-    return [Condition("(29)", *t["(29)"], st.k_max),
-            Condition("(30)", *t["(30)"], 2 * st.d_max * st.k_max / st.mass)]
+    out = [Condition("(29)", *t["(29)"], st.k_max),
+           Condition("(30)", *t["(30)"], 2 * st.d_max * st.k_max / st.mass)]
+    if st.held_eps is None:
+        return out
+    (k0, k1, _), (d0, d1, d2) = st.k, st.d
+    norm = 2 * st.d_max * st.k_max / st.mass
+    for name, beta in (("(27) held", 1.0), ("(27) held eps_max", 1.0 - st.held_eps)):
+        out.append(Condition(name, *formulas.v3_held(k0, k1, d0, d1, d2, st.mass, st.dt, beta), norm,
+                             margin=HELD_MARGIN))
+    if math.isfinite(st.held_cap):
+        out.append(Condition("held rise", st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1, 2 * st.d_max))
+    out.append(Condition("held storage", k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt,
+                         k0, st.k_max))
+    return out
 
 
 def v2(st: Stencil) -> List[Condition]:

@@ -113,6 +113,9 @@ class WindowModel:
     w_d: float
     margin: float = DESIGN_MARGIN
     wide: bool = False
+    #: held V3 storage bounds of the axis (V4 only; storages.Stencil)
+    held_cap: float = float("inf")
+    held_eps: Optional[float] = None
 
     @staticmethod
     def is_wide(k_lo: float, k_hi: float) -> bool:
@@ -219,7 +222,8 @@ class WindowModel:
             g3 = [(k - self.k_lo) / self.dk for k in k3]  # the objective tracks k, normalised linearly
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
-                     d_max=self.d_max, free_damping=self.damping.free)
+                     d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
+                     held_eps=self.held_eps)
         conds = STRATEGIES[self.storage](st)
         on = P[4]
         c = ca.vertcat(*[on * (cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale)

@@ -117,7 +117,8 @@ def markdown(rows: List[Dict[str, object]], title: str,
     """
     head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
             + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES]
-            + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "tank blocked",
+            + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "1-D v3-held drawdown [J]",
+               "tank blocked",
                "1-D tank H+T drawdown [J]"])
     lines = [f"# {title}", "", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
@@ -129,6 +130,8 @@ def markdown(rows: List[Dict[str, object]], title: str,
         cells.append(f"{r['compute_s']:.3f}")
         cells.append(f"{r['cl_v4_balance_min_J']:.3g}")
         cells.append(f"{r['cl_v4_drawdown_J']:.3g}")
+        hd = r.get("cl_held_drawdown_J", "")
+        cells.append(f"{hd:.3g}" if hd != "" else "")
         tb = r["tank_blocked_fraction"]
         cells.append(f"{tb:.1%}" if tb != "" else "")
         own = r["cl_tank_storage_drawdown_J"]
@@ -143,7 +146,8 @@ def markdown(rows: List[Dict[str, object]], title: str,
               "one-period margin over states and held forces as a fraction of the storage's scale.",
               f"1-D columns: each axis replayed in the 1-D impedance simulation ({loop}); balance min = "
               "min over t of int r f_ext - (V4(t) - V4(0)) >= 0 when passive, "
-              "drawdown = its largest decrease. The tank row is the stiffness the tank applied in that run "
+              "drawdown = its largest decrease (v3-held: the same for the held V3 storage that certifies "
+              "V4-type profiles as held, docs/sampled.md). The tank row is the stiffness the tank applied in that run "
               "(it certifies robot + tank, H + T with H = m edot^2/2 + k_min e^2/2, not V4: see its last column)"
               + (f"; tank settings: {tank}." if tank else ".")]
     return "\n".join(lines) + "\n"

@@ -57,6 +57,7 @@ import numpy as np
 
 from ..baselines.tank import TankParams, make_tank
 from ..conditions import held_rate
+from ..sampled import HELD_STORAGE, held_port, held_storage
 from ..errors import InputError
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
@@ -331,7 +332,9 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
     Returns
     -------
     dict of StorageSeries
-        Keys ``v1``, ``v2``, ``v4``.
+        Keys ``v1``, ``v2``, ``v4`` and ``v3-held``: the held V3 storage that certifies V4-type
+        profiles as the controller applies them (:func:`vicopt.sampled.held_storage`, its port
+        per period from :func:`vicopt.sampled.held_port`; docs/sampled.md).
     """
     dt = float(t[1] - t[0])
     ddot = held_rate(d, dt)
@@ -345,6 +348,19 @@ def storages_along(t: np.ndarray, e: np.ndarray, edot: np.ndarray, k: np.ndarray
         else:
             balance = supplied_balance(work[0] + b[:-1] / mass * work[1], V)
         out[name] = StorageSeries(name, V, np.gradient(V, dt), r, balance)
+    if len(t) > 2:
+        P, _ = held_storage(k, d, mass, dt)
+        V = 0.5 * (P[:, 0, 0] * e * e + 2.0 * P[:, 0, 1] * e * edot + mass * edot * edot)
+        try:
+            c = held_port(k, d, mass, dt, P)
+        except InputError:  # a rate too slow for the forms (|lambda| dt > 50): the storage's own b
+            c = P[:-1, 0, 1]
+        r = port_variable(e, edot, np.append(c, c[-1]), mass)
+        if work is None:
+            balance = storage_balance(t, r, f_ext, V)
+        else:
+            balance = supplied_balance(work[0] + c / mass * work[1], V)
+        out[HELD_STORAGE] = StorageSeries(HELD_STORAGE, V, np.gradient(V, dt), r, balance)
     return out
 
 
@@ -694,14 +710,15 @@ def closed_loop(problem: Problem, profile: Optional[Profile] = None,
     applied : Profile
         The impedance applied in the runs.
     figures : dict
-        ``cl_v4_balance_min_J``, ``cl_v4_drawdown_J`` [J]; for the tank also
+        ``cl_v4_balance_min_J``, ``cl_v4_drawdown_J``, ``cl_held_drawdown_J`` (the held V3
+        storage, docs/sampled.md) [J]; for the tank also
         ``tank_blocked_fraction``, ``cl_tank_storage_drawdown_J`` (H + T), ``tank_energy_max_J``
         (largest T over the run) and ``tank_clipped_J`` (energy the hard cap discarded) [J],
         worst over the axes; empty strings for a replayed profile.
     """
     inputs = loop_inputs(problem).kwargs()
     axes: Dict[str, AxisProfile] = {}
-    bal, draw, blocked, own, tmax, clipped = [], [], [], [], [], []
+    bal, draw, blocked, own, tmax, clipped, held_draw = [], [], [], [], [], [], []
     for name in problem.axes:
         if tank_params is None:
             run = simulate_1d(problem, name, profile=profile, **inputs)
@@ -716,8 +733,11 @@ def closed_loop(problem: Problem, profile: Optional[Profile] = None,
         axes[name] = AxisProfile(k=run.k, d=run.d, mass=run.mass)
         bal.append(run.storages["v4"].min_balance)
         draw.append(run.storages["v4"].max_drawdown)
+        if HELD_STORAGE in run.storages:
+            held_draw.append(run.storages[HELD_STORAGE].max_drawdown)
     applied = Profile(t=problem.times(), axes=axes, meta={"method": "tank" if tank_params else "replay"})
     figures = {"cl_v4_balance_min_J": min(bal), "cl_v4_drawdown_J": max(draw),
+               "cl_held_drawdown_J": max(held_draw) if held_draw else "",
                "tank_blocked_fraction": max(blocked) if blocked else "",
                "cl_tank_storage_drawdown_J": max(own) if own else "",
                "tank_energy_max_J": max(tmax) if tmax else "",
