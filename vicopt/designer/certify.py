@@ -19,7 +19,7 @@ from ..filters import filter_problem
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
-from ..sampled import HELD_STORAGE, check_sampled
+from ..sampled import HELD_STORAGE, check_sampled, held_bounds
 from .result import AxisReport, SolveStatus
 
 def single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
@@ -60,10 +60,20 @@ def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, al
     return check(single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
 
 
-def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str) -> str:
+def held_applies(t: np.ndarray, des: AxisProfile) -> bool:
+    """Whether the designer plans for the held V3 storage on this axis (``des``: its desired
+    profile, from which the designer takes the plan): some desired damping, and a rate fast
+    enough for the stiffness (vicopt.sampled.held_bounds gives a plan; docs/sampled.md, limits).
+    Elsewhere the held certificate is reported, not imposed."""
+    dt = float(t[1] - t[0])
+    kmax, dmax = float(np.max(des.k)), float(np.max(des.d))
+    return dmax > 0 and held_bounds(kmax, dmax, des.mass, dt)[1] is not None
+
+
+def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
     """Why a V4 axis fails its held-profile certificate (the held V3 storage, docs/sampled.md),
     or "" when it holds (and for other storages)."""
-    if storage != "v4":
+    if storage != "v4" or not held_applies(t, des):
         return ""
     cert = check_sampled(single(t, name, ax), HELD_STORAGE)
     if cert.holds:
@@ -151,8 +161,8 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
             cert = axis_certificate(t, name, ax, storage, alpha)
             if not cert.holds:
                 reason = "certificate fails: " + failed_rows(cert)
-            elif held_failure(t, name, ax, storage):  # not expected: the design imposes it
-                reason = held_failure(t, name, ax, storage)
+            elif held_failure(t, name, ax, storage, desired.axes[name]):  # not expected: the design imposes it
+                reason = held_failure(t, name, ax, storage, desired.axes[name])
             else:
                 e_ax, e_f = ise(single(t, name, ax), des), ise(single(t, name, fax), des)
                 if e_ax > e_f and not not_admissible:
@@ -160,7 +170,7 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         if not reason:
             continue
         fcert = axis_certificate(t, name, fax, storage, alpha)
-        f_held = held_failure(t, name, fax, storage)
+        f_held = held_failure(t, name, fax, storage, desired.axes[name])
         f_ok = fcert.holds and not f_held
         f_why = failed_rows(fcert) if not fcert.holds else f_held
         if tracks_worse and not f_ok:

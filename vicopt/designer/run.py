@@ -173,11 +173,11 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
             reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
         cert = check(prof, storage, alpha=cert_alpha)
     if storage == "v4":  # the held-profile certificate (docs/sampled.md): failing it is a solver bug
-        from ..sampled import HELD_STORAGE, check_sampled
-        held = check_sampled(prof, HELD_STORAGE)
-        if not held.holds:
-            reason = f"held certificate ({HELD_STORAGE}) fails: worst period {held.min_margin:.3g}"
-            reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
+        from .certify import held_failure
+        for n, a in prof.axes.items():
+            why = held_failure(prof.t, n, a, storage, desired.axes[n])
+            if why:
+                reports[n] = replace(reports[n], status=SolveStatus.FAILED, detail=why)
     status = SolveStatus.worst([r.status for r in reports.values()])
     detail = "; ".join(f"axis {n} {r.status.value}: {r.detail}" for n, r in reports.items() if r.detail)
     kkt = worst_kkt([r.kkt_error for r in reports.values() if r.status is not SolveStatus.FILTER])
