@@ -167,19 +167,25 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
-        if not res.success and res.termination is Termination.INFEASIBLE and arrive is None and _satisfies(nlp, x0):
+        kkt = None
+        if not res.success and arrive is None and _satisfies(nlp, x0):
+            kkt = _start_kkt(nlp, x0)
+        infeasible = res.termination is Termination.INFEASIBLE
+        if kkt is not None and (infeasible or kkt <= SOLVER_TOL):
             # the start satisfies every designed constraint but the interior point finds no
             # strictly feasible point near it: the feasible set has no interior there (k = 0 and
             # d = 0 at a window's edge: (29) k - ddot >= 0 then forbids any rise of d, hence of k
             # with coupled damping, docs/designer.md). IPOPT has no interior to work in either
-            # (it ran for minutes on such a window); the start stands.
-            kkt = _start_kkt(nlp, x0)
+            # (it ran for minutes on such a window); the start stands. The same when the
+            # interior point fails otherwise (V4 with the held conditions: "line search failed"
+            # on that window) and the start is a KKT point with zero constraint multipliers.
             start = replace(res, x=np.asarray(x0, float).copy(), primal_infeasibility=0.0, f=_objective(nlp, x0),
                             kkt_error=kkt,
                             termination=Termination.CONVERGED if kkt <= SOLVER_TOL else res.termination,
                             status=f"the start (online filter's output) satisfies every designed constraint, "
                                    f"KKT error {kkt:.2g} with zero constraint multipliers, and is kept; the "
-                                   f"interior point found no strictly feasible point ({res.status})")
+                                   + ("interior point found no strictly feasible point" if infeasible
+                                      else "interior point failed") + f" ({res.status})")
             ok = kkt <= SOLVER_TOL
             return start, SolveStatus.CONVERGED if ok else SolveStatus.FEASIBLE, start.status, False
         if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
@@ -280,10 +286,10 @@ def _feasible(res: SolverResult) -> bool:
 def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: DesignOptions, alpha: float,
                   kbar: np.ndarray, dbar: np.ndarray, init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                   spans: Tuple[float, float], progress: Optional[Callable], arrive: Optional[int] = None,
-                  max_iter: int = 300, fallback: bool = True) -> "_WindowSolution":
+                  max_iter: int = 300, fallback: bool = True, held: bool = True) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
     min-time band from that sample on; ``fallback=False`` defers the IPOPT fallback to the
-    solution's ``retry``."""
+    solution's ``retry``; ``held=False`` leaves out V4's held-storage conditions."""
     spec = problem.axes[axis]
     m = spec.mass
     N = len(kbar) - 1
@@ -318,7 +324,9 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
     wide = WindowModel.is_wide(k_lo, k_hi)
     held_cap, held_eps = float("inf"), None
-    if storage == "v4":  # the held V3 storage's bounds, from the whole axis (vicopt.sampled.held_bounds)
+    if held and storage == "v4" and float(np.max(dbar)) > 0:
+        # the held V3 storage's bounds, from the whole axis (vicopt.sampled.held_bounds); none
+        # where the design does not plan for it (certify.held_applies: no desired damping)
         held_cap, held_eps = held_bounds(float(np.max(kbar)), float(np.max(dbar)), m, problem.dt)
     model = WindowModel(storage=storage, mass=m, dt=problem.dt, alpha=alpha, k_lo=k_lo, dk=dk, damping=rule,
                         d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
@@ -436,7 +444,8 @@ def _no_pre_rise(windows: List[Window], kbar: np.ndarray, opts: DesignOptions) -
 def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, alpha: float,
                  init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                  progress: Optional[Callable], arrive: Optional[int] = None,
-                 windows: Optional[List[Window]] = None, desired: Optional[AxisProfile] = None) -> _AxisOutcome:
+                 windows: Optional[List[Window]] = None, desired: Optional[AxisProfile] = None,
+                 held: bool = True) -> _AxisOutcome:
     """One axis through the pipeline: windows around the changes of the desired samples, each transcribed and solved
     from the initial profile, windows that bind grown and solved again.
 
@@ -462,6 +471,9 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
         Windows to solve instead of the initial ones.
     desired : AxisProfile, optional
         kbar[n], dbar[n] on the grid, any shape; default ``problem.desired_axis(axis)``.
+    held : bool, optional
+        V4: impose the conditions of the held V3 storage (:func:`.storages.v4`; default). The
+        min-time design leaves them out (:mod:`.mintime`).
 
     Returns
     -------
@@ -491,7 +503,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
             if key not in cache:
                 # IPOPT fallback deferred: a window that is grown again is solved again
                 cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, start, spans,
-                                           progress, arrive, max_iter, fallback=False)
+                                           progress, arrive, max_iter, fallback=False, held=held)
                 r = cache[key]
                 if r.status is not SolveStatus.FAILED:
                     idx = slice(w.lo, w.hi + 1)

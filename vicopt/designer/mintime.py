@@ -8,6 +8,12 @@ gamma) and solves the ``track`` problem under it with IPOPT, which reports infea
 (the banded interior point does not detect infeasibility). The upper end of the bisection is
 the arrival of the causal ``track`` optimum (feasible); the first probe is at 80 % of it; the
 bisection stops at a resolution of 1 % of that arrival time (at least one sample).
+
+A min-time design carries the sample certificate of its storage only: V4's conditions of the
+held V3 storage (:func:`.storages.v4`, docs/sampled.md) are left out. With them, the IPOPT
+probes of a 1,000-sample window took 20 s to minutes each (they are infeasible by design, and
+IPOPT's restoration phase on (30) together with the held (27), two conditions of nearly the
+same row, filled MUMPS's factorisation in), against about 1.5 s without.
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ def _probe(problem: Problem, name: str, storage: str, probe_opts: DesignOptions,
     src = np.where(n_idx >= s, s + (n_idx - s) * (arr - s) / max(n_t - s, 1), n_idx)
     src = np.minimum(src, len(best.k) - 1)
     init = (np.interp(src, n_idx, best.k), np.interp(src, n_idx, best.d), None)
-    pr = design_axis(problem, name, storage, probe_opts, alpha, init, progress, arrive=n_t)
+    pr = design_axis(problem, name, storage, probe_opts, alpha, init, progress, arrive=n_t, held=False)
     mass = problem.axes[name].mass
     ok = not pr.failures and check(Profile(t=t, axes={name: AxisProfile(k=pr.k, d=pr.d, mass=mass)}), storage,
                                    alpha=alpha if storage == "v2" else None).holds
@@ -99,7 +105,7 @@ def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Ca
         k1, step = float(des.k[s]), abs(float(des.k[s] - des.k[s - 1]))
         if step == 0:
             raise InputError("objective", "min-time", f"axis {name}: the stiffness does not change")
-        best = design_axis(problem, name, storage, track, alpha, inits[name], progress)
+        best = design_axis(problem, name, storage, track, alpha, inits[name], progress, held=False)
         iters += best.iterations
         if best.failures:
             raise SolveError("; ".join(best.failures))

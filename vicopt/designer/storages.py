@@ -5,7 +5,8 @@ evaluated on CasADi SX values of the stencil with the checker's differences: cen
 difference (x_{n+1} - x_{n-1}) / (2 dt), three-point second difference
 (x_{n+1} - 2 x_n + x_{n-1}) / dt^2, at the centre sample.
 
-- V4: (29), (30).
+- V4: (29), (30); with the held V3 storage's bounds also "(27) held", "held rise" and "held
+  storage" (:func:`v4`, docs/sampled.md).
 - V2: (13). (12) d - alpha m >= 0 is not a constraint but a consequence of the bounds: coupled,
   d is monotone in k between two levels whose dampings are >= alpha m (definition of alpha);
   free, d >= d_min >= alpha m is a bound (it holds with equality at the lowest level, where a
@@ -40,6 +41,9 @@ V4_MARGIN = 1e-6
 #: (docs/sampled.md; 2.5 % ISE on paper_1d).
 SAMPLED_MARGIN = 1e-2
 SAMPLED_ALPHA = 1e-3
+
+#: Width of the smoothing of max(kdot, 0) in the held (27) of V4, relative to (27)'s scale (see v4).
+HELD_SMOOTH = 0.1
 
 
 class Condition(NamedTuple):
@@ -91,10 +95,20 @@ def v4(st: Stencil) -> List[Condition]:
 
     With ``held_eps`` set, also the conditions under which the held V3 storage certifies the
     profile as the controller applies it (docs/sampled.md), for the period from the stencil's
-    first sample to its centre: (27) on the held stencil (formulas.v3_held) with margin
-    HELD_MARGIN at epsilon = 0 and epsilon = held_eps (it is affine in 1 - epsilon, so every
-    epsilon in between holds), the damping's rise ratio <= held_cap, and the storage positive
-    on the forward difference with twice HELD_MARGIN.
+    first sample to its centre:
+
+    - "(27) held": (27) on the held stencil (formulas.v3_held) with margin HELD_MARGIN for every
+      epsilon in [0, held_eps]. With 2 X(1) the margin at epsilon = 0, s its scale and
+      kdot = (k_{n+1} - k_n)/dt, 2 X(1 - eps) = (1 - eps) 2 X(1) - eps kdot and the scale is
+      (1 - eps) s, so both ends hold iff Y = 2 X(1) - HELD_MARGIN s >= c max(kdot, 0),
+      c = held_eps / (1 - held_eps). It is imposed as one condition, Y >= c h(kdot), with h
+      the C1 upper bound of max(kdot, 0) that is quadratic on |kdot| <= delta = HELD_SMOOTH s
+      (h(0) = delta/4: a relative margin c HELD_SMOOTH / 4 more at kdot = 0). Two conditions,
+      one per end, are the same up to a relative 1e-2 wherever kdot is small: where both were
+      active the KKT matrix was nearly singular and IPOPT's MUMPS factorisation filled in
+      (minutes per iteration on a 1,000-sample min-time probe).
+    - "held rise": the damping's rise ratio <= held_cap;
+    - "held storage": the storage positive on the forward difference with twice HELD_MARGIN.
     """
     t = formulas.v4(st.k[1], st.d[1], st.first(st.k), st.first(st.d), st.second(st.d), st.mass)
     out = [Condition("(29)", *t["(29)"], st.k_max),
@@ -103,9 +117,14 @@ def v4(st: Stencil) -> List[Condition]:
         return out
     (k0, k1, _), (d0, d1, d2) = st.k, st.d
     norm = 2 * st.d_max * st.k_max / st.mass
-    for name, beta in (("(27) held", 1.0), ("(27) held eps_max", 1.0 - st.held_eps)):
-        out.append(Condition(name, *formulas.v3_held(k0, k1, d0, d1, d2, st.mass, st.dt, beta), norm,
-                             margin=HELD_MARGIN))
+    two_x, s = formulas.v3_held(k0, k1, d0, d1, d2, st.mass, st.dt, 1.0)
+    c = st.held_eps / (1.0 - st.held_eps)
+    kdot = (k1 - k0) / st.dt
+    delta = HELD_SMOOTH * s
+    q = ca.fmin(ca.fmax(kdot, -delta), delta)
+    # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside; finite at delta = 0
+    h = (q + delta) ** 2 / (4.0 * delta + 1e-300) + ca.fmax(kdot - delta, 0.0)
+    out.append(Condition("(27) held", two_x - c * h, s, norm, margin=HELD_MARGIN))
     if math.isfinite(st.held_cap):
         out.append(Condition("held rise", st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1, 2 * st.d_max))
     out.append(Condition("held storage", k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt,

@@ -17,10 +17,12 @@ import numpy as np
 
 _BINARY = {ca.OP_ADD: np.add, ca.OP_SUB: np.subtract, ca.OP_MUL: np.multiply, ca.OP_DIV: np.divide,
            ca.OP_POW: np.power, ca.OP_CONSTPOW: np.power, ca.OP_FMIN: np.fmin, ca.OP_FMAX: np.fmax,
-           ca.OP_ATAN2: np.arctan2}
+           ca.OP_ATAN2: np.arctan2,
+           # comparisons (derivatives of fmin/fmax): 1.0 / 0.0 into the float work array
+           ca.OP_LT: np.less, ca.OP_LE: np.less_equal, ca.OP_EQ: np.equal, ca.OP_NE: np.not_equal}
 _UNARY = {ca.OP_NEG: np.negative, ca.OP_SQRT: np.sqrt, ca.OP_SQ: np.square, ca.OP_EXP: np.exp,
           ca.OP_LOG: np.log, ca.OP_FABS: np.fabs, ca.OP_SIN: np.sin, ca.OP_COS: np.cos,
-          ca.OP_TANH: np.tanh, ca.OP_INV: np.reciprocal}
+          ca.OP_TANH: np.tanh, ca.OP_INV: np.reciprocal, ca.OP_SIGN: np.sign}
 
 
 class VectorFunction:
