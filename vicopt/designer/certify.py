@@ -10,7 +10,7 @@ the filter's output (status ``filter``), unless a design option excludes it
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Dict, Tuple
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
@@ -60,20 +60,24 @@ def axis_certificate(t: np.ndarray, name: str, ax: AxisProfile, storage: str, al
     return check(single(t, name, ax), storage, alpha=alpha if storage in ("v2", "v3") else None)
 
 
-def held_applies(t: np.ndarray, des: AxisProfile) -> bool:
+def held_applies(t: np.ndarray, des: AxisProfile, ax: Optional[AxisProfile] = None) -> bool:
     """Whether the designer plans for the held V3 storage on this axis (``des``: its desired
     profile, from which the designer takes the plan): some desired damping, and a rate fast
-    enough for the stiffness (vicopt.sampled.held_bounds gives a plan; docs/sampled.md, limits).
-    Elsewhere the held certificate is reported, not imposed."""
+    enough for the stiffness (vicopt.sampled.held_bounds gives a plan; docs/sampled.md, limits);
+    and, for a profile ``ax`` to be certified, a damping > 0 at every sample (where d = 0 the
+    V3 family has no storage, vicopt.sampled.held_refusal: zero_stiffness's optimum stays at
+    k = d = 0). Elsewhere the held certificate is reported, not imposed."""
     dt = float(t[1] - t[0])
     kmax, dmax = float(np.max(des.k)), float(np.max(des.d))
+    if ax is not None and not np.all(ax.d > 0):
+        return False
     return dmax > 0 and held_bounds(kmax, dmax, des.mass, dt)[1] is not None
 
 
 def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
     """Why a V4 axis fails its held-profile certificate (the held V3 storage, docs/sampled.md),
     or "" when it holds (and for other storages)."""
-    if storage != "v4" or not held_applies(t, des):
+    if storage != "v4" or not held_applies(t, des, ax):
         return ""
     cert = check_sampled(single(t, name, ax), HELD_STORAGE)
     if cert.holds:
