@@ -66,7 +66,17 @@ def held_applies(t: np.ndarray, des: AxisProfile, ax: Optional[AxisProfile] = No
     enough for the stiffness (vicopt.sampled.held_bounds gives a plan; docs/sampled.md, limits);
     and, for a profile ``ax`` to be certified, a damping > 0 at every sample (where d = 0 the
     V3 family has no storage, vicopt.sampled.held_refusal: zero_stiffness's optimum stays at
-    k = d = 0). Elsewhere the held certificate is reported, not imposed."""
+    k = d = 0). Elsewhere the held certificate is reported, not imposed.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    des : AxisProfile
+        The axis's desired profile (k [N/m], d [N s/m], mass [kg]).
+    ax : AxisProfile, optional
+        The profile to be certified; None: the plan only.
+    """
     dt = float(t[1] - t[0])
     kmax, dmax = float(np.max(des.k)), float(np.max(des.d))
     if ax is not None and not np.all(ax.d > 0):
@@ -76,7 +86,21 @@ def held_applies(t: np.ndarray, des: AxisProfile, ax: Optional[AxisProfile] = No
 
 def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
     """Why a V4 axis fails its held-profile certificate (the held V3 storage, docs/sampled.md),
-    or "" when it holds (and for other storages)."""
+    or "" when it holds, when it does not apply (:func:`held_applies`) and for other storages.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    name : str
+        Axis name.
+    ax : AxisProfile
+        The axis's profile (designed or the filter's output).
+    storage : str
+        The design's storage; only ``"v4"`` is checked.
+    des : AxisProfile
+        The axis's desired profile (the plan, :func:`held_applies`).
+    """
     if storage != "v4" or not held_applies(t, des, ax):
         return ""
     cert = check_sampled(single(t, name, ax), HELD_STORAGE)
