@@ -101,3 +101,19 @@ def test_check_cli_hold_torque(tmp_path, capsys):
     assert run_cli(capsys, base + ["--hold", "torque", "--force", "none"])[0] == 0  # zeta = 1 > 1/2
     rc, _, err = run_cli(capsys, base[:-1] + ["--hold", "torque"])
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "--hold" in err
+
+
+def test_held_torque_shares_the_checks_of_the_held_impedance():
+    """The held-torque check runs the same argument checks and held-V3 refusal as check_sampled
+    (vicopt.sampled.check_with): a damping of 0 fails v3-held with the reason, no NaN; a bad
+    rtol is refused."""
+    from vicopt.errors import InputError
+    dt, m = 2e-3, 1.0
+    prof = _profile(np.linspace(5.0, 50.0, 401), np.zeros(401), m, dt)
+    cert = check_held_torque(prof, "v3-held")
+    ax = cert.axes[0]
+    assert cert.holds is False and ax.reason is not None and "d = 0" in ax.reason
+    assert np.all(np.isfinite(ax.margin))
+    with pytest.raises(InputError) as err:
+        check_held_torque(prof, "v2", rtol=-1.0)
+    assert err.value.field == "rtol"

@@ -41,7 +41,7 @@ Reported margin of period n: the smallest value of z^T M_n z / N_n(z) [-], with 
 N_n(z) = 1/2 k_n e^2 + 1/2 m e'^2 + dt^2 f^2 / (2 m), i.e. the mechanical energy of the held loop
 plus the kinetic energy of the velocity step dt f/m that the held force gives the mass in one
 period (k_n floored at 1e-6 of the axis's largest max(k, d^2/m), or at m/dt^2 where k = d = 0
-everywhere: :func:`_energy_scale`). So the margin is the worst fraction of the
+everywhere: :func:`energy_scale`). So the margin is the worst fraction of the
 storage's scale that one period gains (< 0) or loses (> 0). A period holds when its margin is
 >= -rtol * dt * max(d)/m: dt d/m is the order of the fraction a damped loop dissipates per
 period. The storage itself must be positive semi-definite: P_n >= 0 is V4's (29), k - ddot >= 0,
@@ -60,7 +60,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Dict, List, Optional, Tuple, Union
+from typing import Callable, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
@@ -181,14 +181,14 @@ def _form_entries(k, d, m, dt, P, port=None):
     d = np.asarray(d, float)
     kn, dn = k[:-1], d[:-1]
     rho = _axis_rho(kn, dn, m, dt)
-    ks = _energy_scale(kn, m, d, dt)
+    ks = energy_scale(kn, m, d, dt)
     return _period_entries(kn, dn, m, dt, P[:-1], P[1:], rho, ks, port)
 
 
 def _period_entries(kn, dn, m, dt, P0, P1, rho, ks, port=None):
     """The forms of independent periods: held (kn, dn) [N/m, N s/m], storages P0 at the start and
     P1 at the end (each (N, 2, 2)), the axis's rho [1/s] (:func:`_axis_rho`) and the scale's
-    stiffness ks [N/m] (:func:`_energy_scale`, for the "best" port). Each period's entries depend
+    stiffness ks [N/m] (:func:`energy_scale`, for the "best" port). Each period's entries depend
     only on its own inputs and on rho, so a subset of periods gives the same values."""
     kappa, delta = kn / m, dn / m
     pn, bn = P0[:, 0, 0], P0[:, 0, 1]
@@ -241,7 +241,7 @@ def _period_entries(kn, dn, m, dt, P0, P1, rho, ks, port=None):
 def _scales(ks: np.ndarray, m: float, dt: float):
     """Scale of z = (e, e', f) per period: M_n scaled by these is relative to N_n(z) (module docstring).
 
-    ``ks`` is the periods' k_n floored by :func:`_energy_scale` [N/m].
+    ``ks`` is the periods' k_n floored by :func:`energy_scale` [N/m].
     """
     return np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt
 
@@ -671,13 +671,29 @@ def held_b_profile(profile: Profile) -> Tuple[Profile, Dict[str, float]]:
     return Profile(t=profile.t, axes=axes, meta=profile.meta), eps
 
 
-def _energy_scale(k: np.ndarray, m: float, d: Optional[np.ndarray] = None, dt: Optional[float] = None) -> np.ndarray:
+def energy_scale(k: np.ndarray, m: float, d: Optional[np.ndarray] = None, dt: Optional[float] = None) -> np.ndarray:
     """Stiffness of the e-direction of the margins' scale N_n [N/m]: k_n, floored.
 
     The floor is 1e-6 of the profile's largest max(k, d^2/m) (d^2/m is the e-coefficient of
     V4's storage, the only one left where k = 0); for a profile with k = d = 0 everywhere (a
     free mass, whose forms vanish identically) it is m/dt^2, the stiffness that relates e to the
     velocity e/dt of one period.
+
+    Parameters
+    ----------
+    k : ndarray, shape (N,)
+        Stiffness of the periods [N/m].
+    m : float
+        Mass [kg].
+    d : ndarray, shape (N,) or (N + 1,), optional
+        Damping [N s/m] (its d^2/m enters the floor).
+    dt : float, optional
+        Sample period [s] (the floor of a profile without stiffness or damping).
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        max(k_n, floor) [N/m].
     """
     k = np.asarray(k, float)
     top = float(np.max(np.abs(k))) if k.size else 0.0
@@ -745,7 +761,7 @@ def period_margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndar
         port = np.asarray(port, float)
     kn, dn, P0, P1 = k[:-1], d[:-1], P[:-1], P[1:]
     rho = _axis_rho(kn, dn, m, dt)
-    ks = _energy_scale(kn, m, d, dt)
+    ks = energy_scale(kn, m, d, dt)
     starts = _run_starts(kn, dn, P0, P1, port) if reuse_repeats else None
     if starts is not None:
         kn, dn, P0, P1, ks = kn[starts], dn[starts], P0[starts], P1[starts], ks[starts]
@@ -797,7 +813,7 @@ def storage_margins(P: np.ndarray, k: np.ndarray, m: float, d: Optional[np.ndarr
         Storage matrices (:func:`storage_matrices`).
     k : ndarray, shape (N + 1,)
         Stiffness [N/m], floored for the scale as in the per-period margins
-        (:func:`_energy_scale`, with ``d`` and ``dt``).
+        (:func:`energy_scale`, with ``d`` and ``dt``).
     m : float
         Mass [kg].
     d : ndarray, shape (N + 1,), optional
@@ -809,7 +825,7 @@ def storage_margins(P: np.ndarray, k: np.ndarray, m: float, d: Optional[np.ndarr
     -------
     ndarray, shape (N + 1,)
     """
-    ks = _energy_scale(np.asarray(k, float), m, d, dt)
+    ks = energy_scale(np.asarray(k, float), m, d, dt)
     a = P[:, 0, 0] / ks
     c = P[:, 1, 1] / m
     b = P[:, 0, 1] / np.sqrt(ks * m)
@@ -927,6 +943,47 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         Compute each run of identical consecutive periods once (:func:`period_margins`; the
         same margins, bit for bit); False computes every period.
     """
+    def margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
+                port: Union[str, None]) -> np.ndarray:
+        return period_margins(k, d, m, dt, P, port=port, force=force, reuse_repeats=reuse_repeats)
+
+    return check_with(profile, storage, margins, rtol, alpha, force)
+
+
+#: margins(k, d, m, dt, P, port) -> the relative margin of every period, shape (N,) [-]
+MarginsFunction = Callable[[np.ndarray, np.ndarray, float, float, np.ndarray, Union[str, None]], np.ndarray]
+
+
+def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: float = DEFAULT_RTOL,
+               alpha: Optional[float] = None, force: str = "held") -> SampledCertificate:
+    """The per-axis certificate of :func:`check_sampled` with the period's margins given as a function.
+
+    Shared by :func:`check_sampled` (a held impedance, :func:`period_margins`) and
+    :func:`vicopt.sampled_torque.check_held_torque` (a held torque): the arguments' checks, the
+    storages (with the held V3 storage's refusal and plan note), the tolerance and the storage
+    check are the same; only the forms of a period differ.
+
+    Parameters
+    ----------
+    profile : Profile
+        Samples on the controller grid (at least 2).
+    storage : {"v4", "v2", "v3-held"}
+        Storage at the samples (:func:`check_sampled`).
+    margins : callable
+        ``margins(k, d, m, dt, P, port)`` with k, d of shape (N + 1,) [N/m], [N s/m], m [kg],
+        dt [s], P of shape (N + 1, 2, 2) and port "best" (v3-held) or None: the relative margin
+        of every period, shape (N,) [-].
+    rtol : float
+        Tolerance (:func:`check_sampled`).
+    alpha : float, optional
+        alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
+    force : {"held", "none"}
+        Force model the margins were computed for (recorded in the result).
+
+    Returns
+    -------
+    SampledCertificate
+    """
     if storage not in SAMPLED_STORAGES:
         raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
     if profile.n_samples < 2:
@@ -948,7 +1005,7 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
             note = held_plan_note(k, d, m, dt)
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
-        mu = period_margins(k, d, m, dt, P, port=port, force=force, reuse_repeats=reuse_repeats)
+        mu = margins(k, d, m, dt, P, port)
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
         # v3-held: the last storage is the smallest of its family, singular by construction
         last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None

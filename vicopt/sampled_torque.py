@@ -37,15 +37,13 @@ the damping ratio exceeds 1/2 (to second order in h), and V1 (b = 0) never passe
 
 from __future__ import annotations
 
-from typing import List, Optional
+from typing import Optional
 
 import numpy as np
 
-from .conditions import DEFAULT_RTOL, profile_alpha
-from .errors import InputError
+from .conditions import DEFAULT_RTOL
 from .profile import Profile
-from .sampled import (FORCES, HELD_STORAGE, SAMPLED_STORAGES, SampledAxis, SampledCertificate, _energy_scale,
-                      held_storage, storage_margins, storage_matrices)
+from .sampled import SampledCertificate, check_with, energy_scale
 
 
 def held_torque_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray) -> np.ndarray:
@@ -121,30 +119,13 @@ def check_held_torque(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL
     -------
     SampledCertificate
     """
-    if storage not in SAMPLED_STORAGES:
-        raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
-    if profile.n_samples < 2:
-        raise InputError("profile", profile.n_samples, "needs at least 2 samples (one period)")
-    if force not in FORCES:
-        raise InputError("force", force, f"must be one of {', '.join(FORCES)}")
-    a = profile_alpha(profile) if (alpha is None and storage == "v2") else alpha
-    dt = profile.dt
-    out: List[SampledAxis] = []
-    for name, ax in profile.axes.items():
-        k, d, m = np.asarray(ax.k, float), np.asarray(ax.d, float), float(ax.mass)
-        eps = None
-        if storage == HELD_STORAGE:
-            P, eps = held_storage(k, d, m, dt)
-        else:
-            P = storage_matrices(k, d, m, dt, storage, a)
-        M = held_torque_forms(k, d, m, dt, P)
+    def margins(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray,
+                port: Optional[str]) -> np.ndarray:
+        M = held_torque_forms(k, d, m, dt, P)  # its port is the storage's own b_n, whatever ``port``
         # the scale N_n(z) = k_n e^2/2 + m e'^2/2 + dt^2 f^2/(2m) of vicopt.sampled (k_n floored alike)
-        ks = _energy_scale(k[:-1], m, d, dt)
+        ks = energy_scale(k[:-1], m, d, dt)
         sc = np.stack(np.broadcast_arrays(np.sqrt(2.0 / ks), np.sqrt(2.0 / m), np.sqrt(2.0 * m) / dt), axis=-1)
         Ms = M * sc[:, :, None] * sc[:, None, :]
-        mu = np.linalg.eigvalsh(Ms[:, :2, :2] if force == "none" else Ms)[:, 0]
-        tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
-        last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
-        out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],
-                               storage_margins(P[:last], k[:last], m, d[:last], dt), rtol, eps))
-    return SampledCertificate(storage, force, rtol, a if storage == "v2" else None, dt, out)
+        return np.linalg.eigvalsh(Ms[:, :2, :2] if force == "none" else Ms)[:, 0]
+
+    return check_with(profile, storage, margins, rtol, alpha, force)
