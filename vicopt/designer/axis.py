@@ -57,6 +57,13 @@ IPOPT_FALLBACK_MAX_ITER = 200
 #: Iteration limit of the interior point on a wide window (transcription.WIDE_RANGE).
 WIDE_MAX_ITER = 1000
 
+#: The interior point's bound push on a wide window with coupled damping: the default 1e-2 of the
+#: log-stiffness range moves the start's samples at k_lo by 15 % of k_lo (a step at the window's
+#: edge that (30) forbids); 1e-4 moves them by 0.14 %. r9-033 of the random suite (edge-huge):
+#: iteration limit (1000, feasible) with 1e-2, acceptable after 382 iterations with 1e-4. With
+#: free damping it did not help (the damping variable's push dominates).
+WIDE_BOUND_PUSH = 1e-4
+
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
@@ -154,7 +161,7 @@ def _at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
 
 
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
-               max_iter: int, progress: Optional[Callable], fallback: bool = True):
+               max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -166,7 +173,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         res = fatrop.solve(nlp, x0, tol=SOLVER_TOL)
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
-        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min)
+        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+                        bound_push=bound_push)
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
@@ -332,8 +340,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                         d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
                         rho=opts.regularisation, w_d=opts.damping_weight, wide=wide, held_cap=held_cap,
                         held_eps=held_eps)
+    bound_push = 1e-2
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
         max_iter = max(max_iter, WIDE_MAX_ITER)
+        if not free:
+            bound_push = WIDE_BOUND_PUSH
     n, p = w.n, model.p
     idx = slice(w.lo, w.hi + 1)
     centres = np.arange(w.lo - 1, w.hi + 2)  # stages of the free samples and their neighbours
@@ -374,7 +385,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
-                                               fallback)
+                                               fallback, bound_push)
     t2 = time.perf_counter()
 
     def solution(res, status, detail, solve_s, retry=None):

@@ -156,7 +156,8 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x, s, mu):
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
-          mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None) -> SolverResult:
+          mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
+          bound_push: float = 1e-2) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -173,6 +174,9 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         Final barrier parameter (the bias of a solution at a bound is about sqrt(mu_min)).
     progress : callable, optional
         Called as ``progress(iteration, mu, kkt_error)``.
+    bound_push : float
+        A start closer to a bound than bound_push max(1, |bound|) (and bound_push of a finite
+        range) is moved that far inside (IPOPT's bound_push and bound_frac).
     """
     lay = _Layout(nlp.n, nlp.p)
     lb, ub = nlp.lb, nlp.ub
@@ -180,7 +184,7 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     # initial point strictly inside the bounds
     x = np.asarray(x0, float).copy()
     span = np.where(hl & hu, ub - lb, 1.0)
-    push = np.minimum(1e-2 * np.maximum(np.abs(np.where(hl, lb, 0)), 1.0), 1e-2 * span)
+    push = np.minimum(bound_push * np.maximum(np.abs(np.where(hl, lb, 0)), 1.0), bound_push * span)
     push = np.where(hl & hu, np.minimum(push, 0.25 * span), push)
     x = np.where(hl, np.maximum(x, lb + push), x)
     x = np.where(hu, np.minimum(x, ub - push), x)
