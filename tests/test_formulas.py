@@ -142,3 +142,23 @@ def test_v4_coefficients_are_30_along_a_straight_transition():
         v30 = 2 * (d / m) * (k - gd * dd) - gd * dk + gdd * dd
         lhs = -a1 * gdd + (a2 + a3 * g) * gd - (a4 * g + a5 * g * g + a6)
         assert lhs == pytest.approx(-v30, abs=1e-10 * (1 + abs(v30)))
+
+
+def test_v3_held_end_is_the_e_direction_of_the_last_period_of_the_held_storage():
+    """formulas.v3_held_end against the held V3 storage built by vicopt.sampled.held_storage
+    (P_n = [[p_n, b_n], [b_n, m]], the last one p_N = b_N^2/m): 2 X_{N-1} =
+    2 b_bar k_{N-1}/m - (p_N - p_{N-1})/dt, and the interior formula v3_held at every other period."""
+    from vicopt.formulas import v3_held, v3_held_end
+    from vicopt.sampled import held_storage
+    rng = np.random.default_rng(5)
+    m, dt = 3.0, 2e-3
+    k = 50.0 + np.cumsum(rng.uniform(0.0, 2.0, 40))
+    d = 2 * 0.7 * np.sqrt(m * k)
+    P, eps = held_storage(k, d, m, dt)
+    p, b = P[:, 0, 0], P[:, 0, 1]
+    assert np.isclose(p[-1], b[-1] ** 2 / m, rtol=1e-12)
+    two_x = (b[:-1] + b[1:]) * k[:-1] / m - (p[1:] - p[:-1]) / dt
+    got_end, scale_end = v3_held_end(k[-2], d[-2], d[-1], m, dt, 1.0 - eps)
+    assert np.isclose(got_end, two_x[-1], rtol=1e-9, atol=1e-9 * abs(scale_end))
+    got, _ = v3_held(k[:-2], k[1:-1], d[:-2], d[1:-1], d[2:], m, dt, 1.0 - eps)
+    assert np.allclose(got, two_x[:-1], rtol=1e-9, atol=1e-9 * abs(scale_end))

@@ -233,3 +233,27 @@ def test_offline_v4_design_passes_held_check_on_random_problems(seed):
     res = _design(problem_from_dict(data))
     assert res.success
     assert check_sampled(res.profile, "v3-held").holds
+
+
+def test_a_rise_into_the_end_of_the_horizon_is_designed_and_passes_the_held_check():
+    """The last period N-1 -> N, where the held V3 storage ends at p_N = b_N^2/m, is a design
+    condition too (Condition.end on the stage centred at N): a rise that runs into the end of
+    the horizon is designed, not replaced by the filter's output (which it was: the design
+    failed v3-held at exactly that period), holds both certificates and tracks better than
+    the smooth V4 filter."""
+    from vicopt.designer.result import SolveStatus
+    from vicopt.metrics import ise
+    from vicopt.problem import problem_from_dict
+    # r9-107 of the random suite (benchmarks/random_problems.py, class "end"): a rise 20 ms
+    # before the end, whose design was the filter's output
+    data = {"name": "rise-into-the-end", "rate_hz": 500.0, "duration_s": 12.996, "beta": 30.557,
+            "axes": {"x": {"mass": 11.146, "damping_ratio": 0.788,
+                           "stiffness": [[0, 444.38], [1.67, 25.57], [4.442, 3.2], [12.976, 25.055]]}}}
+    problem = problem_from_dict(data)
+    res = _design(problem)
+    assert res.status in (SolveStatus.CONVERGED, SolveStatus.ACCEPTABLE), res.detail
+    held = check_sampled(res.profile, "v3-held")
+    assert held.holds and held.axes[0].margin[-1] >= 0.0, held.axes[0].min_margin
+    assert check(res.profile, "v4").holds
+    desired = problem.desired_profile()
+    assert ise(res.profile, desired) < ise(filter_problem(problem, "v4-smooth"), desired)

@@ -306,6 +306,36 @@ def v3_held(k0: X, k1: X, d0: X, d1: X, d2: X, m: float, dt: float, beta: float)
     return s - dp / dt, s
 
 
+def v3_held_end(k0: X, d0: X, d1: X, m: float, dt: float, beta: float) -> Tuple[X, X]:
+    """:func:`v3_held` for the last period of the grid, N-1 -> N, where the held V3 storage ends.
+
+    At the last sample the storage is the smallest of its family, p_N = b_N^2/m
+    (:func:`vicopt.sampled.held_storage`), so X_{N-1} = b_bar k_{N-1}/m - (p_N - p_{N-1})/(2 dt)
+    with p_{N-1} as in :func:`v3_held` (its bdot the forward difference to N). Needs no sample
+    beyond N.
+
+    Returns ``(2 X_{N-1}, 2 b_bar k_{N-1} / m)`` [N/(m s)]: margin and scale.
+
+    Parameters
+    ----------
+    k0 : X
+        Stiffness at sample N-1 [N/m].
+    d0, d1 : X
+        Damping at samples N-1, N [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    beta : float
+        1 - epsilon [-].
+    """
+    s = beta * (d0 + d1) * k0 / m
+    bd0 = beta * (d1 - d0) / dt
+    p0 = k0 + beta * d0 * d0 / m - bd0 * (1 - 0.5 * dt * d0 / m) - dt * beta * d0 * k0 / m
+    p1 = beta * beta * d1 * d1 / m
+    return s - (p1 - p0) / dt, s
+
+
 def v3_held_forward(k: float, d: float, v_p: float, w_p: float, m: float, dt: float) -> Tuple[float, float, float]:
     """:func:`v3_held` over period n-1, in the damping rate of period n.
 

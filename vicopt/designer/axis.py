@@ -350,7 +350,8 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     centres = np.arange(w.lo - 1, w.hi + 2)  # stages of the free samples and their neighbours
     active = ((centres >= 1) & (centres <= N - 1)).astype(float)
     P = np.vstack([(_at(kbar, w.lo - 1, w.hi + 2) - k_lo) / dk, np.full(n + 2, (dk / spans[0]) ** 2),
-                   (_at(dbar, w.lo - 1, w.hi + 2) - d_lo) / dd, np.full(n + 2, (dd / spans[1]) ** 2), active])
+                   (_at(dbar, w.lo - 1, w.hi + 2) - d_lo) / dd, np.full(n + 2, (dd / spans[1]) ** 2), active,
+                   (centres == N).astype(float)])
     # bounds, sample-major (g[, e][, c])
     lb = np.zeros((n, p))
     ub = np.ones((n, p))

@@ -56,6 +56,10 @@ class Condition(NamedTuple):
     scale: ca.SX
     norm: float
     margin: Optional[float] = None
+    #: the condition for the last period of the grid (N-1 -> N) on the stage centred at N, as
+    #: (expr, scale) in samples N-1 and N only; None: not imposed there (the checker has no
+    #: sample condition at N)
+    end: Optional[Tuple[ca.SX, ca.SX]] = None
 
 
 @dataclass(frozen=True)
@@ -124,11 +128,18 @@ def v4(st: Stencil) -> List[Condition]:
     q = ca.fmin(ca.fmax(kdot, -delta), delta)
     # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside; finite at delta = 0
     h = (q + delta) ** 2 / (4.0 * delta + 1e-300) + ca.fmax(kdot - delta, 0.0)
-    out.append(Condition("(27) held", two_x - c * h, s, norm, margin=HELD_MARGIN))
+    # the last period of the grid: the storage ends at p_N = b_N^2/m (formulas.v3_held_end)
+    two_x_end, s_end = formulas.v3_held_end(k0, d0, d1, st.mass, st.dt, 1.0)
+    q_end = ca.fmin(ca.fmax(kdot, -HELD_SMOOTH * s_end), HELD_SMOOTH * s_end)
+    h_end = ((q_end + HELD_SMOOTH * s_end) ** 2 / (4.0 * HELD_SMOOTH * s_end + 1e-300)
+             + ca.fmax(kdot - HELD_SMOOTH * s_end, 0.0))
+    out.append(Condition("(27) held", two_x - c * h, s, norm, margin=HELD_MARGIN,
+                         end=(two_x_end - c * h_end, s_end)))
     if math.isfinite(st.held_cap):
-        out.append(Condition("held rise", st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1, 2 * st.d_max))
-    out.append(Condition("held storage", k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt,
-                         k0, st.k_max))
+        rise = (st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1)
+        out.append(Condition("held rise", *rise, 2 * st.d_max, end=rise))
+    store = (k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt, k0)
+    out.append(Condition("held storage", *store, st.k_max, end=store))
     return out
 
 

@@ -200,14 +200,16 @@ class WindowModel:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
         ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``, and the condition names.
 
-        P = (gammabar, w, ebar, wd, active): desired normalised stiffness and damping, the
-        weights, and 1 where the stage's centre is an interior sample of the grid (0 on the
+        P = (gammabar, w, ebar, wd, active, end): desired normalised stiffness and damping, the
+        weights, 1 where the stage's centre is an interior sample of the grid (0 on the
         fictitious stages beyond a free end or before the first sample: no condition, no
-        curvature term there).
+        curvature term there), and 1 on the stage centred at the last sample N, where only the
+        conditions of the grid's last period N-1 -> N hold (``Condition.end``: V4's held
+        conditions, which the sampled check has for every period).
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
-        P = ca.SX.sym("P", 5)
+        P = ca.SX.sym("P", 6)
         cols = [[z[j * p + i] for j in range(3)] for i in range(p)]  # cols[var][stencil pos]
         g3 = cols[0]
         k3 = tuple(self.k_of(g) for g in g3)
@@ -225,10 +227,17 @@ class WindowModel:
                      d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
                      held_eps=self.held_eps)
         conds = STRATEGIES[self.storage](st)
-        on = P[4]
-        c = ca.vertcat(*[on * (cd.expr - (self.margin if cd.margin is None else cd.margin) * cd.scale)
-                         / ((cd.scale + WIDE_FLOOR * cd.norm) if self.wide else cd.norm)
-                         + (1 - on) for cd in conds])
+        on, end = P[4], P[5]
+
+        def scaled(expr, scale, cd):
+            return ((expr - (self.margin if cd.margin is None else cd.margin) * scale)
+                    / ((scale + WIDE_FLOOR * cd.norm) if self.wide else cd.norm))
+
+        # on the stage centred at N (end = 1, on = 0) only the conditions of the grid's last
+        # period (Condition.end); elsewhere a switched-off stage holds trivially (value 1)
+        c = ca.vertcat(*[on * scaled(cd.expr, cd.scale, cd) + (1 - on - end)
+                         + (end * scaled(*cd.end, cd) if cd.end is not None else end)
+                         for cd in conds])
         dt = self.dt
 
         def acc(x3):
