@@ -164,15 +164,19 @@ def test_vectorize_folds_constants_as_casadi_evaluates_them():
 def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
     from vicopt.designer.transcription import DampingRule, WindowModel
 
-    for storage, free in (("v4", False), ("v2", True), ("v3", False)):
+    for storage, free, held in (("v4", False, False), ("v4", False, True), ("v2", True, False), ("v3", False, False)):
+        extra = {"held_cap": 0.01, "held_eps": 0.05} if held else {}
         model = WindowModel(storage=storage, mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
                             damping=DampingRule(free=free, c=0.0 if free else 1.3), d_lo=1.0, dd=20.0,
-                            b_ref=20.0, k_max=100.0, d_max=21.0, rho=1e-6, w_d=0.1)
+                            b_ref=20.0, k_max=100.0, d_max=21.0, rho=1e-6, w_d=0.1, **extra)
         stage, deriv, names = model.stage_functions()
         rng = np.random.default_rng(4)
         m = 20
         Z = rng.uniform(0.0, 1.0, size=(3 * model.p, m))
-        P = np.vstack([rng.uniform(0, 1, m), np.ones(m), rng.uniform(0, 1, m), np.ones(m), np.ones(m)])
+        # stage switches: interior stages, then the last sample's stage (its end conditions), then off
+        on, end = np.ones(m), np.zeros(m)
+        on[-4:], end[-4:-2] = 0.0, 1.0
+        P = np.vstack([rng.uniform(0, 1, m), np.ones(m), rng.uniform(0, 1, m), np.ones(m), on, end])
         lam = rng.uniform(0, 1, size=(len(names), m))
         for fn, args in ((stage, (Z, P)), (deriv, (Z, P, lam))):
             got = VectorFunction(fn)(*args)
