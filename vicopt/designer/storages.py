@@ -128,13 +128,11 @@ def v4(st: Stencil) -> List[Condition]:
     q = ca.fmin(ca.fmax(kdot, -delta), delta)
     # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside; finite at delta = 0
     h = (q + delta) ** 2 / (4.0 * delta + 1e-300) + ca.fmax(kdot - delta, 0.0)
-    # the last period of the grid: the storage ends at p_N = b_N^2/m (formulas.v3_held_end)
-    two_x_end, s_end = formulas.v3_held_end(k0, d0, d1, st.mass, st.dt, 1.0)
-    q_end = ca.fmin(ca.fmax(kdot, -HELD_SMOOTH * s_end), HELD_SMOOTH * s_end)
-    h_end = ((q_end + HELD_SMOOTH * s_end) ** 2 / (4.0 * HELD_SMOOTH * s_end + 1e-300)
-             + ca.fmax(kdot - HELD_SMOOTH * s_end, 0.0))
+    # the last period of the grid: the storage ends at p_N = b_N^2/m (formulas.v3_held_end);
+    # its scale is the same 2 b_bar k_n/m, so the same smoothed max(kdot, 0) serves
+    two_x_end, _ = formulas.v3_held_end(k0, d0, d1, st.mass, st.dt, 1.0)
     out.append(Condition("(27) held", two_x - c * h, s, norm, margin=HELD_MARGIN,
-                         end=(two_x_end - c * h_end, s_end)))
+                         end=(two_x_end - c * h, s)))
     if math.isfinite(st.held_cap):
         rise = (st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1)
         out.append(Condition("held rise", *rise, 2 * st.d_max, end=rise))
