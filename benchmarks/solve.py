@@ -124,7 +124,7 @@ def memory(rates=(1000.0, 2000.0, 5000.0), storage="v4") -> None:
               f"{status}, {its} iterations, {_load()}")
 
 
-def run_suite(count: int, workers: int, jsonl, modes=None) -> None:
+def run_suite(count: int, workers: int, jsonl, modes=None, seed: int = 9) -> None:
     import json
     import sys
     import tempfile
@@ -135,7 +135,7 @@ def run_suite(count: int, workers: int, jsonl, modes=None) -> None:
 
     tmp = tempfile.mkdtemp(prefix="vicopt-suite-")
     modes = MODES if not modes else modes
-    jobs = [(data, mode) for _, data in suite(tmp, count=count) for mode in modes]
+    jobs = [(data, mode) for _, data in suite(tmp, seed=seed, count=count) for mode in modes]
     records = []
     print(f"random suite starts, {_load()}")
     t0 = time.perf_counter()
@@ -166,12 +166,14 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--suite", type=int, default=0, help="run the random suite with this many problems")
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=9,
+                    help="seed of the random suite (9 is the one reported; others are problems never tuned on)")
     ap.add_argument("--jsonl", default=None)
     ap.add_argument("--modes", default="", help="comma-separated subset of v4,v2,v3,v4-free (suite only)")
     ap.add_argument("--memory", action="store_true", help="peak RSS of paper_1d at 1, 2 and 5 kHz")
     args = ap.parse_args()
     if args.suite:
-        run_suite(args.suite, args.workers, args.jsonl, [m for m in args.modes.split(",") if m])
+        run_suite(args.suite, args.workers, args.jsonl, [m for m in args.modes.split(",") if m], args.seed)
         return
     if args.memory:
         memory()
