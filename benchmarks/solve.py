@@ -37,6 +37,7 @@ from vicopt.designer.transcription import DampingRule, WindowModel, stage_nlp
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import load_problem, problem_from_dict
+from vicopt.sampled import held_bounds
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -67,15 +68,20 @@ def full_grid_solve(problem) -> float:
     spec = problem.axes["x"]
     k_lo, k_hi = float(ax.k.min()), float(ax.k.max())
     rule = DampingRule(free=False, c=2 * spec.damping_ratio * np.sqrt(spec.mass))
+    # the held V3 storage's conditions, as the V4 design imposes them (axis._solve_window)
+    held_cap, held_eps = held_bounds(k_hi, float(ax.d.max()), spec.mass, problem.dt)
     model = WindowModel(storage="v4", mass=spec.mass, dt=problem.dt, alpha=0.0, k_lo=k_lo, dk=k_hi - k_lo,
                         damping=rule, d_lo=0.0, dd=1.0, b_ref=1.0, k_max=k_hi,
                         d_max=float(rule.of(np.array([k_hi]))[0]),
-                        rho=1e-6, w_d=0.0)
+                        rho=1e-6, w_d=0.0, held_cap=held_cap, held_eps=held_eps)
     N = len(ax.k) - 1
     lo, hi = 2, N - 2
     n = hi - lo + 1
     g = (ax.k - k_lo) / (k_hi - k_lo)
-    P = np.vstack([g[lo - 1:hi + 2], np.ones(n + 2), np.zeros(n + 2), np.zeros(n + 2), np.ones(n + 2)])
+    # stage parameters (transcription.WindowModel.stage_functions): gammabar, w, ebar, wd, active,
+    # end (no stage of this block is centred on the last sample N)
+    P = np.vstack([g[lo - 1:hi + 2], np.ones(n + 2), np.zeros(n + 2), np.zeros(n + 2), np.ones(n + 2),
+                   np.zeros(n + 2)])
     t0 = time.perf_counter()
     nlp = stage_nlp(model, g[lo - 2:lo], g[hi + 1:hi + 3], P, np.zeros(n), np.ones(n))
     x0 = (filter_problem(problem, "v4-smooth").axes["x"].k[lo:hi + 1] - k_lo) / (k_hi - k_lo)
