@@ -209,6 +209,10 @@ def run_one(data: Dict, mode: str) -> Dict:
     rec.update(valid=True, success=bool(res.success), status=res.status.value, kkt=res.kkt_error,
                holds=cert.holds, ise=res.ise, ise_filter=ise(filt, desired), detail=res.detail[:300])
     rec["no_worse"] = rec["ise"] <= rec["ise_filter"]
+    if storage == "v2":  # the sampled-data check the V2 design's per-period conditions aim at
+        from vicopt.sampled import check_sampled
+        rec["sampled_holds"] = check_sampled(res.profile, "v2", alpha=res.alpha).holds
+        rec["filter_sampled_holds"] = check_sampled(filt, "v2").holds  # filter (19), its own alpha
     # "never worse" per axis, against the filter's output where it is a feasible point of the
     # design: where it holds the design's certificate (V2: with the design's alpha, which is
     # SAMPLED_ALPHA below the alpha filter (19) runs with, so filter (19)'s output can fail it)
@@ -247,6 +251,11 @@ def summarise(records: List[Dict]) -> List[str]:
                    + ", ".join(f"{k} {v}" for k, v in sorted(st.items()))
                    + f"; wall p50 {np.median(w):.2f} s, p95 {np.percentile(w, 95):.2f} s, max {w.max():.2f} s"
                    + f"; CPU p50 {np.median(c):.2f} s, p95 {np.percentile(c, 95):.2f} s, max {c.max():.2f} s")
+        if any("sampled_holds" in r for r in valid):
+            out.append(f"{'':10s}sampled V2 check (docs/sampled.md) holds: design "
+                       f"{sum(r['sampled_holds'] for r in valid)}/{len(valid)} (design's alpha), filter (19) "
+                       f"{sum(r['filter_sampled_holds'] for r in valid)}"
+                       f"/{len(valid)} (its own alpha)")
         slow = sorted(valid, key=lambda r: -r["wall_s"])[:5]
         out.append(f"{'':10s}slowest: " + ", ".join(
             f"{r['name']} {r['wall_s']:.1f} s ({r.get('cpu_s', np.nan):.1f} s CPU, {r['status']})" for r in slow))

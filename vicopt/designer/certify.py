@@ -16,11 +16,13 @@ import numpy as np
 
 from ..conditions import check
 from ..filters import filter_problem
+from ..filters.paper import MultiLevelFilter, run
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from ..sampled import HELD_STORAGE, check_sampled, held_bounds
 from .result import AxisReport, SolveStatus
+from .storages import SAMPLED_MARGIN
 
 def single(t: np.ndarray, name: str, ax: AxisProfile) -> Profile:
     """A one-axis :class:`Profile`.
@@ -216,6 +218,37 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
             out[name] = replace(rep, status=SolveStatus.FAILED,
                                 detail=f"{reason}; the filter's output fails too: {f_why}")
     return Profile(t=prof.t, axes=axes, meta=prof.meta), out
+
+
+def v2_start_profile(problem: Problem, alpha: float) -> Profile:
+    """Filter (19) run with the V2 design's alpha and its per-period margin: a feasible point of
+    the V2 design with free damping (``MultiLevelFilter(margin=SAMPLED_MARGIN)``: (13) over every
+    period at both of its samples with the margin, hence (13) on the central differences, and
+    the "alpha-monotone" condition; (12) d >= alpha m holds since d stays between desired
+    dampings, each >= alpha m). Filter (19) itself runs with the problem's alpha (min d / max m,
+    SAMPLED_ALPHA above the design's) and no margin, so its output is no such point; this one
+    tracks about 1 % worse (the margin slows every rate-limited rise by 1 %).
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid, beta [1/s], masses [kg], desired profile.
+    alpha : float
+        The design's alpha [1/s].
+
+    Returns
+    -------
+    Profile
+        k [N/m], d [N s/m] per axis.
+    """
+    desired = problem.desired_profile()
+    axes = {}
+    for name, des in desired.axes.items():
+        st = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, float(des.k[0]), float(des.d[0]),
+                              alpha=alpha, margin=SAMPLED_MARGIN)
+        k, d = run(st, des.k, des.d)
+        axes[name] = AxisProfile(k=k, d=d, mass=des.mass)
+    return Profile(t=desired.t, axes=axes, meta={"method": "v2-design-start", "problem": problem.name})
 
 
 def filter_profile(problem: Problem, storage: str) -> Profile:

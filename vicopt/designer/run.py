@@ -23,7 +23,8 @@ from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .axis import V3_B_OUTSIDE, design_axis, objective_value
 from .mintime import design_min_time
-from .certify import axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single
+from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single,
+                      v2_start_profile)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA
 from .windows import Window
@@ -93,6 +94,56 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     return prof, reps, iters + it3, b_s + b3, s_s + s3
 
 
+def _certified_ise(t: np.ndarray, name: str, ax: AxisProfile, rep: AxisReport, alpha: float, des: Profile
+                   ) -> Optional[float]:
+    """ISE [s] of one V2 axis against the desired ``des`` when it holds V2 with ``alpha``, else None."""
+    if rep.status is SolveStatus.FAILED or not axis_certificate(t, name, ax, "v2", alpha).holds:
+        return None
+    return ise(single(t, name, ax), des)
+
+
+def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Profile, reports: Dict[str, AxisReport],
+                   filt: Profile, start: Profile, progress: Optional[Callable], desired: Profile
+                   ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+    """V2, per axis whose design does not hold its certificate or tracks worse than filter (19)
+    (ISE): the best certified of that design, the V2 design with free damping from ``start``
+    (filter (19) with the design's alpha and per-period margin, :func:`.certify.v2_start_profile`,
+    a feasible point of it; only with coupled damping, since with free damping that is the
+    design already run) and ``start`` itself (status ``filter``). Why coupled damping can track
+    worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
+    filter (19)'s output, whose damping follows the straight (k, d) line to each target
+    (docs/designer.md, "What never worse means for V2")."""
+    t = problem.times()
+    axes, reps = dict(prof.axes), dict(reports)
+    iters, build_s, solve_s = 0, 0.0, 0.0
+    for n in problem.axis_names:
+        des = single(t, n, desired.axes[n])
+        e_filter = ise(single(t, n, filt.axes[n]), des)
+        e_design = _certified_ise(t, n, prof.axes[n], reports[n], alpha, des)
+        if e_design is not None and e_design <= e_filter:
+            continue
+        why = (f"the design tracks worse than filter (19) (ISE {e_design:.6g} s against {e_filter:.6g} s)"
+               if e_design is not None else "the design fails: " + (
+                   reports[n].detail if reports[n].status is SolveStatus.FAILED
+                   else failed_rows(axis_certificate(t, n, prof.axes[n], "v2", alpha))))
+        cands = [(e_design, 0, prof.axes[n], reports[n])]  # (ISE, order, axis, report)
+        sax = start.axes[n]
+        if opts.damping == "coupled":
+            out = design_axis(problem, n, "v2", opts.model_copy(update={"damping": "free"}), alpha,
+                              (sax.k.copy(), sax.d.copy(), None), progress, desired=desired.axes[n])
+            iters, build_s, solve_s = iters + out.iterations, build_s + out.build_s, solve_s + out.solve_s
+            fax = AxisProfile(k=out.k, d=out.d, mass=sax.mass)
+            cands.append((_certified_ise(t, n, fax, out.report, alpha, des), 1, fax,
+                          replace(out.report, note=f"V2 with free damping: {why}")))
+        srep = replace(reports[n], status=SolveStatus.FILTER,
+                       detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin")
+        cands.append((_certified_ise(t, n, sax, srep, alpha, des), 2, sax, srep))
+        cands = [c for c in cands if c[0] is not None]
+        if cands:
+            _, _, axes[n], reps[n] = min(cands, key=lambda c: (c[0], c[1]))
+    return Profile(t=t, axes=axes, meta=prof.meta), reps, iters, build_s, solve_s
+
+
 def _v3_refusal(problem: Problem, desired: Profile) -> str:
     """Why V3 cannot serve a desired damping of 0: the checker's own conditions. V3 holds when
     (26) d - b >= 0 and b > 0 hold at every interior sample (``vicopt.conditions``, rows "(26)"
@@ -152,9 +203,16 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
     if storage == "v3" and alpha <= 0:
         raise InputError("storage", "v3", _v3_refusal(problem, desired))
     filt = filter_profile(problem, storage)
-    inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
+    # V2: filter (19) with the design's alpha and margin, a feasible point with free damping
+    start = v2_start_profile(problem, alpha) if storage == "v2" else filt
+    init_of = start if opts.damping == "free" else filt
+    inits = {n: (a.k, a.d, None) for n, a in init_of.axes.items()}
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
                                              progress, desired)
+    if storage == "v2":
+        prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, start, progress,
+                                                    desired)
+        iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
     if storage == "v3":
         prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired)
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3

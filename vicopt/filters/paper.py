@@ -110,13 +110,23 @@ class MultiLevelFilter:
         Output at t_0 [N/m], [N s/m] (the problem's kbar(0), dbar(0)).
     alpha : float
         alpha of V2 [1/s] (law "v2" only).
+    margin : float
+        Law "v2" only: 0 (default) is the paper's filter (19). A relative margin mu > 0 caps
+        every step so that (13) holds over the period with the held profile's forward
+        differences, at both of its samples, with the margin: r <= 2 alpha (1 - mu) k[n] and
+        r <= 2 alpha (1 - mu) k[n+1], r = (k[n+1] - k[n] + alpha (d[n+1] - d[n])) / dt, and
+        (d[n+1] - d[n]) / dt <= 2 (1 - mu) min(k[n], k[n+1]) (the designer's "alpha-monotone"
+        condition of free damping). These are the V2 designer's per-period conditions
+        (vicopt.designer.storages.v2); with the designer's alpha the output is a feasible point
+        of the V2 design with free damping (docs/designer.md, "What never worse means for V2").
     """
 
     def __init__(self, law: str, mass: float, beta: float, dt: float, k_init: float, d_init: float,
-                 alpha: float = 0.0):
+                 alpha: float = 0.0, margin: float = 0.0):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
         self.law, self.m, self.beta, self.dt, self.alpha = law, float(mass), float(beta), float(dt), float(alpha)
+        self.margin = float(margin)
         self.seg = Segment(float(k_init), float(d_init), float(k_init), float(d_init), self.m, self.alpha)
         self.gamma = 0.0
         self.n = 0
@@ -148,6 +158,8 @@ class MultiLevelFilter:
                 if comb > 0.0 and (g_new - g) * comb > cap * self.dt:
                     g_new = g + max(cap, 0.0) * self.dt / comb * (1.0 - 1e-12)
                     self.guarded += 1
+                if self.margin > 0.0:
+                    g_new = g + self._period_cap(seg, k, g_new - g)
                 self.r_prev = (g_new - g) * comb / self.dt
             g = g_new
         elif self.law == "v2":
@@ -155,6 +167,20 @@ class MultiLevelFilter:
         self.gamma = g
         self.n += 1
         return k, d
+
+
+    def _period_cap(self, seg: Segment, k: float, step: float) -> float:
+        """The step of gamma, at most ``step``, capped by the per-period conditions of ``margin``
+        (class docstring); each is linear in the step s: s c <= rhs, binding where c > 0."""
+        dt, a, q = self.dt, self.alpha, 1.0 - self.margin
+        dk_neg = min(seg.delta_k, 0.0)
+        caps = ((seg.v2den / dt, 2.0 * a * q * k),                              # (13) at k[n]
+                (seg.v2den / dt - 2.0 * a * q * seg.delta_k, 2.0 * a * q * k),  # (13) at k[n+1]
+                (seg.delta_d / dt - 2.0 * q * dk_neg, 2.0 * q * k))            # alpha-monotone
+        for c, rhs in caps:
+            if c > 0.0 and step * c > rhs:
+                step = max(rhs, 0.0) / c
+        return step
 
 
 def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,114 @@
+"""V2 designs never track worse than filter (19) (issue 9, deliverable 4), and the feasible point
+they start from (docs/designer.md, "What never worse means for V2").
+
+The two random-suite problems on which the V2 design tracked worse than filter (19) before
+(r9-074, r9-174: continuous profiles with damping-ratio axes, where the coupled design's d is
+tied to k and filter (19)'s d is not) are designed, certified (the sample certificate and the
+sampled-data check with the design's alpha) and no worse. The start filter's per-period
+conditions are checked on random profiles against (13) written out here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vicopt.conditions import check
+from vicopt.designer import design, resolve
+from vicopt.designer.certify import v2_start_profile
+from vicopt.designer.storages import SAMPLED_ALPHA, SAMPLED_MARGIN
+from vicopt.filters import filter_problem
+from vicopt.filters.paper import MultiLevelFilter, run
+from vicopt.metrics import ise
+from vicopt.problem import Problem, problem_from_dict
+from vicopt.sampled import check_sampled
+
+_spec = importlib.util.spec_from_file_location(
+    "random_problems", Path(__file__).resolve().parents[1] / "benchmarks" / "random_problems.py")
+rp = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(rp)
+
+WORSE_BEFORE = ("r9-074", "r9-174")  # ISE 0.617 s against 0.554 s, 0.739 s against 0.727 s before
+
+
+@pytest.fixture(scope="module")
+def suite_problems(tmp_path_factory):
+    problems = rp.suite(tmp_path_factory.mktemp("suite_csv"), count=175)
+    return {d["name"][:6]: d for _, d in problems if d["name"][:6] in WORSE_BEFORE}
+
+
+@pytest.mark.parametrize("name", WORSE_BEFORE)
+def test_v2_design_is_certified_and_no_worse_than_filter_19(suite_problems, name):
+    problem = problem_from_dict(suite_problems[name])
+    res = design(problem, resolve(problem, {"storage": "v2"}))
+    assert res.success, res.detail
+    assert res.alpha == pytest.approx(problem.alpha() * (1 - SAMPLED_ALPHA), rel=1e-12)
+    assert check(res.profile, "v2", alpha=res.alpha).holds
+    assert check_sampled(res.profile, "v2", alpha=res.alpha).holds
+    desired = problem.desired_profile()
+    e_filter = ise(filter_problem(problem, "v2"), desired)
+    assert res.ise == pytest.approx(ise(res.profile, desired), rel=1e-12)
+    assert res.ise <= e_filter, (res.ise, e_filter)
+    # the axis that tracked worse is designed (with free damping), not a copy of a filter's output
+    assert res.status.value in ("converged", "acceptable")
+    assert any("free damping" in a.note for a in res.axes.values())
+
+
+def _random_problem(seed: int) -> Problem:
+    rng = np.random.default_rng(seed)
+    rate, n = 500.0, 1500
+    t = np.arange(n + 1) / rate
+    k = 50 + 40 * np.sin(2 * np.pi * t / rng.uniform(0.5, 2.0)) + 20 * rng.uniform(-1, 1) * np.cos(7 * t)
+    k[rng.integers(100, n, 4)] += rng.uniform(-30, 80, 4)  # a few jumps
+    k = np.maximum(k, 5.0)
+    # damping moving against the stiffness in places (not a function of k)
+    d = 8 + 3 * np.cos(2 * np.pi * t / rng.uniform(0.3, 1.0)) + 0.05 * k
+    return Problem.from_arrays("rand", rate, float(rng.uniform(5, 50)),
+                               {"x": {"mass": float(rng.uniform(1, 5)), "stiffness": k, "damping": d}})
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_start_filter_holds_the_per_period_conditions_of_the_v2_design(seed):
+    """Every period n -> n+1 of the start: (13) with forward differences at both of its samples,
+    2 alpha (1 - mu) k_j >= dk/dt + alpha dd/dt (j = n, n+1), and dd/dt <= 2 (1 - mu) min(k_n, k_n+1),
+    with the design's alpha and mu = SAMPLED_MARGIN; hence the checker's V2 with that alpha."""
+    problem = _random_problem(seed)
+    alpha = problem.alpha() * (1 - SAMPLED_ALPHA)
+    prof = v2_start_profile(problem, alpha)
+    a = prof.axes["x"]
+    dt, q = problem.dt, 1 - SAMPLED_MARGIN
+    r = np.diff(a.k) / dt + alpha * np.diff(a.d) / dt
+    lo = np.minimum(a.k[:-1], a.k[1:])
+    assert np.all(r <= 2 * alpha * q * lo + 1e-9 * np.max(a.k))
+    assert np.all(np.diff(a.d) / dt <= 2 * q * lo + 1e-9 * np.max(a.k))
+    assert np.min(a.d) >= alpha * a.mass
+    assert check(prof, "v2", alpha=alpha).holds
+    # it moves: not a constant profile that holds trivially
+    assert np.ptp(a.k) > 0.5 * np.ptp(problem.desired_axis("x").k)
+
+
+def test_margin_zero_is_filter_19_bit_for_bit():
+    problem = _random_problem(7)
+    des = problem.desired_axis("x")
+    a = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, des.k[0], des.d[0], alpha=problem.alpha())
+    b = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, des.k[0], des.d[0], alpha=problem.alpha(),
+                         margin=0.0)
+    ka, da = run(a, des.k, des.d)
+    kb, db = run(b, des.k, des.d)
+    f = filter_problem(problem, "v2").axes["x"]
+    assert np.array_equal(ka, kb) and np.array_equal(da, db) and np.array_equal(ka, f.k)
+
+
+def test_start_tracks_within_two_percent_of_filter_19(suite_problems):
+    """The price of the margin: filter (19) with the design's alpha and per-period margin tracks
+    about 1 % worse than filter (19) on the problems above (the design then improves on it)."""
+    for name in WORSE_BEFORE:
+        problem = problem_from_dict(suite_problems[name])
+        alpha = problem.alpha() * (1 - SAMPLED_ALPHA)
+        desired = problem.desired_profile()
+        e19 = ise(filter_problem(problem, "v2"), desired)
+        e_start = ise(v2_start_profile(problem, alpha), desired)
+        assert e19 < e_start <= 1.02 * e19, (name, e19, e_start)
