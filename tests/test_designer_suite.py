@@ -52,8 +52,8 @@ def test_sampled_problem_is_certified_and_never_worse_than_the_filter(sample, j)
         return
     assert rec["success"], rec["detail"]
     assert rec["holds"], rec
-    # never worse than the filter on every axis where its output is a feasible point of the design
-    # (holds the design's certificate; V2: filter (19) runs with an alpha above the design's)
+    # never worse than the online filter (issue 9, deliverable 4): the plain comparison, also for
+    # V2, where filter (19)'s output is not a feasible point of the design (docs/designer.md)
+    assert rec["no_worse"], (rec["ise"], rec["ise_filter"], rec["filter_infeasible_axes"])
     assert rec["no_worse_feasible"], (rec["ise"], rec["ise_filter"], rec["filter_infeasible_axes"])
-    assert rec["no_worse"] or rec["filter_infeasible_axes"], (rec["ise"], rec["ise_filter"])
     assert rec["status"] in ("converged", "acceptable", "fallback", "filter")
