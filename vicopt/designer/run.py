@@ -31,8 +31,8 @@ from .windows import Window
 
 def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
          inits: Dict[str, Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]],
-         progress: Optional[Callable], desired: Profile, windows: Optional[Dict[str, AxisReport]] = None
-         ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
+         progress: Optional[Callable], desired: Profile, windows: Optional[Dict[str, AxisReport]] = None,
+         held: bool = True) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
     axes, reports = {}, {}
     iters, build_s, solve_s, failures = 0, 0.0, 0.0, []
     for name in problem.axis_names:
@@ -40,7 +40,7 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
         if windows is not None:  # reuse the windows of an earlier design (V3 from its V4 start)
             wins = [Window(w.lo, w.hi, w.switches) for w in windows[name].windows]
         out = design_axis(problem, name, storage, opts, alpha, inits[name], progress, windows=wins,
-                          desired=desired.axes[name])
+                          desired=desired.axes[name], held=held)
         extra = {"b": out.b} if out.b is not None else {}
         axes[name] = AxisProfile(k=out.k, d=out.d, mass=problem.axes[name].mass, extra=extra)
         reports[name] = out.report
@@ -207,8 +207,11 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
     start = v2_start_profile(problem, alpha) if storage == "v2" else filt
     init_of = start if opts.damping == "free" else filt
     inits = {n: (a.k, a.d, None) for n, a in init_of.axes.items()}
+    # V3's V4 candidate without the held V3 storage's conditions: V3 designs are certified by V3's
+    # own sample conditions (the held conditions are what V4 designs need for `--storage v3-held
+    # --sampled`, docs/sampled.md), and they cost V4 2-3 x
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
-                                             progress, desired)
+                                             progress, desired, held=storage != "v3")
     if storage == "v2":
         prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, start, progress,
                                                     desired)

@@ -1,0 +1,67 @@
+"""V3's candidate orchestration (vicopt/designer/run.py): the V3 design keeps, per axis, the best
+of its V4 candidate (b = d), its V2 candidate (b = alpha m) and its b-free solve. Checked here
+on random-suite problems against designs computed independently in the test: the V4 design
+without the held conditions (V3 is certified by its own sample conditions, so its V4 candidate
+need not carry them), the V2 design, and the checker and the smooth V4 filter."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vicopt.conditions import check, profile_alpha
+from vicopt.designer import design, resolve
+from vicopt.designer.axis import design_axis, objective_value
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.problem import problem_from_dict
+from vicopt.profile import Profile
+
+_spec = importlib.util.spec_from_file_location(
+    "random_problems", Path(__file__).resolve().parents[1] / "benchmarks" / "random_problems.py")
+rp = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(rp)
+
+
+@pytest.fixture(scope="module")
+def suite(tmp_path_factory):
+    return rp.suite(tmp_path_factory.mktemp("suite_csv"), count=150)
+
+
+def _v4_without_held(problem, opts):
+    """The V4 design of every axis from the smooth V4 filter, without the held conditions."""
+    filt = filter_problem(problem, "v4-smooth")
+    desired = problem.desired_profile()
+    alpha = profile_alpha(desired)
+    axes = {}
+    for n, a in filt.axes.items():
+        out = design_axis(problem, n, "v4", opts, alpha, (a.k, a.d, None), None, desired=desired.axes[n],
+                          held=False)
+        axes[n] = type(a)(k=out.k, d=out.d, mass=a.mass)
+    return Profile(t=problem.times(), axes=axes)
+
+
+# r9-012 (end) and r9-141 (explicit damping): V3's result on some axis is its V4 candidate
+@pytest.mark.parametrize("i", [12, 141])
+def test_v3_is_certified_and_no_worse_than_v4_without_held_conditions_nor_v2(suite, i):
+    problem = problem_from_dict(suite[i][1])
+    v3 = design(problem, resolve(problem, {"storage": "v3"}))
+    assert v3.success, v3.detail
+    assert check(v3.profile, "v3", alpha=v3.alpha).holds
+    desired = problem.desired_profile()
+    assert v3.ise <= ise(filter_problem(problem, "v4-smooth"), desired)
+    opts = resolve(problem, {"storage": "v3"})
+    t = problem.times()
+    v4 = _v4_without_held(problem, opts)
+    v2 = design(problem, resolve(problem, {"storage": "v2"}))
+    for n in problem.axis_names:
+        mine = objective_value(problem, Profile(t=t, axes={n: v3.profile.axes[n]}), opts)
+        # per axis: at most the V4 optimum without the held conditions (fails when the V4
+        # candidate carries them: its optimum is then a point of a smaller set); the V2 design
+        # runs with a smaller alpha and the sampled-data conditions, a point of V3's V2 candidate's set
+        assert mine <= objective_value(problem, Profile(t=t, axes={n: v4.axes[n]}), opts) * (1 + 1e-9) + 1e-15
+        assert mine <= objective_value(problem, Profile(t=t, axes={n: v2.profile.axes[n]}), opts) * (1 + 1e-6)
+        assert np.all(v3.profile.axes[n].extra["b"] > 0)
