@@ -112,3 +112,28 @@ def test_start_tracks_within_two_percent_of_filter_19(suite_problems):
         e19 = ise(filter_problem(problem, "v2"), desired)
         e_start = ise(v2_start_profile(problem, alpha), desired)
         assert e19 < e_start <= 1.02 * e19, (name, e19, e_start)
+
+
+SAMPLED_BEFORE = ("r9-013", "r9-018")  # edge-ulp at 100 Hz, edge-first-last: failed the sampled check before
+
+
+@pytest.fixture(scope="module")
+def sampled_problems(tmp_path_factory):
+    problems = rp.suite(tmp_path_factory.mktemp("suite_csv_sampled"), count=19)
+    return {d["name"][:6]: d for _, d in problems if d["name"][:6] in SAMPLED_BEFORE}
+
+
+@pytest.mark.parametrize("name", SAMPLED_BEFORE)
+def test_v2_design_that_failed_the_sampled_check_is_redesigned_with_a_smaller_alpha(sampled_problems, name):
+    """With alpha SAMPLED_ALPHA below min d / max m these designs fail the sampled V2 check in the
+    first periods of a rise from the lowest level; the retry designs with alpha 1e-2 below and
+    passes it, certified and no worse than filter (19)."""
+    problem = problem_from_dict(sampled_problems[name])
+    alpha0 = problem.alpha() * (1 - SAMPLED_ALPHA)
+    res = design(problem, resolve(problem, {"storage": "v2"}))
+    assert res.success, res.detail
+    assert res.alpha < alpha0
+    assert check(res.profile, "v2", alpha=res.alpha).holds
+    assert check_sampled(res.profile, "v2", alpha=res.alpha).holds
+    assert res.ise <= ise(filter_problem(problem, "v2"), problem.desired_profile())
+    assert all("sampled V2 check failed" in a.note for a in res.axes.values())

@@ -19,6 +19,7 @@ from ..conditions import check, profile_alpha
 from ..errors import InputError
 from ..filters import filter_problem
 from ..metrics import ise
+from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .axis import V3_B_OUTSIDE, design_axis, objective_value
@@ -26,7 +27,7 @@ from .mintime import design_min_time
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single,
                       v2_start_profile)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
-from .storages import SAMPLED_ALPHA
+from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
 
 def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
@@ -191,18 +192,10 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
         return _design(problem, opts, progress)
 
 
-def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable]) -> DesignResult:
-    if opts.objective == "min-time":
-        return design_min_time(problem, opts, progress)
-    t_start = time.perf_counter()
-    storage = opts.storage
-    desired = problem.desired_profile()
-    alpha = profile_alpha(desired)  # = problem.alpha(): min desired d / max m
-    if storage == "v2":  # (12) strict, for the sampled-data certificate (storages.SAMPLED_ALPHA)
-        alpha *= 1.0 - SAMPLED_ALPHA
-    if storage == "v3" and alpha <= 0:
-        raise InputError("storage", "v3", _v3_refusal(problem, desired))
-    filt = filter_profile(problem, storage)
+def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float, filt: Profile,
+              progress: Optional[Callable], desired: Profile
+              ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+    """Every axis designed, the V2 / V3 candidates, then the filter floor (:func:`.certify.never_worse`)."""
     # V2: filter (19) with the design's alpha and margin, a feasible point with free damping
     start = v2_start_profile(problem, alpha) if storage == "v2" else filt
     init_of = start if opts.damping == "free" else filt
@@ -221,6 +214,67 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
     prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt,
                                  desired)
+    return prof, reports, iters, b_s, s_s
+
+
+def _v2_sampled_retry(problem: Problem, opts: DesignOptions, alpha: float, filt: Profile,
+                      progress: Optional[Callable], desired: Profile, prof: Profile, reports: Dict[str, AxisReport]
+                      ) -> Tuple[Profile, Dict[str, AxisReport], float, int, float, float]:
+    """V2 designs with alpha SAMPLED_ALPHA below min d / max m can fail the sampled V2 check:
+    where the damping is at its lowest level, (12) d - alpha m >= 0 holds with only that
+    fraction as margin, too little for the held period at coarse rates (random suite: 32 of 200,
+    at 100-250 Hz and on explicit-damping windows whose free damping sits at d_min; docs/designer.md). There the whole design runs again with alpha
+    further below (SAMPLED_ALPHA_RETRY), and the retry is kept when it passes the sample
+    certificate and the sampled check and no axis tracks worse than both filter (19) and the
+    first design (ISE). Returns (profile, reports, alpha, iterations, build [s], solve [s])."""
+    iters, b_s, s_s = 0, 0.0, 0.0
+    if alpha <= 0 or opts.damping not in ("coupled", "free"):
+        return prof, reports, alpha, iters, b_s, s_s
+    first = check_sampled(prof, "v2", alpha=alpha)
+    if first.holds:
+        return prof, reports, alpha, iters, b_s, s_s
+    t = problem.times()
+    base = profile_alpha(desired)
+    for frac in SAMPLED_ALPHA_RETRY:
+        a2 = base * (1.0 - frac)
+        p2, r2, it, b, sv = _pipeline(problem, "v2", opts, a2, filt, progress, desired)
+        iters, b_s, s_s = iters + it, b_s + b, s_s + sv
+        if any(r.status is SolveStatus.FAILED for r in r2.values()) or not check(p2, "v2", alpha=a2).holds \
+                or not check_sampled(p2, "v2", alpha=a2).holds:
+            continue
+        worse = []
+        for n in problem.axis_names:
+            des = single(t, n, desired.axes[n])
+            e2 = ise(single(t, n, p2.axes[n]), des)
+            if e2 > ise(single(t, n, filt.axes[n]), des) and e2 > ise(single(t, n, prof.axes[n]), des):
+                worse.append(n)
+        if worse:
+            continue
+        a = min(first.axes, key=lambda x: x.min_margin) if first.axes else None
+        why = (f"alpha {frac:g} below min d / max m: with {SAMPLED_ALPHA:g} the sampled V2 check failed"
+               + (f" (worst period {a.min_margin:.3g} at t = {a.t_min:.3f} s)" if a is not None else ""))
+        r2 = {n: replace(r, note="; ".join(x for x in (r.note, why) if x)) for n, r in r2.items()}
+        return p2, r2, a2, iters, b_s, s_s
+    return prof, reports, alpha, iters, b_s, s_s
+
+
+def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable]) -> DesignResult:
+    if opts.objective == "min-time":
+        return design_min_time(problem, opts, progress)
+    t_start = time.perf_counter()
+    storage = opts.storage
+    desired = problem.desired_profile()
+    alpha = profile_alpha(desired)  # = problem.alpha(): min desired d / max m
+    if storage == "v2":  # (12) strict, for the sampled-data certificate (storages.SAMPLED_ALPHA)
+        alpha *= 1.0 - SAMPLED_ALPHA
+    if storage == "v3" and alpha <= 0:
+        raise InputError("storage", "v3", _v3_refusal(problem, desired))
+    filt = filter_profile(problem, storage)
+    prof, reports, iters, b_s, s_s = _pipeline(problem, storage, opts, alpha, filt, progress, desired)
+    if storage == "v2":
+        prof, reports, alpha, it2, b2, s2 = _v2_sampled_retry(problem, opts, alpha, filt, progress, desired, prof,
+                                                              reports)
+        iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
     # V2 (and V3's b = alpha m) with the design's alpha: any alpha <= min d / max m makes (12) hold
     cert_alpha = alpha if storage in ("v2", "v3") else None
     cert = check(prof, storage, alpha=cert_alpha)

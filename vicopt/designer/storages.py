@@ -41,6 +41,9 @@ V4_MARGIN = 1e-6
 #: (docs/sampled.md; 2.5 % ISE on paper_1d).
 SAMPLED_MARGIN = 1e-2
 SAMPLED_ALPHA = 1e-3
+#: The fractions tried, in order, where a V2 design with SAMPLED_ALPHA fails the sampled check
+#: (designer.run._v2_sampled_retry).
+SAMPLED_ALPHA_RETRY = (1e-2, 1e-1)
 
 #: Width of the smoothing of max(kdot, 0) in the held (27) of V4, relative to (27)'s scale (see v4).
 HELD_SMOOTH = 0.1
