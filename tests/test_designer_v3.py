@@ -65,3 +65,32 @@ def test_v3_is_certified_and_no_worse_than_v4_without_held_conditions_nor_v2(sui
         assert mine <= objective_value(problem, Profile(t=t, axes={n: v4.axes[n]}), opts) * (1 + 1e-9) + 1e-15
         assert mine <= objective_value(problem, Profile(t=t, axes={n: v2.profile.axes[n]}), opts) * (1 + 1e-6)
         assert np.all(v3.profile.axes[n].extra["b"] > 0)
+
+
+# r9-000 and r9-010 (steps, damping by ratio): V2 is skipped on some axes, not on all
+@pytest.mark.parametrize("i", [0, 10])
+def test_v2_bound_is_a_lower_bound_and_skipping_v2_keeps_the_v3_result(suite, i, monkeypatch):
+    import vicopt.designer.run as run
+
+    problem = problem_from_dict(suite[i][1])
+    opts = resolve(problem, {"storage": "v3"})
+    desired = problem.desired_profile()
+    alpha = profile_alpha(desired)
+    t = problem.times()
+    # the V2 candidate as V3 runs it, on every axis
+    v2, rep2, *_ = run._run(problem, "v2", opts, alpha, run._filter_inits(problem, "v2", False), None, desired)
+    bounds = {n: run.v2_objective_bound(problem, n, opts, alpha, desired.axes[n]) for n in problem.axis_names}
+    for n in problem.axis_names:
+        value = objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts)
+        assert 0.0 <= bounds[n] <= value, (n, bounds[n], value)
+    assert max(bounds[n] / objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts)
+               for n in problem.axis_names) > 0.5  # not a trivial bound
+    skipped = design(problem, opts)
+    monkeypatch.setattr(run, "v2_objective_bound", lambda *a: 0.0)  # every candidate solved
+    full = design(problem, opts)
+    assert any("V2" not in r.note for r in full.axes.values())
+    for n in problem.axis_names:
+        a = objective_value(problem, Profile(t=t, axes={n: skipped.profile.axes[n]}), opts)
+        b = objective_value(problem, Profile(t=t, axes={n: full.profile.axes[n]}), opts)
+        assert a == pytest.approx(b, rel=1e-12), (n, skipped.axes[n].note, full.axes[n].note)
+    assert skipped.iterations < full.iterations

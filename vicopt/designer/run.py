@@ -33,10 +33,11 @@ from .windows import Window
 def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
          inits: Dict[str, Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]],
          progress: Optional[Callable], desired: Profile, windows: Optional[Dict[str, AxisReport]] = None,
-         held: bool = True) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
+         held: bool = True, only: Optional[List[str]] = None
+         ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, List[str]]:
     axes, reports = {}, {}
     iters, build_s, solve_s, failures = 0, 0.0, 0.0, []
-    for name in problem.axis_names:
+    for name in problem.axis_names if only is None else only:
         wins = None
         if windows is not None:  # reuse the windows of an earlier design (V3 from its V4 start)
             wins = [Window(w.lo, w.hi, w.switches) for w in windows[name].windows]
@@ -58,11 +59,90 @@ def _filter_inits(problem: Problem, method: str, with_b: bool):
     return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
 
 
+#: Relative slack of the comparison of V2's objective bound with the best V3 candidate (the bound's
+#: 1-D minimisation is exact to about 1e-12 relative; this keeps rounding on the side of solving).
+V2_BOUND_RTOL = 1e-6
+
+
+def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile) -> float:
+    """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
+    of axis ``name`` that V3's V2 candidate can return; 0 where none is derived.
+
+    The V2 design imposes (13) over every period that touches a free sample, with the held
+    profile's forward differences (``storages.v2``, "(13) period n"): 2 alpha k_n - (k_{n+1} -
+    k_n)/dt - alpha (d_{n+1} - d_n)/dt >= 0. With u = k + alpha d and d >= 0 that is
+    u_{n+1} <= lam u_n, lam = 1 + 2 alpha dt; outside the windows (k, d) is the desired level,
+    constant between the switches of a step schedule, where the same holds. With the
+    damping-ratio rule d = 2 zeta sqrt(m k) at every sample (coupled windows and desired levels
+    alike), so u = phi(k) = k + g sqrt(k), g = 2 alpha zeta sqrt(m), increasing, and
+    k = phi^-1(u). On the samples from a rising switch s (kbar from a to c > a) to the next
+    switch, k_n <= phi^-1(v lam^(n - s + 1)) with v = u_{s-1}; on the samples from the previous
+    switch to s (when that switch is not itself a rise, whose samples after it are counted
+    there), k_n >= phi^-1(v lam^-(s - 1 - n)). The tracking error is at least the distance to
+    those bounds: A(v) + B(v), A the sum over the samples after s (non-increasing in v), B before
+    (non-decreasing; v <= phi(c) at the minimum). On a grid v_0 < ... < v_M of [0, phi(c)],
+    A(v) + B(v) >= A(v_{i+1}) + B(v_i) on [v_i, v_{i+1}]: the smallest of these over the intervals
+    is a lower bound; the interval that gives it is refined the same way (its sub-interval bounds
+    are no smaller) until that bound is within 1e-3 of a value A + B attains or an interval not
+    refined gives less. The curvature term (>= 0) is left out.
+
+    Only for step schedules with damping by ratio and coupled damping (explicit damping can be
+    made free on a window, where d has no upper bound): 0 otherwise, and the caller solves V2.
+    """
+    spec = problem.axes[name]
+    if opts.damping != "coupled" or spec.damping_ratio is None or not problem.desired_is_steps(name) or alpha <= 0:
+        return 0.0
+    kbar, dt = des.k, problem.dt
+    N = len(kbar) - 1
+    sk = float(np.max(kbar) - np.min(kbar))
+    sk = sk if sk > 0 else max(float(np.max(np.abs(kbar))), 1.0)  # axis._span
+    g = 2.0 * alpha * float(spec.damping_ratio) * np.sqrt(spec.mass)
+    lam = 1.0 + 2.0 * alpha * dt
+
+    def k_of(u):  # phi^-1
+        r = 0.5 * (np.sqrt(g * g + 4.0 * np.maximum(u, 0.0)) - g)
+        return r * r
+
+    sw = [int(s) for s in problem.desired_switches(name)]
+    edges = [0] + sw + [N + 1]
+    total = 0.0
+    for j, s in enumerate(sw):
+        a, c = float(kbar[s - 1]), float(kbar[s])
+        if c <= a:
+            continue
+        prev_rise = j > 0 and kbar[sw[j - 1]] > kbar[sw[j - 1] - 1]
+        after = np.arange(max(s, 1), min(edges[j + 2], N))  # interior samples s .. next switch - 1
+        before = np.arange(max(edges[j], 1), s) if not prev_rise else np.arange(0)
+        ga = lam ** (after - s + 1.0)
+        gb = lam ** -(s - 1.0 - before)
+
+        def parts(v, ga=ga, gb=gb, a=a, c=c):
+            v = np.asarray(v, float)[:, None]
+            e1 = np.maximum(c - k_of(v * ga), 0.0)
+            e0 = np.maximum(k_of(v * gb) - a, 0.0)
+            return np.sum(e1 * e1, axis=1), np.sum(e0 * e0, axis=1)
+
+        lo, hi, best, others = 0.0, c + g * np.sqrt(c), np.inf, np.inf
+        for _ in range(6):
+            v = np.linspace(lo, hi, 65)
+            A, B = parts(v)
+            bounds = A[1:] + B[:-1]
+            i = int(np.argmin(bounds))
+            others = min(others, float(np.min(np.delete(bounds, i))))  # intervals not refined
+            best = min(best, float(np.min(A + B)))
+            lo, hi = float(v[i]), float(v[i + 1])
+            if best - bounds[i] <= 1e-3 * best or others <= bounds[i]:
+                break
+        total += min(float(bounds[i]), others)
+    return dt * total / (sk * sk)
+
+
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
                    progress: Optional[Callable], desired: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
-    optimum and the V3 optimum started from the V4 one (b free), among those that hold V3."""
+    optimum and the V3 optimum started from the V4 one (b free), among those that hold V3. The
+    V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`)."""
     t = problem.times()
     cands: Dict[str, list] = {n: [] for n in problem.axis_names}
 
@@ -77,12 +157,19 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
             cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
 
     add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
-    v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False), progress,
-                                          desired)
-    add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
     start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
     v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4)
     add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
+    # the V2 candidate only on the axes where it can win: where a lower bound of its objective
+    # (v2_objective_bound) is below the best candidate's so far
+    need = [n for n in problem.axis_names
+            if not cands[n] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
+            < min(c[0] for c in cands[n]) * (1.0 + V2_BOUND_RTOL)]
+    iters, b_s, s_s = 0, 0.0, 0.0
+    if need:
+        v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
+                                              progress, desired, only=need)
+        add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
     axes, reps = {}, {}
     for n in problem.axis_names:
         if cands[n]:
