@@ -88,6 +88,24 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
 
     Only for step schedules with damping by ratio and coupled damping (explicit damping can be
     made free on a window, where d has no upper bound): 0 otherwise, and the caller solves V2.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid (dt [s]) and the axis's mass [kg] and damping ratio.
+    name : str
+        Axis name.
+    opts : DesignOptions
+        Design options (the damping mode).
+    alpha : float
+        alpha of V2 [1/s], as V3's V2 candidate runs with it.
+    des : AxisProfile
+        Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+
+    Returns
+    -------
+    float
+        The bound [s], in the unit of :func:`.axis.objective_value`; 0 where none is derived.
     """
     spec = problem.axes[name]
     if opts.damping != "coupled" or spec.damping_ratio is None or not problem.desired_is_steps(name) or alpha <= 0:
