@@ -224,6 +224,14 @@ def run_one(data: Dict, mode: str) -> Dict:
             des = Profile(t=t, axes={n: desired.axes[n]})
             floors[n] = ise(Profile(t=t, axes={n: res.profile.axes[n]}), des) <= ise(fax, des)
     rec["filter_infeasible_axes"] = [n for n in problem.axis_names if n not in floors]
+    if storage == "v4":  # the held-profile certificate where the design plans for it (docs/sampled.md)
+        from vicopt.designer.certify import held_applies
+        from vicopt.sampled import check_sampled
+
+        applies = [n for n in problem.axis_names if held_applies(t, desired.axes[n], res.profile.axes[n])]
+        rec["held_axes"] = len(applies)
+        rec["held_fails"] = [n for n in applies
+                             if not check_sampled(Profile(t=t, axes={n: res.profile.axes[n]}), "v3-held").holds]
     rec["no_worse_feasible"] = all(floors.values())
     rec["ok"] = rec["success"] and rec["holds"] and rec["no_worse_feasible"]
     return rec
@@ -259,6 +267,15 @@ def summarise(records: List[Dict]) -> List[str]:
         slow = sorted(valid, key=lambda r: -r["wall_s"])[:5]
         out.append(f"{'':10s}slowest: " + ", ".join(
             f"{r['name']} {r['wall_s']:.1f} s ({r.get('cpu_s', np.nan):.1f} s CPU, {r['status']})" for r in slow))
+        slow = sorted(valid, key=lambda r: -r.get("cpu_s", np.nan))[:5]
+        out.append(f"{'':10s}slowest CPU: " + ", ".join(
+            f"{r['name']} {r.get('cpu_s', np.nan):.1f} s ({r['status']})" for r in slow))
+        held = [r for r in valid if "held_axes" in r]
+        if held:
+            axes_ = sum(r["held_axes"] for r in held)
+            fails = [r["name"] for r in held if r["held_fails"]]
+            out.append(f"{'':10s}v3-held holds on {axes_ - sum(len(r['held_fails']) for r in held)}/{axes_} axes "
+                       f"where the design plans for it (problems with a failing axis: {', '.join(fails) or 'none'})")
         bad = [r["name"] for r in valid if not r["ok"]]
         if bad:
             out.append(f"{'':10s}not ok: " + ", ".join(bad[:20]))

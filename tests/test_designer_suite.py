@@ -57,3 +57,54 @@ def test_sampled_problem_is_certified_and_never_worse_than_the_filter(sample, j)
     assert rec["no_worse"], (rec["ise"], rec["ise_filter"], rec["filter_infeasible_axes"])
     assert rec["no_worse_feasible"], (rec["ise"], rec["ise_filter"], rec["filter_infeasible_axes"])
     assert rec["status"] in ("converged", "acceptable", "fallback", "filter")
+
+
+@pytest.fixture(scope="module")
+def by_name(tmp_path_factory):
+    return {d["name"]: d for _, d in rp.suite(tmp_path_factory.mktemp("suite_named"), count=200)}
+
+
+def test_interior_point_designs_r9_130_without_the_ipopt_fallback(by_name):
+    # its l1 phase accepted steps of 1/128 with a full step admissible (the trial slacks followed
+    # the Newton step below constraint values the trial point had reached), and the window fell
+    # back to IPOPT (12.6 s CPU); with the slacks raised onto those values the interior point
+    # designs it (docs/designer.md, measured figures)
+    from vicopt.designer import design, resolve
+    from vicopt.problem import problem_from_dict
+    from vicopt.sampled import check_sampled
+
+    problem = problem_from_dict(by_name["r9-130-steps"])
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    assert res.status.value in ("converged", "acceptable"), res.detail
+    assert all(w.solver == "ipm" for a in res.axes.values() for w in a.windows)
+    assert res.certificate.holds and check_sampled(res.profile, "v3-held").holds
+    assert res.iterations < 150
+
+
+def test_zero_damping_window_without_interior_is_designed(by_name):
+    # damping ratio 0: (30) is -kdot >= 0 with a scale of 0 (no checker tolerance); the design's
+    # last iterate must satisfy it exactly, not 3e-10 outside (which made the axis the filter's)
+    from vicopt.designer import design, resolve
+    from vicopt.problem import problem_from_dict
+
+    problem = problem_from_dict(by_name["r9-078-edge-edge-zeta0"])
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    assert res.status.value in ("converged", "acceptable"), res.detail
+    assert res.certificate.holds
+
+
+def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name):
+    # the 1 -> 1e6 N/m step r9-133: the interior point ends at its iteration limit on a feasible
+    # iterate; IPOPT from the same start failed there too (200 iterations, ~4 s) and the axis kept
+    # the interior point's iterate: it is kept now without that run, certified, no worse
+    from vicopt.designer import design, resolve
+    from vicopt.filters import filter_problem
+    from vicopt.metrics import ise
+    from vicopt.problem import problem_from_dict
+
+    problem = problem_from_dict(by_name["r9-133-edge-edge-huge"])
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    (win,) = res.axes["x"].windows
+    assert res.status.value == "feasible" and win.solver == "ipm" and "IPOPT not tried" in win.detail
+    assert res.certificate.holds
+    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())

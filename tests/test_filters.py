@@ -160,6 +160,40 @@ def test_streaming_equals_batch_exactly(method):
         assert np.array_equal(k2, batch.axes[name].k)
 
 
+class _NoFixedPoint:
+    """The smooth filter without its fixed-point shortcut: every step computed."""
+
+    _fixed = property(lambda self: False, lambda self, value: None)
+
+
+@given(random_problems())
+def test_smooth_filter_fixed_point_shortcut_changes_no_output(data):
+    # a state that a step leaves exactly as it found it (settled one rounding short of the
+    # target) is returned without computing the step again: the outputs are bit-identical
+    from vicopt.filters import SmoothV4Filter
+
+    problem = make_problem(data)
+    for name in problem.axes:
+        des = problem.desired_axis(name)
+        fast = make_stepper(problem, name, "v4-smooth")
+        slow = make_stepper(problem, name, "v4-smooth")
+        slow.__class__ = type("Slow", (_NoFixedPoint, SmoothV4Filter), {})
+        kf, df = run(fast, des.k, des.d)
+        ks, ds = run(slow, des.k, des.d)
+        assert np.array_equal(kf, ks) and np.array_equal(df, ds)
+        assert (fast.n, fast.conflicts) == (slow.n, slow.conflicts)
+
+
+def test_smooth_filter_reaches_fixed_points_on_the_paper_problem(paper_problem):
+    des = paper_problem.desired_axis("x")
+    st = make_stepper(paper_problem, "x", "v4-smooth")
+    fixed = 0
+    for kb, db in zip(des.k.tolist(), des.d.tolist(), strict=True):
+        st.step(kb, db)
+        fixed += st._fixed
+    assert fixed > len(des.k) // 2  # both long plateaus after the transitions
+
+
 # ------------------------------------------------------------- the paper's claims
 def test_fig1_v4_reaches_90_percent_sooner_than_v2(paper_problem, capsys):
     des = paper_problem.desired_profile()

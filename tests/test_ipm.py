@@ -185,6 +185,52 @@ def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
                 np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-9 * max(1.0, float(np.max(np.abs(w)))))
 
 
+def _held_model():
+    from vicopt.designer.transcription import DampingRule, WindowModel
+
+    return WindowModel(storage="v4", mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
+                       damping=DampingRule(free=False, c=1.3), d_lo=1.0, dd=20.0, b_ref=20.0, k_max=100.0,
+                       d_max=21.0, rho=1e-6, w_d=0.1, held_cap=0.01, held_eps=0.05)
+
+
+def test_vectorize_in_chunks_matches_casadi(monkeypatch):
+    # inputs longer than CHUNK columns are evaluated in equal chunks (uneven last chunk here)
+    import vicopt.designer.vectorize as vz
+
+    stage, deriv, names = _held_model().stage_functions()
+    rng = np.random.default_rng(8)
+    m = 23
+    Z = rng.uniform(0.0, 1.0, size=(3, m))
+    P = np.vstack([rng.uniform(0, 1, m), np.ones(m), rng.uniform(0, 1, m), np.ones(m), np.ones(m), np.zeros(m)])
+    P[4, -1], P[5, -1] = 0.0, 1.0
+    lam = rng.uniform(0, 1, size=(len(names), m))
+    whole = VectorFunction(deriv)(Z, P, lam)
+    monkeypatch.setattr(vz, "CHUNK", 5)
+    got = VectorFunction(deriv)(Z, P, lam)
+    want = _casadi_columns(deriv, Z, P, lam)
+    for g, w, h in zip(got, want, whole, strict=True):
+        np.testing.assert_array_equal(g, h)
+        np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-9 * max(1.0, float(np.max(np.abs(w)))))
+
+
+def test_stage_functions_without_the_end_conditions_agree_where_no_stage_is_at_the_end():
+    # end=False drops the last period's conditions: the same values and derivatives on every
+    # stage whose end parameter is 0, with fewer instructions
+    model = _held_model()
+    full, full_d, names = model.stage_functions()
+    short, short_d, names2 = model.stage_functions(end=False)
+    assert names2 == names and short_d.n_instructions() < full_d.n_instructions()
+    rng = np.random.default_rng(9)
+    m = 30
+    Z = rng.uniform(0.0, 1.0, size=(3, m))
+    on = (rng.uniform(size=m) < 0.8).astype(float)
+    P = np.vstack([rng.uniform(0, 1, m), np.ones(m), rng.uniform(0, 1, m), np.ones(m), on, np.zeros(m)])
+    lam = rng.uniform(0, 1, size=(len(names), m))
+    for a, b, args in ((full, short, (Z, P)), (full_d, short_d, (Z, P, lam))):
+        for g, w in zip(VectorFunction(b)(*args), VectorFunction(a)(*args), strict=True):
+            np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-12 * max(1.0, float(np.max(np.abs(w)))))
+
+
 @pytest.mark.parametrize("mu_min", [1e-9, 1e-8])
 def test_converged_result_types_and_kkt(mu_min):
     n = 50

@@ -196,6 +196,13 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
                                       else "interior point failed") + f" ({res.status})")
             ok = kkt <= SOLVER_TOL
             return start, SolveStatus.CONVERGED if ok else SolveStatus.FEASIBLE, start.status, False
+        if not res.success and arrive is None and res.termination is Termination.MAX_ITER and _feasible(res):
+            # at its iteration limit on a feasible iterate, the interior point's last iterate
+            # stands: IPOPT, from the same start with fewer iterations, converged after none of
+            # these (random suite, all four modes: the 1 -> 1e6 N/m steps r9-133, r9-158, r9-183,
+            # 200 IPOPT iterations and 3-4 s each, then this same iterate); it converged only
+            # where the interior point found no feasible point (r9-008, below)
+            return res, SolveStatus.FEASIBLE, f"ipm: {res.status} (feasible; IPOPT not tried)", False
         if not res.success and arrive is None and nlp.n * nlp.p <= IPOPT_FALLBACK_MAX_VARS:
             if not fallback:
                 status = SolveStatus.FEASIBLE if _feasible(res) else SolveStatus.FAILED

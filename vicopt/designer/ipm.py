@@ -16,9 +16,12 @@ Method (after Wächter and Biegler, "On the implementation of an interior-point 
 line-search algorithm", Math. Prog. 106, 2006, simplified): slacks s for c(x) - s = 0, bound
 multipliers zl, zu; the Newton step is condensed onto x; inertia is corrected by adding
 delta I until the Cholesky factorisation succeeds; fraction-to-the-boundary rule with
-tau = 0.995; Armijo backtracking on an l1 merit function while infeasible, and on the pure
-barrier function once c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone
-barrier update mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
+tau = 0.995; Armijo backtracking on an l1 merit function while infeasible (with the trial
+slacks raised onto the constraint values where those are larger while the violation exceeds
+INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
+and on the pure barrier function once
+c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone barrier update
+mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
 Termination: scaled KKT error <= tol (it includes the complementarity max(s z), so the barrier
 parameter need not have reached mu_min), or "acceptable" when the iterate is feasible at
 mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
@@ -133,13 +136,18 @@ TAU = 0.995
 
 
 def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None) -> float:
-    """Largest step in (0, 1] keeping v + step dv >= (1 - TAU) v."""
-    neg = dv < 0
-    if mask is not None:
-        neg &= mask
-    if not np.any(neg):
+    """Largest step in (0, 1] keeping v + step dv >= (1 - TAU) v (v > 0 where ``mask`` holds).
+
+    TAU / max(-dv / v) over the entries where dv < 0 (NaN entries ignored): one division and
+    one reduction over the arrays, no boolean indexing (85 us a call on 10,000 samples)."""
+    if v.size == 0:
         return 1.0
-    return float(min(1.0, np.min(-TAU * v[neg] / dv[neg])))
+    q = dv / v
+    # fmin ignores NaN entries (as the comparison dv < 0 did)
+    worst = -float(np.fmin.reduce(q if mask is None else np.where(mask, q, 0.0), axis=None))
+    if not worst > 0.0:  # no entry decreases
+        return 1.0
+    return min(1.0, TAU / worst)
 
 
 def _barrier(xx, ss, mu, lb, ub, hl, hu) -> float:
@@ -364,6 +372,17 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                         break
                 else:
                     st = s + alpha * ds
+                    if theta > INFEASIBLE_THETA:
+                        # slacks raised onto the constraint values where the trial point
+                        # satisfies a constraint better than its slack predicts: the l1 term
+                        # |c - s| and the barrier term -mu log s are both smaller, so the merit
+                        # is never larger than on the plain step (r9-191 of the random suite: a
+                        # window 194 -> 106 iterations, the l1 phase had accepted steps of 1/128
+                        # with a_p = 1; r9-130: converged instead of the IPOPT fallback, 12.6 ->
+                        # 0.4 s). Not near feasibility: on r9-078 (damping 0, a feasible set
+                        # without interior) the raised slacks left the last iterate 3e-10 outside
+                        # (30), whose checker tolerance is 0 there
+                        st = np.maximum(st, ct)
                     if ft + barrier(xt, st) + nu * np.sum(np.abs(ct - st)) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
                         accepted = True
                         break

@@ -196,7 +196,7 @@ class WindowModel:
         return np.column_stack(cols)
 
     # ------------------------------------------------------------ stage functions
-    def stage_functions(self) -> Tuple[ca.Function, ca.Function, List[str]]:
+    def stage_functions(self, end: bool = True) -> Tuple[ca.Function, ca.Function, List[str]]:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
         ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``, and the condition names.
 
@@ -205,7 +205,9 @@ class WindowModel:
         fictitious stages beyond a free end or before the first sample: no condition, no
         curvature term there), and 1 on the stage centred at the last sample N, where only the
         conditions of the grid's last period N-1 -> N hold (``Condition.end``: V4's held
-        conditions, which the sampled check has for every period).
+        conditions, which the sampled check has for every period). ``end=False`` leaves those
+        out (a window without the stage centred at N, where ``end`` is 0 on every stage): the
+        same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives).
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
@@ -227,7 +229,7 @@ class WindowModel:
                      d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
                      held_eps=self.held_eps)
         conds = STRATEGIES[self.storage](st)
-        on, end = P[4], P[5]
+        on, at_end = P[4], (P[5] if end else 0.0)
 
         def scaled(expr, scale, cd):
             return ((expr - (self.margin if cd.margin is None else cd.margin) * scale)
@@ -235,8 +237,8 @@ class WindowModel:
 
         # on the stage centred at N (end = 1, on = 0) only the conditions of the grid's last
         # period (Condition.end); elsewhere a switched-off stage holds trivially (value 1)
-        c = ca.vertcat(*[on * scaled(cd.expr, cd.scale, cd) + (1 - on - end)
-                         + (end * scaled(*cd.end, cd) if cd.end is not None else end)
+        c = ca.vertcat(*[on * scaled(cd.expr, cd.scale, cd) + (1 - on - at_end)
+                         + (at_end * scaled(*cd.end, cd) if cd.end is not None else at_end)
                          for cd in conds])
         dt = self.dt
 
@@ -274,5 +276,6 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     -------
     StageNLP
     """
-    stage, deriv, _ = model.stage_functions()
+    # the last period's conditions only where a stage of the window is centred at N
+    stage, deriv, _ = model.stage_functions(end=bool(np.any(np.asarray(params)[5] != 0.0)))
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)

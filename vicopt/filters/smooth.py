@@ -100,6 +100,9 @@ class SmoothV4Filter:
         self.conflicts = 0
         self.n = 0
         self._tol = 0.0
+        #: the last step left the state (k, d, kdot, ddot) exactly as it found it: with the same
+        #: target every later step does too (step is a function of the state and the target)
+        self._fixed = False
         # range of the run, for the held storage's epsilon (docs/sampled.md); grows with the targets
         self.k_max = max(self.k, 0.0 if k_max is None else float(k_max))
         self.d_max = max(self.d, 0.0 if d_max is None else float(d_max))
@@ -159,6 +162,10 @@ class SmoothV4Filter:
         self.n += 1
         if k_des != self.k1 or d_des != self.d1:
             self._set_target(float(k_des), float(d_des))
+            self._fixed = False
+        elif self._fixed:  # a fixed point of the step (settled one rounding short of the target)
+            return k, d
+        conflicts = self.conflicts
         ek, ed = self.k1 - k, self.d1 - d
         if ek == 0.0 and ed == 0.0 and v_p == 0.0 and w_p == 0.0:
             return k, d
@@ -222,4 +229,9 @@ class SmoothV4Filter:
             w = -d / dt
         self.k, self.d = k + dt * v, d + dt * w
         self.kdot, self.ddot = v, w
+        # the same state bit for bit (the sign of a zero rate included) and no conflict counted
+        sign = math.copysign
+        self._fixed = (self.k == k and self.d == d and v == v_p and w == w_p and self.conflicts == conflicts
+                       and sign(1.0, v) == sign(1.0, v_p) and sign(1.0, w) == sign(1.0, w_p)
+                       and sign(1.0, self.k) == sign(1.0, k) and sign(1.0, self.d) == sign(1.0, d))
         return k, d
