@@ -18,12 +18,13 @@ import pytest
 
 from vicopt.conditions import check
 from vicopt.designer import design, resolve
-from vicopt.designer.certify import v2_start_profile
+from vicopt.designer.certify import single, v2_best_lead, v2_start_axis, v2_start_profile
 from vicopt.designer.storages import SAMPLED_ALPHA, SAMPLED_MARGIN
 from vicopt.filters import filter_problem
 from vicopt.filters.paper import MultiLevelFilter, run
 from vicopt.metrics import ise
 from vicopt.problem import Problem, problem_from_dict
+from vicopt.profile import Profile
 from vicopt.sampled import check_sampled
 
 _spec = importlib.util.spec_from_file_location(
@@ -70,15 +71,20 @@ def _random_problem(seed: int) -> Problem:
                                {"x": {"mass": float(rng.uniform(1, 5)), "stiffness": k, "damping": d}})
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_start_filter_holds_the_per_period_conditions_of_the_v2_design(seed):
-    """Every period n -> n+1 of the start: (13) with forward differences at both of its samples,
-    2 alpha (1 - mu) k_j >= dk/dt + alpha dd/dt (j = n, n+1), and dd/dt <= 2 (1 - mu) min(k_n, k_n+1),
-    with the design's alpha and mu = SAMPLED_MARGIN; hence the checker's V2 with that alpha."""
+@pytest.mark.parametrize("seed, lead", [(0, 0), (1, 0), (2, 7), (3, 64)])
+def test_start_filter_holds_the_per_period_conditions_of_the_v2_design(seed, lead):
+    """Every period n -> n+1 of the start (its input ``lead`` samples ahead): (13) with forward
+    differences at both of its samples, 2 alpha (1 - mu) k_j >= dk/dt + alpha dd/dt (j = n, n+1),
+    and dd/dt <= 2 (1 - mu) min(k_n, k_n+1), with the design's alpha and mu = SAMPLED_MARGIN;
+    hence the checker's V2 with that alpha."""
     problem = _random_problem(seed)
     alpha = problem.alpha() * (1 - SAMPLED_ALPHA)
-    prof = v2_start_profile(problem, alpha)
+    if lead == 0:
+        prof = v2_start_profile(problem, alpha)
+    else:
+        prof = Profile(t=problem.times(), axes={"x": v2_start_axis(problem, "x", alpha, lead)})
     a = prof.axes["x"]
+    assert a.k[0] == problem.desired_axis("x").k[0]
     dt, q = problem.dt, 1 - SAMPLED_MARGIN
     r = np.diff(a.k) / dt + alpha * np.diff(a.d) / dt
     lo = np.minimum(a.k[:-1], a.k[1:])
@@ -112,6 +118,13 @@ def test_start_tracks_within_two_percent_of_filter_19(suite_problems):
         e19 = ise(filter_problem(problem, "v2"), desired)
         e_start = ise(v2_start_profile(problem, alpha), desired)
         assert e19 < e_start <= 1.02 * e19, (name, e19, e_start)
+        # with its input a few samples ahead it tracks better than filter (19) on every axis
+        t = problem.times()
+        for n in problem.axis_names:
+            des = single(t, n, desired.axes[n])
+            ax, lead = v2_best_lead(problem, n, alpha)
+            e19_axis = ise(single(t, n, filter_problem(problem, "v2").axes[n]), des)
+            assert lead > 0 and ise(single(t, n, ax), des) < e19_axis, (name, n, lead)
 
 
 SAMPLED_BEFORE = ("r9-013", "r9-018")  # edge-ulp at 100 Hz, edge-first-last: failed the sampled check before

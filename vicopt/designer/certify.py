@@ -241,14 +241,80 @@ def v2_start_profile(problem: Problem, alpha: float) -> Profile:
     Profile
         k [N/m], d [N s/m] per axis.
     """
-    desired = problem.desired_profile()
-    axes = {}
-    for name, des in desired.axes.items():
-        st = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, float(des.k[0]), float(des.d[0]),
-                              alpha=alpha, margin=SAMPLED_MARGIN)
-        k, d = run(st, des.k, des.d)
-        axes[name] = AxisProfile(k=k, d=d, mass=des.mass)
-    return Profile(t=desired.t, axes=axes, meta={"method": "v2-design-start", "problem": problem.name})
+    axes = {name: v2_start_axis(problem, name, alpha) for name in problem.axis_names}
+    return Profile(t=problem.times(), axes=axes, meta={"method": "v2-design-start", "problem": problem.name})
+
+
+def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0) -> AxisProfile:
+    """One axis of :func:`v2_start_profile`, the filter driven by the desired profile advanced by
+    ``shift`` samples (kbar[n + shift], the last value held beyond the end; non-causal, as the
+    design may be). The output starts at kbar[0] and holds the same per-period conditions for
+    any input, so it is a feasible point of the V2 design with free damping for every shift.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid, beta [1/s], the axis's mass [kg] and desired profile.
+    name : str
+        Axis name.
+    alpha : float
+        The design's alpha [1/s].
+    shift : int
+        Samples by which the filter's input leads the desired profile (>= 0).
+
+    Returns
+    -------
+    AxisProfile
+        k [N/m], d [N s/m].
+    """
+    des = problem.desired_axis(name)
+    k_in = np.concatenate([des.k[shift:], np.full(shift, des.k[-1])])
+    d_in = np.concatenate([des.d[shift:], np.full(shift, des.d[-1])])
+    st = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, float(des.k[0]), float(des.d[0]),
+                          alpha=alpha, margin=SAMPLED_MARGIN)
+    k, d = run(st, k_in, d_in)
+    return AxisProfile(k=k, d=d, mass=des.mass)
+
+
+#: Leads tried by :func:`v2_best_lead` [samples]: 0 and powers of two up to 256 (0.5 ms .. 1 s at
+#: 250 Hz - 4 kHz); on the random suite the best lead of an axis lay between 2 and 200 samples.
+V2_LEADS = (0,) + tuple(2 ** j for j in range(9))
+
+
+def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile, int]:
+    """The start of :func:`v2_start_axis` with the lead of :data:`V2_LEADS` that tracks best (ISE):
+    the V2 design's own floor. Without a lead it tracks about 1 % worse than filter (19) (the
+    per-period margin); a lead of a few samples more than makes up for it on every axis measured
+    (docs/designer.md).
+
+    Parameters
+    ----------
+    problem : Problem
+        As :func:`v2_start_axis`.
+    name : str
+        Axis name.
+    alpha : float
+        The design's alpha [1/s].
+
+    Returns
+    -------
+    axis : AxisProfile
+        The best start.
+    lead : int
+        Its lead [samples].
+    """
+    t = problem.times()
+    des = single(t, name, problem.desired_axis(name))
+    best = None
+    N = len(t) - 1
+    for lead in V2_LEADS:
+        if lead > N:
+            break
+        ax = v2_start_axis(problem, name, alpha, lead)
+        e = ise(single(t, name, ax), des)
+        if best is None or e < best[0]:
+            best = (e, ax, lead)
+    return best[1], best[2]
 
 
 def filter_profile(problem: Problem, storage: str) -> Profile:

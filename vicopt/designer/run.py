@@ -25,7 +25,7 @@ from ..profile import AxisProfile, Profile
 from .axis import V3_B_OUTSIDE, design_axis, objective_value
 from .mintime import design_min_time
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single,
-                      v2_start_profile)
+                      v2_best_lead, v2_start_profile)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
@@ -200,6 +200,12 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     return prof, reps, iters + it3, b_s + b3, s_s + s3
 
 
+#: Weight of the damping tracking term in the V2 free-damping candidate of a coupled design
+#: (:func:`_v2_candidates`): the comparison is on k (ISE); with the default 0.1 the free design
+#: traded k's tracking for d's and ended worse than its own start on r9-174 of the random suite.
+V2_FREE_WD = 1e-3
+
+
 def _certified_ise(t: np.ndarray, name: str, ax: AxisProfile, rep: AxisReport, alpha: float, des: Profile
                    ) -> Optional[float]:
     """ISE [s] of one V2 axis against the desired ``des`` when it holds V2 with ``alpha``, else None."""
@@ -212,11 +218,11 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
                    filt: Profile, start: Profile, progress: Optional[Callable], desired: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """V2, per axis whose design does not hold its certificate or tracks worse than filter (19)
-    (ISE): the best certified of that design, the V2 design with free damping from ``start``
-    (filter (19) with the design's alpha and per-period margin, :func:`.certify.v2_start_profile`,
-    a feasible point of it; only with coupled damping, since with free damping that is the
-    design already run) and ``start`` itself (status ``filter``). Why coupled damping can track
-    worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
+    (ISE): the best certified of that design, the V2 design with free damping (only with coupled
+    damping; with free damping that is the design already run) from ``start`` (filter (19) with
+    the design's alpha and per-period margin, :func:`.certify.v2_start_profile`, a feasible point
+    of it) with the best lead of its input (:func:`.certify.v2_best_lead`), and that start itself
+    (status ``filter``). Why coupled damping can track worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
     filter (19)'s output, whose damping follows the straight (k, d) line to each target
     (docs/designer.md, "What never worse means for V2")."""
     t = problem.times()
@@ -233,17 +239,19 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
                    reports[n].detail if reports[n].status is SolveStatus.FAILED
                    else failed_rows(axis_certificate(t, n, prof.axes[n], "v2", alpha))))
         cands = [(e_design, 0, prof.axes[n], reports[n])]  # (ISE, order, axis, report)
-        sax = start.axes[n]
+        lax, lead = v2_best_lead(problem, n, alpha)  # lead 0: start.axes[n]
         if opts.damping == "coupled":
-            out = design_axis(problem, n, "v2", opts.model_copy(update={"damping": "free"}), alpha,
-                              (sax.k.copy(), sax.d.copy(), None), progress, desired=desired.axes[n])
+            free = opts.model_copy(update={"damping": "free", "damping_weight": V2_FREE_WD})
+            out = design_axis(problem, n, "v2", free, alpha, (lax.k.copy(), lax.d.copy(), None), progress,
+                              desired=desired.axes[n])
             iters, build_s, solve_s = iters + out.iterations, build_s + out.build_s, solve_s + out.solve_s
-            fax = AxisProfile(k=out.k, d=out.d, mass=sax.mass)
+            fax = AxisProfile(k=out.k, d=out.d, mass=lax.mass)
             cands.append((_certified_ise(t, n, fax, out.report, alpha, des), 1, fax,
                           replace(out.report, note=f"V2 with free damping: {why}")))
         srep = replace(reports[n], status=SolveStatus.FILTER,
-                       detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin")
-        cands.append((_certified_ise(t, n, sax, srep, alpha, des), 2, sax, srep))
+                       detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin"
+                              + (f", its input {lead} samples ahead" if lead else ""))
+        cands.append((_certified_ise(t, n, lax, srep, alpha, des), 2, lax, srep))
         cands = [c for c in cands if c[0] is not None]
         if cands:
             _, _, axes[n], reps[n] = min(cands, key=lambda c: (c[0], c[1]))
