@@ -94,3 +94,22 @@ def test_v2_bound_is_a_lower_bound_and_skipping_v2_keeps_the_v3_result(suite, i,
         b = objective_value(problem, Profile(t=t, axes={n: full.profile.axes[n]}), opts)
         assert a == pytest.approx(b, rel=1e-12), (n, skipped.axes[n].note, full.axes[n].note)
     assert skipped.iterations < full.iterations
+
+
+def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_same_result(suite, monkeypatch):
+    import vicopt.designer.axis as axis
+
+    # r9-087 (end, three axes, damping by ratio): the b-free solve from the V4 optimum with the
+    # small initial barrier parameter against ipm's default 0.1
+    problem = problem_from_dict(suite[87][1])
+    opts = resolve(problem, {"storage": "v3"})
+    warm = design(problem, opts)
+    monkeypatch.setattr(axis, "V3_WARM_MU0", 0.1)
+    cold = design(problem, opts)
+    t = problem.times()
+    assert check(warm.profile, "v3", alpha=warm.alpha).holds
+    for n in problem.axis_names:
+        a = objective_value(problem, Profile(t=t, axes={n: warm.profile.axes[n]}), opts)
+        b = objective_value(problem, Profile(t=t, axes={n: cold.profile.axes[n]}), opts)
+        assert a == pytest.approx(b, rel=1e-6)
+    assert warm.iterations < 0.8 * cold.iterations, (warm.iterations, cold.iterations)

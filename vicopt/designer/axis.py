@@ -64,6 +64,20 @@ WIDE_MAX_ITER = 1000
 #: free damping it did not help (the damping variable's push dominates).
 WIDE_BOUND_PUSH = 1e-4
 
+#: Initial barrier parameter of V3's b-free solve on the windows of a step schedule that are not
+#: wide. The solve starts from the V4 optimum (b = (1 - 1e-7) d), strictly feasible for V3; from
+#: ipm.solve's default mu0 = 0.1 the first iterations move it to the centre of the feasible set
+#: and back (r9-087 of the random suite: 237 iterations, 119 from this mu0; r9-172 259 and 129;
+#: same objective to 1e-6). It is a value of the default's barrier sequence (0.1, 0.02, 2.8e-3,
+#: 1.5e-4, 1.8e-6, mu_min): from 1e-3 the sequence stopped at 1.8e-7, above ipm.ACCEPTABLE_MU, where
+#: the KKT error's rounding floor at 4 kHz (4e-6) keeps it (r9-184: iteration limit). Not on
+#: continuous profiles: on r9-024 (4 kHz) a warm start stayed at the V4 optimum, a local optimum
+#: of V3, where the default start found an objective 10 x lower (0.45 % lower on r9-104). Not on
+#: wide windows (1 -> 1e6 -> 1 N/m), where V4 cannot follow the step and V3 can: the V3 optimum is
+#: far from the start (r9-108: iteration limit, ISE 0.31 against 0.017). A warm solve that does
+#: not succeed is solved again from the default.
+V3_WARM_MU0 = 2.8284e-3
+
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
@@ -161,7 +175,8 @@ def _at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
 
 
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
-               max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2):
+               max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
+               mu0: Optional[float] = None):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -174,7 +189,12 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
-                        bound_push=bound_push)
+                        bound_push=bound_push, **({} if mu0 is None else {"mu0": mu0}))
+        if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
+            warm = res.iterations
+            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+                            bound_push=bound_push)
+            res = replace(res, iterations=res.iterations + warm)
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
@@ -348,6 +368,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                         rho=opts.regularisation, w_d=opts.damping_weight, wide=wide, held_cap=held_cap,
                         held_eps=held_eps)
     bound_push = 1e-2
+    # V3's b-free solve starts from the V4 optimum, strictly feasible: on step schedules a small
+    # initial barrier parameter keeps it near there (V3_WARM_MU0); not on wide windows nor on
+    # continuous profiles
+    warm = storage == "v3" and not wide and problem.desired_is_steps(axis) and opts.solver == "ipm"
+    mu0 = V3_WARM_MU0 if warm else None  # None: ipm.solve's default
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
         max_iter = max(max_iter, WIDE_MAX_ITER)
         if not free:
@@ -393,7 +418,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
-                                               fallback, bound_push)
+                                               fallback, bound_push, mu0)
     t2 = time.perf_counter()
 
     def solution(res, status, detail, solve_s, retry=None):
