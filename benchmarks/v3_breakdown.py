@@ -1,11 +1,12 @@
 """Where V3's design time goes, against V4 on the same problem (issue 9 target: V3 <= 3 x V4).
 
-V3 solves three candidates per axis (vicopt/designer/run.py): the V4 optimum (b = d), the V2
-optimum (b = alpha m) and the b-free V3 solve started from the V4 optimum. This prints, per
-random-suite problem, the CPU time (time.process_time) of a V4 design and of a V3 design split
-into those three runs, with their interior-point iterations.
+V3 solves up to three candidates per axis (vicopt/designer/run.py): the V4 optimum without the
+held conditions (b = d), the b-free V3 solve started from it, and the V2 optimum (b = alpha m)
+on the axes where its objective bound does not exclude it. This prints, per random-suite
+problem, the CPU time (time.process_time) of a V4 design and of a V3 design split into those
+runs, with their interior-point iterations, and the load average.
 
-    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12]
+    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--names r9-087-end,...]
 """
 
 from __future__ import annotations
@@ -29,8 +30,12 @@ from vicopt.problem import problem_from_dict
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", default="0,1,5,6,10,11,12", help="comma-separated suite indices")
+    ap.add_argument("--names", default="", help="comma-separated suite problem names (instead of --problems)")
     args = ap.parse_args()
-    idx = [int(a) for a in args.problems.split(",")]
+    if args.names:  # the suite's names are r9-NNN-class: NNN is the index
+        idx = [int(a.split("-")[1]) for a in args.names.split(",")]
+    else:
+        idx = [int(a) for a in args.problems.split(",")]
     runs = []
     inner = run._run
 
@@ -42,26 +47,30 @@ def main() -> None:
 
     run._run = timed
     problems = suite(tempfile.mkdtemp(), count=max(idx) + 1)
-    print(f"load {os.getloadavg()[0]:.1f}; CPU seconds")
+    print(f"load {os.getloadavg()[0]:.1f}; CPU seconds (time.process_time), wall in brackets")
     for i in idx:
         _, data = problems[i]
         p = problem_from_dict(data)
-        cpu = {}
+        cpu, wall = {}, {}
         parts = ""
         for storage in ("v4", "v3"):
             runs.clear()
-            c0 = time.process_time()
+            c0, w0 = time.process_time(), time.perf_counter()
             try:
                 design(p, resolve(p, {"storage": storage}))
             except InputError as exc:  # e.g. V3 refuses a zero desired damping
                 parts = f"{storage}: {exc}"
                 break
-            cpu[storage] = time.process_time() - c0
+            cpu[storage], wall[storage] = time.process_time() - c0, time.perf_counter() - w0
             if storage == "v3":
-                names = ("V4 candidate", "V2 candidate", "V3 b-free")
-                parts = ", ".join(f"{n} {t:.2f} s ({it} it)" for n, (_, t, it) in zip(names, runs, strict=False))
+                names = {"v4": "V4 candidate", "v3": "V3 b-free", "v2": "V2 candidate"}
+                parts = ", ".join(f"{names[s]} {t:.2f} s ({it} it)" for s, t, it in runs)
+                if not any(s == "v2" for s, _, _ in runs):
+                    parts += ", V2 candidate skipped (bound)"
         ratio = f"{cpu['v3'] / cpu['v4']:.2f}" if len(cpu) == 2 else "n/a"
-        print(f"{data['name']}: V4 {cpu.get('v4', float('nan')):.2f} s, V3 {cpu.get('v3', float('nan')):.2f} s, "
+        nan = float("nan")
+        print(f"{data['name']} (load {os.getloadavg()[0]:.1f}): V4 {cpu.get('v4', nan):.2f} s "
+              f"(wall {wall.get('v4', nan):.2f}), V3 {cpu.get('v3', nan):.2f} s (wall {wall.get('v3', nan):.2f}), "
               f"ratio {ratio}; {parts}")
 
 

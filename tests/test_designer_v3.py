@@ -96,12 +96,14 @@ def test_v2_bound_is_a_lower_bound_and_skipping_v2_keeps_the_v3_result(suite, i,
     assert skipped.iterations < full.iterations
 
 
-def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_same_result(suite, monkeypatch):
+# r9-087 (end, three axes, damping by ratio): the b-free solve from the V4 optimum with the small
+# initial barrier parameter against ipm's default 0.1; r9-067 (end): on one window the warm solve
+# does not succeed within axis.V3_WARM_MAX_ITER and is solved again from the default
+@pytest.mark.parametrize("i", [87, 67])
+def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_same_result(suite, monkeypatch, i):
     import vicopt.designer.axis as axis
 
-    # r9-087 (end, three axes, damping by ratio): the b-free solve from the V4 optimum with the
-    # small initial barrier parameter against ipm's default 0.1
-    problem = problem_from_dict(suite[87][1])
+    problem = problem_from_dict(suite[i][1])
     opts = resolve(problem, {"storage": "v3"})
     warm = design(problem, opts)
     monkeypatch.setattr(axis, "V3_WARM_MU0", 0.1)
@@ -112,4 +114,7 @@ def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_sam
         a = objective_value(problem, Profile(t=t, axes={n: warm.profile.axes[n]}), opts)
         b = objective_value(problem, Profile(t=t, axes={n: cold.profile.axes[n]}), opts)
         assert a == pytest.approx(b, rel=1e-6)
-    assert warm.iterations < 0.8 * cold.iterations, (warm.iterations, cold.iterations)
+    if i == 87:
+        assert warm.iterations < 0.8 * cold.iterations, (warm.iterations, cold.iterations)
+    else:  # the cold solve of that window plus at most V3_WARM_MAX_ITER warm iterations per window
+        assert warm.iterations < cold.iterations + 2 * axis.V3_WARM_MAX_ITER

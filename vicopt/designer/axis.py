@@ -78,6 +78,11 @@ WIDE_BOUND_PUSH = 1e-4
 #: not succeed is solved again from the default.
 V3_WARM_MU0 = 2.8284e-3
 
+#: Iteration limit of that warm solve: successful ones took 20-62 iterations on 40 suite
+#: problems; one that has not succeeded by then is solved again from the default (r9-067: a
+#: 62-sample window took 300 warm iterations without success, then 265 from the default).
+V3_WARM_MAX_ITER = 100
+
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
@@ -188,7 +193,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         res = fatrop.solve(nlp, x0, tol=SOLVER_TOL)
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
-        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+        warm_iter = max_iter if mu0 is None else min(max_iter, V3_WARM_MAX_ITER)
+        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, **({} if mu0 is None else {"mu0": mu0}))
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res.iterations
