@@ -46,6 +46,14 @@ def test_solve_v3_exports_b_used_by_the_checker(tmp_path):
     prof = read_profile_csv(out, load_problem(prob))
     cert = check(prof, "v3")
     assert cert.holds and all(m.note == "b from profile" for m in cert.margins)
+    # the held verdict of the design's own b (docs/sampled.md, "A V3 profile's own b"), reported
+    # whatever it is (it is not yet a design condition of V3)
+    from vicopt.sampled import check_sampled
+    rep = json.loads((tmp_path / "v3.json").read_text())
+    held = check_sampled(prof, "v3")
+    assert rep["sampled"]["storage"] == "v3" and rep["sampled"]["holds"] == held.holds
+    assert rep["sampled"]["min_margin"] == held.min_margin
+    assert rep["sampled"]["violations"] == sum(a.n_violations for a in held.axes)
 
 
 def test_problem_file_options_and_cli_override(tmp_path):

@@ -71,10 +71,17 @@ from .profile import Profile
 #: ``v3-held``: the storage of the V3 family (23) that certifies a V4-type profile as held
 #: (:func:`held_storage`, docs/sampled.md "The held V3 storage of a V4 profile").
 HELD_STORAGE = "v3-held"
+#: The storages whose held form is built from the profile's k and d alone (the report columns).
 SAMPLED_STORAGES = ("v2", "v4", HELD_STORAGE)
+#: ``v3``: the held V3 storage (the same p_n as :func:`held_storage`) with the profile's own b, the
+#: ``b`` column a V3 design writes (:func:`held_storage_b`, docs/sampled.md "A V3 profile's own b").
+PROFILE_B_STORAGE = "v3"
+#: Every storage ``check --sampled`` (:func:`check_sampled`) accepts.
+SAMPLED_CHECKS = SAMPLED_STORAGES + (PROFILE_B_STORAGE,)
 #: The storage whose sampled check certifies a design (or filter output) made for a storage:
-#: V2 profiles are certified held by V2 itself, V4 profiles by the held V3 storage.
-HELD_CERTIFICATE = {"v2": "v2", "v4": HELD_STORAGE}
+#: V2 profiles are certified held by V2 itself, V4 profiles by the held V3 storage, V3 profiles
+#: by the held V3 storage with their own b.
+HELD_CERTIFICATE = {"v2": "v2", "v4": HELD_STORAGE, "v3": PROFILE_B_STORAGE}
 #: lambda and c of the held storage's epsilon = lambda max_n r_n + c (omega dt)^2 (held_epsilon).
 HELD_RISE_FACTOR = 2.0
 HELD_OMEGA_FACTOR = 2.0
@@ -564,7 +571,29 @@ def held_storage(k: np.ndarray, d: np.ndarray, m: float, dt: float,
     d = np.asarray(d, float)
     if eps is None:
         eps = held_epsilon(k, d, m, dt)
-    b = (1.0 - eps) * d
+    return held_storage_b(k, d, (1.0 - eps) * d, m, dt), float(eps)
+
+
+def held_storage_b(k: np.ndarray, d: np.ndarray, b: np.ndarray, m: float, dt: float) -> np.ndarray:
+    """The held V3 storage with a given b (a V3 profile's own b column): P, shape (N + 1, 2, 2).
+
+    p_n = k_n + b_n d_n/m - bdot_n (1 - dt d_n/(2m)) - dt b_n k_n/m [N/m], bdot_n = (b_{n+1} -
+    b_n)/dt, p_N = b_N^2/m: the construction of :func:`held_storage` with b not tied to d
+    (docs/sampled.md, "A V3 profile's own b"; the expansion there holds for any b, and the family
+    needs 0 < b_n <= d_n, :func:`held_b_refusal`).
+
+    Parameters
+    ----------
+    k, d, b : ndarray, shape (N + 1,)
+        Held stiffness [N/m], damping [N s/m] and the storage's b [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    """
+    k = np.asarray(k, float)
+    d = np.asarray(d, float)
+    b = np.asarray(b, float)
     bdot = np.append(np.diff(b) / dt, 0.0)
     P = np.empty(k.shape + (2, 2))
     P[:, 1, 1] = m
@@ -573,7 +602,35 @@ def held_storage(k: np.ndarray, d: np.ndarray, m: float, dt: float,
     # the run ends at t_N: its storage need only be >= 0, and the smallest one of the family
     # (V_N = 1/2 m r^2, r = e' + (b_N/m) e) lets the last period hold whatever d did next
     P[-1, 0, 0] = b[-1] * b[-1] / m
-    return P, float(eps)
+    return P
+
+
+def held_b_refusal(d: np.ndarray, b: np.ndarray, t: np.ndarray, rtol: float = DEFAULT_RTOL) -> Optional[str]:
+    """Why the held V3 storage with a profile's own b is not a storage of the family (23) (one line),
+    or None: it needs b_n > 0 and (26) d_n - b_n >= 0 (to rtol of the axis's largest damping) at
+    every sample.
+
+    Parameters
+    ----------
+    d, b : ndarray, shape (N + 1,)
+        Held damping and the storage's b [N s/m].
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    rtol : float
+        Tolerance of (26), relative to max d.
+    """
+    d = np.asarray(d, float)
+    b = np.asarray(b, float)
+    bad = np.flatnonzero(~(b > 0))
+    if bad.size:
+        return (f"b = {b[bad[0]]:g} N s/m at {bad.size} of {b.size} samples (first t = {t[bad[0]]:.6g} s), "
+                "and the V3 family (23) needs b > 0")
+    over = np.flatnonzero(~(d - b >= -rtol * max(float(np.max(d)), 0.0)))
+    if over.size:
+        i = over[int(np.argmax((b - d)[over]))]
+        return (f"b > d at {over.size} of {b.size} samples (largest b - d = {b[i] - d[i]:.3g} N s/m at "
+                f"t = {t[i]:.6g} s), and the V3 family (23) needs (26) d - b >= 0")
+    return None
 
 
 def held_refusal(k: np.ndarray, d: np.ndarray, m: float, dt: float, eps: float,
@@ -929,9 +986,10 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
     ----------
     profile : Profile
         Samples on the controller grid (at least 2).
-    storage : {"v4", "v2", "v3-held"}
-        Storage at the samples: V4 (28) with the central-difference damping rate, V2 (10), or
-        the held V3 storage of a V4-type profile (:func:`held_storage`).
+    storage : {"v4", "v2", "v3-held", "v3"}
+        Storage at the samples: V4 (28) with the central-difference damping rate, V2 (10), the
+        held V3 storage of a V4-type profile (:func:`held_storage`), or the held V3 storage with
+        the profile's own b column (a V3 design; :func:`held_storage_b`).
     rtol : float
         A period holds when its margin >= -rtol * dt * max(d)/m; the storage when its margin
         >= -rtol.
@@ -967,11 +1025,11 @@ def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: f
     ----------
     profile : Profile
         Samples on the controller grid (at least 2).
-    storage : {"v4", "v2", "v3-held"}
+    storage : {"v4", "v2", "v3-held", "v3"}
         Storage at the samples (:func:`check_sampled`).
     margins : callable
         ``margins(k, d, m, dt, P, port)`` with k, d of shape (N + 1,) [N/m], [N s/m], m [kg],
-        dt [s], P of shape (N + 1, 2, 2) and port "best" (v3-held) or None: the relative margin
+        dt [s], P of shape (N + 1, 2, 2) and port "best" (v3-held, v3) or None: the relative margin
         of every period, shape (N,) [-].
     rtol : float
         Tolerance (:func:`check_sampled`).
@@ -984,8 +1042,14 @@ def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: f
     -------
     SampledCertificate
     """
-    if storage not in SAMPLED_STORAGES:
-        raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_STORAGES)}")
+    if storage not in SAMPLED_CHECKS:
+        raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_CHECKS)}")
+    if storage == PROFILE_B_STORAGE:
+        no_b = [n for n, ax in profile.axes.items() if "b" not in ax.extra]
+        if no_b:
+            raise InputError("storage", storage, f"the sampled V3 check uses the profile's own b (column b_{no_b[0]}), "
+                             f"which axis {no_b[0]} does not have; a V4-type profile is certified held by "
+                             f"{HELD_STORAGE}")
     if profile.n_samples < 2:
         raise InputError("profile", profile.n_samples, "needs at least 2 samples (one period)")
     if not rtol >= 0:
@@ -1003,12 +1067,17 @@ def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: f
             port = "best"
             reason = held_refusal(k, d, m, dt, eps, profile.t)
             note = held_plan_note(k, d, m, dt)
+        elif storage == PROFILE_B_STORAGE:
+            b = np.asarray(ax.extra["b"], float)
+            P = held_storage_b(k, d, b, m, dt)
+            port = "best"
+            reason = held_b_refusal(d, b, profile.t, rtol)
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
         mu = margins(k, d, m, dt, P, port)
         tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
         # v3-held: the last storage is the smallest of its family, singular by construction
-        last = -1 if storage == HELD_STORAGE and profile.n_samples > 2 else None
+        last = -1 if storage in (HELD_STORAGE, PROFILE_B_STORAGE) and profile.n_samples > 2 else None
         out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],
                                storage_margins(P[:last], k[:last], m, d[:last], dt), rtol, eps,
                                reason, note))
@@ -1035,6 +1104,9 @@ def format_sampled(cert: SampledCertificate) -> str:
     if eps:
         lines.append("held V3 storage (23): b = (1 - eps) d, p = k + b d/m - bdot (1 - dt d/(2m)) - dt b k/m; "
                      "eps per axis: " + ", ".join(eps))
+    if cert.storage == PROFILE_B_STORAGE:
+        lines.append("held V3 storage (23) with the profile's own b (its b column): "
+                     "p = k + b d/m - bdot (1 - dt d/(2m)) - dt b k/m")
     over = "states and held forces" if cert.force == "held" else "states (no external force)"
     lines.append(f"worst period: min over {over} of int r f - (V_(n+1) - V_n), as a fraction of the "
                  "storage's scale (< 0: the storage gains energy over that period)")
@@ -1049,7 +1121,8 @@ def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = Non
     profile : Profile
         The profile held over each period.
     storage : str
-        ``v2``, ``v4`` or ``v3-held``; any other storage (and a one-sample profile) gives None.
+        ``v2``, ``v4``, ``v3-held`` or ``v3`` (the profile's own b; None without a ``b`` column);
+        any other storage (and a one-sample profile) gives None.
     alpha : float, optional
         alpha of V2 [1/s]; default the profile's own (:func:`vicopt.conditions.profile_alpha`).
 
@@ -1060,7 +1133,9 @@ def sampled_summary(profile: Profile, storage: str, alpha: Optional[float] = Non
         ``violations`` (periods failing, all axes), ``storage_violations``, ``reason`` (the first
         axis on which the storage does not exist, ``"axis: why"``, or None).
     """
-    if storage not in SAMPLED_STORAGES or profile.n_samples < 2:
+    if storage not in SAMPLED_CHECKS or profile.n_samples < 2:
+        return None
+    if storage == PROFILE_B_STORAGE and any("b" not in ax.extra for ax in profile.axes.values()):
         return None
     cert = check_sampled(profile, storage, alpha=alpha)
     worst = min(cert.axes, key=lambda a: a.min_margin)

@@ -1,10 +1,12 @@
 """``vicopt check PROBLEM.yaml PROFILE.csv --storage v1|v2|v3|v4|v3-held [--sampled]``.
 
-With ``--sampled`` (V2, V4, v3-held) the verdict and exit status are those of the sampled-data
+With ``--sampled`` (V2, V4, v3-held, V3) the verdict and exit status are those of the sampled-data
 certificate of :mod:`vicopt.sampled` (the profile held over each period, as a controller applies
 it); the sample certificate is printed above it for reference. ``v3-held`` is the storage of
 the V3 family (23) that certifies V4-type profiles as held: b = (1 - epsilon) d with epsilon
 from the profile (:func:`vicopt.sampled.held_storage`); its sample certificate is V3 with that b.
+``v3 --sampled`` is the same held V3 storage with the profile's own b column (what a V3 design
+writes; :func:`vicopt.sampled.held_storage_b`): a profile without one is refused (exit 2).
 ``--hold torque`` (with ``--sampled``) checks the loop of a controller that holds its whole
 command over the period instead of the impedance (:mod:`vicopt.sampled_torque`, docs/sampled.md
 "A held torque").
@@ -18,7 +20,7 @@ from ..errors import InputError, SolveError
 from ._checks import check_alpha, check_rtol
 from ..conditions import DEFAULT_RTOL, STORAGES, Certificate, check
 from ..problem import load_problem
-from ..sampled import HELD_STORAGE, SAMPLED_STORAGES, held_b_profile
+from ..sampled import HELD_STORAGE, PROFILE_B_STORAGE, SAMPLED_CHECKS, held_b_profile
 from ..profile_io import read_profile_csv, write_text_atomic
 from ._vocabulary import add_problem_and_profile
 
@@ -38,7 +40,8 @@ def add_arguments(p) -> None:
                    "or the problem's min desired d / max m where that one holds)")
     p.add_argument("--json", default=None, help="also write the margins to this JSON file")
     p.add_argument("--sampled", action="store_true",
-                   help="certify the zero-order-hold profile (V2, V4): one exact condition per period "
+                   help="certify the zero-order-hold profile (v2, v4, v3-held; v3: the held V3 storage with "
+                        "the profile's own b column, a V3 design): one exact condition per period "
                         "(docs/sampled.md); the exit status is this verdict")
     p.add_argument("--force", default="held", choices=["held", "none"],
                    help="with --sampled: external force held over each period (default) or none")
@@ -63,12 +66,17 @@ def format_certificate(cert: Certificate) -> str:
 def run(args) -> int:
     check_rtol(args.rtol)
     check_alpha(args.alpha)
-    if args.sampled and args.storage not in SAMPLED_STORAGES:
-        raise InputError("--storage", args.storage, f"--sampled supports {', '.join(SAMPLED_STORAGES)}")
+    if args.sampled and args.storage not in SAMPLED_CHECKS:
+        raise InputError("--storage", args.storage, f"--sampled supports {', '.join(SAMPLED_CHECKS)}")
     if args.hold is not None and not args.sampled:
         raise InputError("--hold", args.hold, "needs --sampled (it chooses the loop of the sampled check)")
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
+    if args.sampled and args.storage == PROFILE_B_STORAGE:
+        no_b = [n for n, ax in profile.axes.items() if "b" not in ax.extra]
+        if no_b:  # before anything is printed: one line, exit 2
+            raise InputError("--storage", "v3", f"--sampled uses the profile's own b column (b_{no_b[0]}), which "
+                             f"axis {no_b[0]} does not have; a V4-type profile is certified held by {HELD_STORAGE}")
     if args.storage == HELD_STORAGE:
         # V3 (27) on the samples with the held storage's b = (1 - eps) d, eps per axis
         with_b = held_b_profile(profile)
@@ -89,6 +97,8 @@ def run(args) -> int:
     if args.sampled:
         from ..sampled import check_sampled, format_sampled
         alpha = cert.alpha if args.storage == "v2" else args.alpha  # V2: the alpha that was tried last
+        if args.storage == PROFILE_B_STORAGE:
+            print("v3 --sampled: the held V3 storage (23) with the profile's own b column (docs/sampled.md)")
         if args.hold == "torque":
             from ..sampled_torque import check_held_torque
             sampled = check_held_torque(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)

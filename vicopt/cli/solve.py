@@ -160,7 +160,8 @@ def run(args) -> int:
     text = profile_to_csv_text(res.profile)
     from ..sampled import HELD_CERTIFICATE, sampled_summary, summary_text
     # V2: with the design's alpha (a fraction below min d / max m, designer.storages.SAMPLED_ALPHA);
-    # V4: the held V3 storage (docs/sampled.md), which the designer certifies
+    # V4: the held V3 storage (docs/sampled.md), which the designer certifies; V3: the held V3
+    # storage with the design's own b (reported, not yet imposed by the design)
     held = HELD_CERTIFICATE.get(res.storage, res.storage)
     sampled = sampled_summary(res.profile, held, res.alpha)
     if sampled is not None:
