@@ -79,9 +79,10 @@ WIDE_BOUND_PUSH = 1e-4
 V3_WARM_MU0 = 2.8284e-3
 
 #: Iteration limit of that warm solve: successful ones took 20-62 iterations on 40 suite
-#: problems; one that has not succeeded by then is solved again from the default (r9-067: a
-#: 62-sample window took 300 warm iterations without success, then 265 from the default).
-V3_WARM_MAX_ITER = 100
+#: problems, one on r9-046 more than 100; one that has not succeeded by then is solved again
+#: from the default (r9-067: a 62-sample window took 300 warm iterations without success, then
+#: 265 from the default), and where neither succeeds the better feasible iterate is kept.
+V3_WARM_MAX_ITER = 150
 
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
@@ -197,10 +198,12 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, **({} if mu0 is None else {"mu0": mu0}))
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
-            warm = res.iterations
+            warm = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push)
-            res = replace(res, iterations=res.iterations + warm)
+            if not res.success and _feasible(warm) and (not _feasible(res) or warm.f <= res.f):
+                res = warm  # neither succeeded: the better certified-feasible iterate
+            res = replace(res, iterations=warm.iterations + (res.iterations if res is not warm else 0))
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
