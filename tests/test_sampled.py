@@ -310,3 +310,24 @@ def test_reports_carry_the_sampled_verdict(paper_problem):
     assert out.rows[0]["profile_sampled"]["holds"] == expect.holds
     assert out.rows[0]["profile_sampled"]["min_margin"] == expect.min_margin
     assert "sampled" in table(out.rows)
+
+
+def test_an_undamped_axis_is_judged_to_the_margins_accuracy():
+    """d = 0 everywhere: dt max(d)/m is 0, the tolerance is the floor rtol MARGIN_FLOOR (1e-12,
+    the margins' own accuracy). Rounding-level jitter of a held level passes (with a tolerance
+    of 0 it failed on its -5e-14 margins); a rise of 1e-9 of k per period, a real gain of 1e-9
+    of the storage per period (-delta k / k as in the jump test), still fails on every period."""
+    m, dt, n = 2.0, 0.002, 2001
+    jitter = 50.0 * (1.0 + 1e-14 * np.random.default_rng(3).standard_normal(n))
+    rise = 50.0 * (1.0 + 1e-9) ** np.arange(n)
+    for storage in ("v2", "v4"):
+        held = check_sampled(_profile(jitter, np.zeros(n), m, dt), storage, alpha=0.0)
+        assert held.axes[0].tolerance == pytest.approx(1e-6 * sampled.MARGIN_FLOOR)
+        assert -held.axes[0].tolerance < held.axes[0].min_margin < 0.0  # a tolerance of 0 fails it
+        assert held.holds
+        gain = check_sampled(_profile(rise, np.zeros(n), m, dt), storage, alpha=0.0)
+        assert not gain.holds and gain.axes[0].n_violations == n - 1
+        assert gain.axes[0].min_margin == pytest.approx(-1e-9, rel=1e-3)
+    # a damped axis keeps rtol dt max(d)/m where that is above the floor
+    assert sampled.period_tolerance(np.array([0.0, 4.0]), 2.0, 0.002, 1e-6) == pytest.approx(4e-9)
+    assert sampled.period_tolerance(np.array([0.0, 4.0]), 2.0, 0.002, 0.0) == 0.0

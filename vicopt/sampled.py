@@ -43,10 +43,12 @@ plus the kinetic energy of the velocity step dt f/m that the held force gives th
 period (k_n floored at 1e-6 of the axis's largest max(k, d^2/m), or at m/dt^2 where k = d = 0
 everywhere: :func:`energy_scale`). So the margin is the worst fraction of the
 storage's scale that one period gains (< 0) or loses (> 0). A period holds when its margin is
->= -rtol * dt * max(d)/m: dt d/m is the order of the fraction a damped loop dissipates per
-period. The storage itself must be positive semi-definite: P_n >= 0 is V4's (29), k - ddot >= 0,
-and V2's c = k + alpha d - alpha^2 m >= 0 (implied by (12)); its margin is the smallest
-eigenvalue of P_n relative to diag(k_n, m), with the tolerance rtol.
+>= -rtol * max(dt * max(d)/m, 1e-6): dt d/m is the order of the fraction a damped loop dissipates
+per period, and 1e-6 rtol (1e-12 at the default rtol) the margins' own accuracy, which decides
+where the damping is 0 (:func:`period_tolerance`). The storage itself must be positive
+semi-definite: P_n >= 0 is V4's (29), k - ddot >= 0, and V2's c = k + alpha d - alpha^2 m >= 0
+(implied by (12)); its margin is the smallest eigenvalue of P_n relative to diag(k_n, m), with the
+tolerance rtol.
 
 Limit dt -> 0 (docs/sampled.md): M_n / dt -> 1/2 Q_n(0) evaluated with the sample's rates, which
 for V4 is 1/2 diag((30), 0) in x and for V2 is diag((13)/2, (12)) -- the sample certificate --
@@ -90,6 +92,11 @@ HELD_OMEGA_FACTOR = 2.0
 HELD_RISE_CAP = 0.01
 #: Largest epsilon the smooth V4 filter and the offline V4 design plan for (held_bounds).
 HELD_EPS_LIMIT = 0.5
+#: Floor of a period's tolerance relative to rtol [-]: the margins are computed to about 1e-12
+#: absolute (:func:`_min_eig_sym3`), i.e. 1e-6 rtol at the default rtol 1e-6, so a margin
+#: above -rtol * MARGIN_FLOOR is zero to the check's own accuracy (it decides where the loop
+#: dissipates less than that per period, e.g. d = 0 everywhere, where dt max(d)/m is 0).
+MARGIN_FLOOR = 1e-6
 #: Relative margin on (27) over each period (formulas.v3_held) that the smooth V4 filter and the
 #: offline V4 design keep, covering the O(dt) remainder of the exact per-period form.
 HELD_MARGIN = 1e-3
@@ -977,6 +984,27 @@ class SampledCertificate:
                 "alpha": self.alpha, "dt_s": self.dt, "axes": self.rows()}
 
 
+def period_tolerance(d: np.ndarray, m: float, dt: float, rtol: float) -> float:
+    """The tolerance of one axis's period margins [-]: rtol max(dt max(d)/m, MARGIN_FLOOR).
+
+    dt d/m is the order of the fraction of the storage's scale that a damped loop dissipates per
+    period; MARGIN_FLOOR is the margins' own accuracy (relative to rtol), which decides where
+    the damping is 0 or so light that dt max(d)/m falls below it.
+
+    Parameters
+    ----------
+    d : ndarray, shape (N + 1,)
+        Held damping [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    rtol : float
+        The check's relative tolerance (>= 0).
+    """
+    return rtol * max(dt * max(float(np.max(d)), 0.0) / m, MARGIN_FLOOR)
+
+
 def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
                   alpha: Optional[float] = None, force: str = "held",
                   reuse_repeats: bool = True) -> SampledCertificate:
@@ -991,8 +1019,8 @@ def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
         held V3 storage of a V4-type profile (:func:`held_storage`), or the held V3 storage with
         the profile's own b column (a V3 design; :func:`held_storage_b`).
     rtol : float
-        A period holds when its margin >= -rtol * dt * max(d)/m; the storage when its margin
-        >= -rtol.
+        A period holds when its margin >= -rtol * max(dt * max(d)/m, 1e-6)
+        (:func:`period_tolerance`); the storage when its margin >= -rtol.
     alpha : float, optional
         alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
     force : {"held", "none"}
@@ -1075,7 +1103,7 @@ def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: f
         else:
             P = storage_matrices(k, d, m, dt, storage, a)
         mu = margins(k, d, m, dt, P, port)
-        tol = rtol * dt * max(float(np.max(d)), 1e-300) / m
+        tol = period_tolerance(d, m, dt, rtol)
         # v3-held: the last storage is the smallest of its family, singular by construction
         last = -1 if storage in (HELD_STORAGE, PROFILE_B_STORAGE) and profile.n_samples > 2 else None
         out.append(SampledAxis(name, storage, force, profile.t[:-1], mu, tol, profile.t[:last],

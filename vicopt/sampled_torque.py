@@ -109,7 +109,8 @@ def check_held_torque(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL
     storage : {"v4", "v2", "v3-held"}
         Storage at the samples, as :func:`vicopt.sampled.check_sampled`.
     rtol : float
-        A period holds when its margin >= -rtol * dt * max(d)/m.
+        A period holds when its margin >= -rtol * max(dt * max(d)/m, 1e-6)
+        (:func:`vicopt.sampled.period_tolerance`).
     alpha : float, optional
         alpha of V2 [1/s]; default :func:`vicopt.conditions.profile_alpha`.
     force : {"held", "none"}
