@@ -6,15 +6,9 @@ must hold the checker's certificate and track no worse than the online filter. T
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
+from suite_util import rp
 
-_spec = importlib.util.spec_from_file_location(
-    "random_problems", Path(__file__).resolve().parents[1] / "benchmarks" / "random_problems.py")
-rp = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rp)
 
 PER_CLASS = 8  # 40 problems: of each class, 8 spread over the sizes up to MAX_SIZE
 MAX_SIZE = 12000  # samples x axes

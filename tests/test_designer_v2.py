@@ -10,9 +10,6 @@ conditions are checked on random profiles against (13) written out here.
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -26,19 +23,15 @@ from vicopt.metrics import ise
 from vicopt.problem import Problem, problem_from_dict
 from vicopt.profile import Profile
 from vicopt.sampled import check_sampled
+from suite_util import by_id
 
-_spec = importlib.util.spec_from_file_location(
-    "random_problems", Path(__file__).resolve().parents[1] / "benchmarks" / "random_problems.py")
-rp = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rp)
 
 WORSE_BEFORE = ("r9-074", "r9-174")  # ISE 0.617 s against 0.554 s, 0.739 s against 0.727 s before
 
 
 @pytest.fixture(scope="module")
 def suite_problems(tmp_path_factory):
-    problems = rp.suite(tmp_path_factory.mktemp("suite_csv"), count=175)
-    return {d["name"][:6]: d for _, d in problems if d["name"][:6] in WORSE_BEFORE}
+    return by_id(tmp_path_factory.mktemp("suite_csv"), 175, WORSE_BEFORE)
 
 
 @pytest.mark.parametrize("name", WORSE_BEFORE)
@@ -132,8 +125,7 @@ SAMPLED_BEFORE = ("r9-013", "r9-018")  # edge-ulp at 100 Hz, edge-first-last: fa
 
 @pytest.fixture(scope="module")
 def sampled_problems(tmp_path_factory):
-    problems = rp.suite(tmp_path_factory.mktemp("suite_csv_sampled"), count=19)
-    return {d["name"][:6]: d for _, d in problems if d["name"][:6] in SAMPLED_BEFORE}
+    return by_id(tmp_path_factory.mktemp("suite_csv_sampled"), 19, SAMPLED_BEFORE)
 
 
 @pytest.mark.parametrize("name", SAMPLED_BEFORE)

@@ -6,9 +6,6 @@ need not carry them), the V2 design, and the checker and the smooth V4 filter.""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -19,11 +16,8 @@ from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
 from vicopt.profile import Profile
+from suite_util import rp
 
-_spec = importlib.util.spec_from_file_location(
-    "random_problems", Path(__file__).resolve().parents[1] / "benchmarks" / "random_problems.py")
-rp = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(rp)
 
 
 @pytest.fixture(scope="module")
