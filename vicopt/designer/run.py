@@ -215,13 +215,13 @@ def _certified_ise(t: np.ndarray, name: str, ax: AxisProfile, rep: AxisReport, a
 
 
 def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Profile, reports: Dict[str, AxisReport],
-                   filt: Profile, start: Profile, progress: Optional[Callable], desired: Profile
+                   filt: Profile, progress: Optional[Callable], desired: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """V2, per axis whose design does not hold its certificate or tracks worse than filter (19)
     (ISE): the best certified of that design, the V2 design with free damping (only with coupled
-    damping; with free damping that is the design already run) from ``start`` (filter (19) with
-    the design's alpha and per-period margin, :func:`.certify.v2_start_profile`, a feasible point
-    of it) with the best lead of its input (:func:`.certify.v2_best_lead`), and that start itself
+    damping; with free damping that is the design already run) from filter (19) run with the
+    design's alpha and per-period margin (:func:`.certify.v2_start_axis`, a feasible point of it)
+    with the best lead of its input (:func:`.certify.v2_best_lead`), and that start itself
     (status ``filter``). Why coupled damping can track worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
     filter (19)'s output, whose damping follows the straight (k, d) line to each target
     (docs/designer.md, "What never worse means for V2")."""
@@ -239,7 +239,7 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
                    reports[n].detail if reports[n].status is SolveStatus.FAILED
                    else failed_rows(axis_certificate(t, n, prof.axes[n], "v2", alpha))))
         cands = [(e_design, 0, prof.axes[n], reports[n])]  # (ISE, order, axis, report)
-        lax, lead = v2_best_lead(problem, n, alpha)  # lead 0: start.axes[n]
+        lax, lead = v2_best_lead(problem, n, alpha)
         if opts.damping == "coupled":
             free = opts.model_copy(update={"damping": "free", "damping_weight": V2_FREE_WD})
             out = design_axis(problem, n, "v2", free, alpha, (lax.k.copy(), lax.d.copy(), None), progress,
@@ -309,9 +309,9 @@ def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
               progress: Optional[Callable], desired: Profile
               ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """Every axis designed, the V2 / V3 candidates, then the filter floor (:func:`.certify.never_worse`)."""
-    # V2: filter (19) with the design's alpha and margin, a feasible point with free damping
-    start = v2_start_profile(problem, alpha) if storage == "v2" else filt
-    init_of = start if opts.damping == "free" else filt
+    # V2 with free damping starts from filter (19) with the design's alpha and margin, a feasible
+    # point of it (filter (19)'s own output is not); every other design from the online filter
+    init_of = v2_start_profile(problem, alpha) if storage == "v2" and opts.damping == "free" else filt
     inits = {n: (a.k, a.d, None) for n, a in init_of.axes.items()}
     # V3's V4 candidate without the held V3 storage's conditions: V3 designs are certified by V3's
     # own sample conditions (the held conditions are what V4 designs need for `--storage v3-held
@@ -319,8 +319,7 @@ def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
                                              progress, desired, held=storage != "v3")
     if storage == "v2":
-        prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, start, progress,
-                                                    desired)
+        prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, progress, desired)
         iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
     if storage == "v3":
         prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired)
