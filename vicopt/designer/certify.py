@@ -189,10 +189,11 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
             reason = rep.detail
         else:
             cert = axis_certificate(t, name, ax, storage, alpha)
+            held_why = held_failure(t, name, ax, storage, desired.axes[name]) if cert.holds else ""
             if not cert.holds:
                 reason = "certificate fails: " + failed_rows(cert)
-            elif held_failure(t, name, ax, storage, desired.axes[name]):  # not expected: the design imposes it
-                reason = held_failure(t, name, ax, storage, desired.axes[name])
+            elif held_why:  # not expected: the design imposes it
+                reason = held_why
             else:
                 e_ax, e_f = ise(single(t, name, ax), des), ise(single(t, name, fax), des)
                 if e_ax > e_f and not not_admissible:
