@@ -101,13 +101,13 @@ class VectorFunction:
         # long arrays in chunks of at most CHUNK columns: the work array of a chunk stays in the
         # cache (the stage derivatives of a 96,000-sample window: 320 -> 220 ns per sample)
         parts = -(-n // CHUNK)
+        if parts == 1:
+            self._run(args, outs, n)
+            return outs
         size = -(-n // parts)
         for lo in range(0, n, size):
             hi = min(n, lo + size)
-            if parts == 1:
-                self._run(args, outs, n)
-            else:
-                self._run([a[:, lo:hi] for a in args], [o[:, lo:hi] for o in outs], hi - lo)
+            self._run([a[:, lo:hi] for a in args], [o[:, lo:hi] for o in outs], hi - lo)
         return outs
 
     def _run(self, args, outs, n: int) -> None:
