@@ -1005,6 +1005,24 @@ def period_tolerance(d: np.ndarray, m: float, dt: float, rtol: float) -> float:
     return rtol * max(dt * max(float(np.max(d)), 0.0) / m, MARGIN_FLOOR)
 
 
+def require_b_column(profile: Profile, field: str = "storage") -> None:
+    """Refuse (:class:`InputError` on ``field``) a profile without the ``b`` column on every axis,
+    which the held V3 storage with the profile's own b (``v3``, :func:`held_storage_b`) needs.
+
+    Parameters
+    ----------
+    profile : Profile
+        The profile to be checked.
+    field : str
+        The name the error gives (``--storage`` from the CLI).
+    """
+    no_b = [n for n, ax in profile.axes.items() if "b" not in ax.extra]
+    if no_b:
+        raise InputError(field, PROFILE_B_STORAGE, f"the sampled V3 check uses the profile's own b (column "
+                         f"b_{no_b[0]}), which axis {no_b[0]} does not have; a V4-type profile is certified "
+                         f"held by {HELD_STORAGE}")
+
+
 def check_sampled(profile: Profile, storage: str, rtol: float = DEFAULT_RTOL,
                   alpha: Optional[float] = None, force: str = "held",
                   reuse_repeats: bool = True) -> SampledCertificate:
@@ -1073,11 +1091,7 @@ def check_with(profile: Profile, storage: str, margins: MarginsFunction, rtol: f
     if storage not in SAMPLED_CHECKS:
         raise InputError("storage", storage, f"the sampled check supports {', '.join(SAMPLED_CHECKS)}")
     if storage == PROFILE_B_STORAGE:
-        no_b = [n for n, ax in profile.axes.items() if "b" not in ax.extra]
-        if no_b:
-            raise InputError("storage", storage, f"the sampled V3 check uses the profile's own b (column b_{no_b[0]}), "
-                             f"which axis {no_b[0]} does not have; a V4-type profile is certified held by "
-                             f"{HELD_STORAGE}")
+        require_b_column(profile)
     if profile.n_samples < 2:
         raise InputError("profile", profile.n_samples, "needs at least 2 samples (one period)")
     if not rtol >= 0:

@@ -20,7 +20,7 @@ from ..errors import InputError, SolveError
 from ._checks import check_alpha, check_rtol
 from ..conditions import DEFAULT_RTOL, STORAGES, Certificate, check
 from ..problem import load_problem
-from ..sampled import HELD_STORAGE, PROFILE_B_STORAGE, SAMPLED_CHECKS, held_b_profile
+from ..sampled import HELD_STORAGE, PROFILE_B_STORAGE, SAMPLED_CHECKS, held_b_profile, require_b_column
 from ..profile_io import read_profile_csv, write_text_atomic
 from ._vocabulary import add_problem_and_profile
 
@@ -73,10 +73,7 @@ def run(args) -> int:
     problem = load_problem(args.problem)
     profile = read_profile_csv(args.profile, problem)
     if args.sampled and args.storage == PROFILE_B_STORAGE:
-        no_b = [n for n, ax in profile.axes.items() if "b" not in ax.extra]
-        if no_b:  # before anything is printed: one line, exit 2
-            raise InputError("--storage", "v3", f"--sampled uses the profile's own b column (b_{no_b[0]}), which "
-                             f"axis {no_b[0]} does not have; a V4-type profile is certified held by {HELD_STORAGE}")
+        require_b_column(profile, "--storage")  # before anything is printed: one line, exit 2
     if args.storage == HELD_STORAGE:
         # V3 (27) on the samples with the held storage's b = (1 - eps) d, eps per axis
         with_b = held_b_profile(profile)
