@@ -161,9 +161,11 @@ def test_streaming_equals_batch_exactly(method):
 
 
 class _NoFixedPoint:
-    """The smooth filter without its fixed-point shortcut: every step computed."""
+    """The smooth filter without its fixed-point shortcuts: every step computed (no ``hold``,
+    so :func:`run` steps every sample)."""
 
     _fixed = property(lambda self: False, lambda self, value: None)
+    hold = None
 
 
 @given(random_problems())
@@ -182,6 +184,33 @@ def test_smooth_filter_fixed_point_shortcut_changes_no_output(data):
         ks, ds = run(slow, des.k, des.d)
         assert np.array_equal(kf, ks) and np.array_equal(df, ds)
         assert (fast.n, fast.conflicts) == (slow.n, slow.conflicts)
+
+
+@given(random_problems())
+def test_run_with_hold_is_the_sample_by_sample_loop(data):
+    # run() fills the samples after a fixed point of a long constant input with the held
+    # output: outputs, sample counter and final state as the plain loop over step(), bit for bit
+    problem = make_problem(data)
+    for name in problem.axes:
+        des = problem.desired_axis(name)
+        fast = make_stepper(problem, name, "v4-smooth")
+        slow = make_stepper(problem, name, "v4-smooth")
+        kf, df = run(fast, des.k, des.d)
+        out = np.array([slow.step(kb, db) for kb, db in zip(des.k.tolist(), des.d.tolist(), strict=True)])
+        assert np.array_equal(kf, out[:, 0]) and np.array_equal(df, out[:, 1])
+        assert fast.__dict__ == slow.__dict__
+
+
+def test_run_holds_the_paper_problems_plateaus(paper_problem):
+    # most of paper_1d's samples are fixed points of the smooth filter: run() steps few of them
+    des = paper_problem.desired_axis("x")
+    st = make_stepper(paper_problem, "x", "v4-smooth")
+    calls = []
+    step = st.step
+    st.step = lambda kb, db: calls.append(1) or step(kb, db)
+    k, _ = run(st, des.k, des.d)
+    assert st.n == len(des.k) and len(calls) < len(des.k) // 2
+    assert np.all(k[-100:] == k[-1])
 
 
 def test_smooth_filter_reaches_fixed_points_on_the_paper_problem(paper_problem):

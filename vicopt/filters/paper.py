@@ -183,8 +183,19 @@ class MultiLevelFilter:
         return step
 
 
+#: Shortest run of constant desired input that :func:`run` steps in blocks of HOLD_BLOCK samples,
+#: checking after each block whether the stepper's state is a fixed point (its ``hold``).
+HOLD_RUN = 256
+HOLD_BLOCK = 32
+
+
 def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """Batch form: apply a stepper over whole desired arrays, one :meth:`step` per sample.
+
+    The outputs are those of the sample-by-sample loop bit for bit: where the desired input is
+    constant for at least HOLD_RUN samples and the stepper has a ``hold`` method (the smooth V4
+    filter), the samples after its state became a fixed point of the step for that input are
+    filled with its output instead of being stepped (paper_1d: 7,904 of its 30,001 samples are stepped).
 
     Parameters
     ----------
@@ -201,8 +212,43 @@ def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.n
         Filtered stiffness [N/m] and damping [N s/m].
     """
     step = stepper.step
-    out = [step(kb, db) for kb, db in zip(k_des.tolist(), d_des.tolist(), strict=True)]
-    kd = np.array(out, dtype=float).reshape(-1, 2)
+    hold = getattr(stepper, "hold", None)
+    k_list, d_list = k_des.tolist(), d_des.tolist()
+    if len(k_list) != len(d_list):
+        raise ValueError(f"k_des and d_des differ in length ({len(k_list)} and {len(d_list)})")
+
+    def steps(lo: int, hi: int) -> np.ndarray:
+        out = [step(kb, db) for kb, db in zip(k_list[lo:hi], d_list[lo:hi])]
+        return np.array(out, dtype=float).reshape(-1, 2)
+
+    n1 = len(k_list)
+    if hold is None or n1 < HOLD_RUN:
+        kd = steps(0, n1)
+        return kd[:, 0].copy(), kd[:, 1].copy()
+    # runs of constant desired input of at least HOLD_RUN samples: stepped HOLD_BLOCK samples at
+    # a time until the stepper's state is a fixed point for that input (``hold``), whose
+    # remaining outputs are then all the same. Every other sample is stepped one by one
+    k_arr, d_arr = np.asarray(k_des, float), np.asarray(d_des, float)
+    bounds = np.r_[0, np.flatnonzero((k_arr[1:] != k_arr[:-1]) | (d_arr[1:] != d_arr[:-1])) + 1, n1]
+    parts = []
+    pos = 0
+    for r in np.flatnonzero(np.diff(bounds) >= HOLD_RUN).tolist():
+        lo, hi = int(bounds[r]), int(bounds[r + 1])
+        if lo > pos:
+            parts.append(steps(pos, lo))
+        pos = lo
+        while pos < hi:
+            nxt = min(hi, pos + HOLD_BLOCK)
+            parts.append(steps(pos, nxt))
+            pos = nxt
+            if pos < hi:
+                held = hold(k_list[pos], d_list[pos], hi - pos)
+                if held is not None:
+                    parts.append(np.tile(np.array(held, dtype=float), (hi - pos, 1)))
+                    pos = hi
+    if pos < n1:
+        parts.append(steps(pos, n1))
+    kd = np.concatenate(parts)
     return kd[:, 0].copy(), kd[:, 1].copy()
 
 

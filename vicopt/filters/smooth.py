@@ -156,6 +156,23 @@ class SmoothV4Filter:
         beta = 1.0 - self.eps_max if v_p > 0.0 else 1.0
         return (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
 
+    def hold(self, k_des: float, d_des: float, count: int) -> Optional[Tuple[float, float]]:
+        """``count`` steps with the desired level (k_des, d_des) at once, where the state is a
+        fixed point of :meth:`step` for that level; None (nothing done) where it is not.
+
+        The state is a fixed point when the target is (k_des, d_des) already and either the last
+        step left the state unchanged bit for bit (``_fixed``) or the output sits on the target
+        at rest: then each of the ``count`` steps would return (k, d) and change nothing but the
+        sample counter. Returns that (k [N/m], d [N s/m]).
+        """
+        if k_des != self.k1 or d_des != self.d1:
+            return None
+        if not (self._fixed or (self.k1 - self.k == 0.0 and self.d1 - self.d == 0.0
+                                and self.kdot == 0.0 and self.ddot == 0.0)):
+            return None
+        self.n += count
+        return self.k, self.d
+
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
         """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
         k, d, v_p, w_p = self.k, self.d, self.kdot, self.ddot
