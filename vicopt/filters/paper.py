@@ -218,7 +218,7 @@ def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.n
         raise ValueError(f"k_des and d_des differ in length ({len(k_list)} and {len(d_list)})")
 
     def steps(lo: int, hi: int) -> np.ndarray:
-        out = [step(kb, db) for kb, db in zip(k_list[lo:hi], d_list[lo:hi])]
+        out = [step(kb, db) for kb, db in zip(k_list[lo:hi], d_list[lo:hi], strict=True)]
         return np.array(out, dtype=float).reshape(-1, 2)
 
     n1 = len(k_list)
