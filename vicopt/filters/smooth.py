@@ -163,7 +163,20 @@ class SmoothV4Filter:
         The state is a fixed point when the target is (k_des, d_des) already and either the last
         step left the state unchanged bit for bit (``_fixed``) or the output sits on the target
         at rest: then each of the ``count`` steps would return (k, d) and change nothing but the
-        sample counter. Returns that (k [N/m], d [N s/m]).
+        sample counter.
+
+        Parameters
+        ----------
+        k_des, d_des : float
+            The desired level [N/m], [N s/m] of the ``count`` samples.
+        count : int
+            Number of samples.
+
+        Returns
+        -------
+        (float, float) or None
+            The output (k [N/m], d [N s/m]) of each of those samples, with the sample counter
+            advanced by ``count``; None when the state is not a fixed point for that level.
         """
         if k_des != self.k1 or d_des != self.d1:
             return None
