@@ -142,3 +142,41 @@ def test_v2_design_that_failed_the_sampled_check_is_redesigned_with_a_smaller_al
     assert check_sampled(res.profile, "v2", alpha=res.alpha).holds
     assert res.ise <= ise(filter_problem(problem, "v2"), problem.desired_profile())
     assert all("sampled V2 check failed" in a.note for a in res.axes.values())
+
+
+ZERO_ALPHA = ("r9-023", "r9-078")  # edge-damping-only, edge-zeta0: alpha = 0, status filter before
+
+
+@pytest.fixture(scope="module")
+def zero_alpha_problems(tmp_path_factory):
+    return by_id(tmp_path_factory.mktemp("suite_csv_alpha0"), 79, ZERO_ALPHA)
+
+
+@pytest.mark.parametrize("name", ZERO_ALPHA)
+def test_v2_design_with_alpha_zero_is_a_design_not_the_filter(zero_alpha_problems, name):
+    """A desired damping of 0 makes alpha = 0 and (13) -kdot >= 0 with a zero scale, so the
+    checker is exact there; the designed k rose by the solver's residual (1e-12 .. 1.4e-8 N/m)
+    and the axis ended as filter (19)'s output (status filter). Now: designed, certified exactly,
+    k non-increasing, and no worse than filter (19)."""
+    problem = problem_from_dict(zero_alpha_problems[name])
+    assert problem.alpha() == 0.0
+    res = design(problem, resolve(problem, {"storage": "v2"}))
+    assert res.success, res.detail
+    assert res.status.value in ("converged", "acceptable"), res.detail
+    assert res.alpha == 0.0
+    assert check(res.profile, "v2", alpha=0.0).holds
+    assert check_sampled(res.profile, "v2", alpha=0.0).holds
+    k = res.profile.axes["x"].k
+    assert np.all(np.diff(k) <= 0.0)
+    assert res.ise <= ise(filter_problem(problem, "v2"), problem.desired_profile())
+
+
+def test_v2_no_rise_removes_a_residual_only():
+    from vicopt.designer.axis import V2_NO_RISE_RTOL, v2_no_rise
+
+    k = np.array([40.0, 40.0 + 3e-12, 40.0 + 1e-12, 30.0, 30.0 + 2e-9, 10.0])
+    out = v2_no_rise(k)
+    assert np.all(np.diff(out) <= 0.0) and out[0] == 40.0
+    assert np.max(np.abs(out - k)) <= 2.1e-9  # the largest rise removed (30 + 2e-9 -> 30)
+    rise = np.array([40.0, 40.0, 40.0 * (1 + 10 * V2_NO_RISE_RTOL), 30.0])  # a real rise stays
+    assert np.array_equal(v2_no_rise(rise), rise)
