@@ -113,6 +113,52 @@ def test_tolerance_is_relative_to_scale():
     assert not check(prof, "v4", rtol=0.0).holds
 
 
+def _zero_damping_rise(rel_rise, n=400, dt=0.002, k0=40.0, m=2.0):
+    """k rising by ``rel_rise`` of k per sample from the fifth sample on, d = 0 throughout: the
+    scale of (13) (alpha = 0), (5) and (30) is 0 at every sample."""
+    t = np.arange(n) * dt
+    k = k0 * (1.0 + rel_rise) ** np.maximum(np.arange(n) - 4, 0)
+    return Profile(t=t, axes={"x": AxisProfile(k=k, d=np.zeros(n), mass=m)})
+
+
+@pytest.mark.parametrize("storage_name, cond", [("v2", "(13)"), ("v1", "(5)"), ("v4", "(30)")])
+@pytest.mark.parametrize("rel_rise", [1e-12, 1e-9, 1e-3])
+def test_zero_scale_relative_margin_is_the_rise_per_sample_and_still_fails(storage_name, cond, rel_rise):
+    """Where the scale is 0 on the whole axis the relative margin is -kdot dt / k (the reference
+    scale k/dt; the floor 1e-300 gave values like -1e288); the verdict is the exact one: any rise
+    fails, also one of 1e-12 per sample, with rtol 0 and 1e-6 alike."""
+    prof = _zero_damping_rise(rel_rise)
+    for rtol in (1e-6, 0.0):
+        cert = check(prof, storage_name, rtol=rtol, alpha=0.0 if storage_name == "v2" else None)
+        c = next(x for x in cert.margins if x.condition == cond)
+        assert not c.holds and not cert.holds
+        assert c.zero_scale and c.n_violations == prof.n_samples - 2 - 3  # kdot > 0 at n = 4 .. N - 1
+        k = prof.axes["x"].k[1:-1]
+        np.testing.assert_allclose(c.relative, c.margin * prof.dt / k, rtol=1e-12)
+        # (k_{n+1} - k_{n-1}) / (2 k_n) = ((1 + r) - 1/(1 + r)) / 2 on the geometric rise
+        r = rel_rise
+        assert c.min_relative == pytest.approx(-((1 + r) - 1 / (1 + r)) / 2, rel=1e-3)
+        row = next(x for x in cert.rows() if x["condition"] == cond)
+        assert row["relative_to"] == "reference" and row["min_relative"] == c.min_relative
+
+
+def test_zero_scale_constant_and_falling_profiles_hold_exactly():
+    for prof in (_zero_damping_rise(0.0), _zero_damping_rise(-1e-3)):
+        cert = check(prof, "v2", alpha=0.0)
+        c13 = next(x for x in cert.margins if x.condition == "(13)")
+        assert cert.holds and c13.zero_scale and c13.min_relative >= 0.0
+
+
+def test_relative_margin_where_the_scale_is_not_zero_is_unchanged():
+    prof = quadratic_profile(K, D)
+    for s in ("v1", "v2", "v3", "v4"):
+        for c in check(prof, s).margins:
+            assert not c.zero_scale
+            top = np.max(np.abs(c.scale))
+            np.testing.assert_array_equal(c.relative, c.margin / np.maximum(np.abs(c.scale), 1e-6 * top))
+            assert next(r for r in check(prof, s).rows() if r["condition"] == c.condition)["relative_to"] == "scale"
+
+
 def test_storage_functions_are_special_cases_of_v3():
     rng = np.random.default_rng(0)
     e, ed = rng.normal(size=50), rng.normal(size=50)

@@ -32,6 +32,18 @@ d = 0, does not make the test exact to the last bit). The default ``rtol = 1e-6`
 floating-point rounding of the differences and nothing else: a profile built on the grid to
 satisfy the conditions passes, a discretisation error of an ODE-based design does not.
 
+Where a condition's scale is 0 at every sample of an axis (alpha = 0 in (13), d = 0 throughout
+in (5) and (30), k = 0 throughout), the floor is 1e-300 and the condition must hold exactly
+(that verdict is the same as without a tolerance: nothing is allowed for). The relative margin
+reported there (``ConditionMargin.relative``, the ``relative`` column of ``vicopt check``) is not
+margin / 1e-300 (values like -1e288) but the margin over the *reference scale*: the same scale
+formula with the quantities that are 0 replaced by their one-sample values (:func:`_references`):
+alpha by 1/(2 dt), d and b by m/(2 dt) at the samples where they are 0, k by m/(2 dt^2) there.
+For (13) with alpha = 0, and for (5) and (30) with d = 0, that is 2 alpha k -> k/dt and
+2 d k/m -> k/dt, so the relative margin is -kdot dt / k = -(k_{n+1} - k_{n-1}) / (2 k_n): the rise
+per sample relative to k (about 1e-12 for a rounding residual, 1e-9 for a rise of 1e-9 k per
+sample). Only the reported number and the ranking of the worst sample use it.
+
 alpha (V2) is one scalar for all axes: min over axes and samples of d / max over axes of m
 (Kronander and Billard, paper Section III-A), unless given.
 """
@@ -131,15 +143,31 @@ class ConditionMargin(WorstSample):
     scale: np.ndarray
     rtol: float
     note: BSource = BSource.NONE
+    #: the reference scale of the relative margin where ``scale`` is 0 at every sample (module
+    #: docstring); None: the scale itself
+    reference: Optional[np.ndarray] = None
+
+    @staticmethod
+    def _floor(scale: np.ndarray) -> np.ndarray:
+        top = float(np.max(np.abs(scale))) if scale.size else 0.0
+        return np.maximum(np.abs(scale), max(1e-6 * top, 1e-300))
 
     @cached_property
     def _floored_scale(self) -> np.ndarray:
-        top = float(np.max(np.abs(self.scale))) if self.scale.size else 0.0
-        return np.maximum(np.abs(self.scale), max(1e-6 * top, 1e-300))
+        return self._floor(self.scale)
+
+    @property
+    def zero_scale(self) -> bool:
+        """The scale is 0 at every sample: the tolerance is 0 and :attr:`relative` refers to
+        the reference scale."""
+        return self.reference is not None and not np.any(self.scale)
 
     @cached_property
     def relative(self) -> np.ndarray:
-        """margin / scale (dimensionless)."""
+        """margin / scale (dimensionless); margin / reference scale where the scale is 0 at
+        every sample (module docstring)."""
+        if self.zero_scale:
+            return self.margin / self._floor(self.reference)
         return self.margin / self._floored_scale
 
     def _ranking(self) -> np.ndarray:
@@ -183,10 +211,13 @@ class Certificate:
         return out
 
     def rows(self) -> List[Dict[str, object]]:
-        """One summary row per axis and condition (for printing and JSON reports)."""
+        """One summary row per axis and condition (for printing and JSON reports); ``relative_to``
+        says what ``min_relative`` is relative to: ``"scale"``, or ``"reference"`` where the
+        scale is 0 at every sample of the axis (module docstring)."""
         return [{"axis": m.axis, "condition": m.condition, "formula": m.formula,
                  "min_margin": m.min_margin, "t_min_s": m.t_min, "min_relative": m.min_relative,
-                 "violations": m.n_violations, "holds": m.holds, "note": m.note.value}
+                 "violations": m.n_violations, "holds": m.holds, "note": m.note.value,
+                 "relative_to": "reference" if m.zero_scale else "scale"}
                 for m in self.margins]
 
 
@@ -221,25 +252,43 @@ def _v3(k, d, b, m, dt):
     return rows + [("b>0", "b > 0", bi, d[1:-1])]
 
 
+def _references(k: np.ndarray, d: np.ndarray, b: Optional[np.ndarray], m: float, dt: float, alpha: float):
+    """The inputs of the reference scales (module docstring): alpha = 0 replaced by 1/(2 dt) [1/s],
+    d and b by m/(2 dt) [N s/m] and k by m/(2 dt^2) [N/m] at the samples where they are 0."""
+    d_ref, k_ref = m / (2.0 * dt), m / (2.0 * dt * dt)
+    k2, d2 = np.where(k == 0.0, k_ref, k), np.where(d == 0.0, d_ref, d)
+    b2 = None if b is None else np.where(b == 0.0, d_ref, b)
+    return k2, d2, b2, (alpha if alpha != 0.0 else 1.0 / (2.0 * dt))
+
+
 def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage: str,
                   alpha: float, rtol: float) -> List[ConditionMargin]:
     k, d, m = ax.k, ax.d, ax.mass
     ti = t[1:-1]
 
-    def wrap(items, note=BSource.NONE):
-        return [ConditionMargin(name, storage, c, f, ti, mg, sc, rtol, note) for c, f, mg, sc in items]
+    def rows_of(k, d, b, alpha):
+        if storage == "v1":
+            return _v1(k, d, m, dt)
+        if storage == "v2":
+            return _v2(k, d, m, dt, alpha)
+        if storage == "v4":
+            return _v4(k, d, m, dt)
+        return _v3(k, d, b, m, dt)
 
-    if storage == "v1":
-        return wrap(_v1(k, d, m, dt))
-    if storage == "v2":
-        return wrap(_v2(k, d, m, dt, alpha))
-    if storage == "v4":
-        return wrap(_v4(k, d, m, dt))
+    def wrap(b, note=BSource.NONE):
+        items = rows_of(k, d, b, alpha)
+        refs = [None] * len(items)
+        if any(not np.any(sc) for _, _, _, sc in items):  # a scale 0 at every sample: reference scales
+            refs = [sc for _, _, _, sc in rows_of(*_references(k, d, b, m, dt, alpha))]
+        return [ConditionMargin(name, storage, c, f, ti, mg, sc, rtol, note, ref)
+                for (c, f, mg, sc), ref in zip(items, refs)]
+
+    if storage != "v3":
+        return wrap(None)
     # V3: b(t) from the profile if it carries one, else the better of b = d (V4) and b = alpha m (V2)
     if "b" in ax.extra:
-        return wrap(_v3(k, d, np.asarray(ax.extra["b"], float), m, dt), BSource.PROFILE)
-    candidates = [wrap(_v3(k, d, d, m, dt), BSource.DAMPING),
-                  wrap(_v3(k, d, np.full_like(d, alpha * m), m, dt), BSource.ALPHA_M)]
+        return wrap(np.asarray(ax.extra["b"], float), BSource.PROFILE)
+    candidates = [wrap(d, BSource.DAMPING), wrap(np.full_like(d, alpha * m), BSource.ALPHA_M)]
     for margins in candidates:
         if all(x.holds for x in margins):
             return margins

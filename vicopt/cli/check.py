@@ -57,6 +57,8 @@ def format_certificate(cert: Certificate) -> str:
                    f"{'violations':>10}  status  formula"]
     for r in cert.rows():
         note = f"  [{r['note']}]" if r["note"] else ""
+        if r["relative_to"] == "reference":  # vicopt.conditions: scale 0 on the whole axis
+            note += "  [scale 0 on the axis: tolerance 0, relative to the one-sample reference scale]"
         lines.append(f"{r['axis']:<5} {r['condition']:<6} {r['min_margin']:>12.4g} {r['t_min_s']:>10.3f} "
                      f"{r['min_relative']:>11.3g} {r['violations']:>10d}  {'ok' if r['holds'] else 'FAIL':<6}  "
                      f"{r['formula']}{note}")
