@@ -12,7 +12,7 @@ JSON (schema ``vicopt-profile-export``, version 1, JSON Schema in
      "storage": "v4",
      "certificate": {"storage", "holds", "rtol", "alpha", "min_relative": {cond: value},
                      "margins": [{"axis", "condition", "formula", "min_margin", "t_min_s",
-                                  "min_relative", "violations", "holds", "note"}, ...]},
+                                  "min_relative", "violations", "holds", "note", "relative_to"}, ...]},
      "axis_order": ["x", ...],
      "t": [t_0, ..., t_N],                            # [s]
      "axes": {"x": {"mass": m, "k": [...], "d": [...], "gamma": [...], ...}, ...}}
@@ -65,7 +65,7 @@ def certificate_dict(cert: Certificate) -> dict:
         rows.append({"axis": r["axis"], "condition": r["condition"], "formula": r["formula"],
                      "min_margin": float(r["min_margin"]), "t_min_s": float(r["t_min_s"]),
                      "min_relative": float(r["min_relative"]), "violations": int(r["violations"]),
-                     "holds": bool(r["holds"]), "note": r["note"]})
+                     "holds": bool(r["holds"]), "note": r["note"], "relative_to": r["relative_to"]})
     return {"storage": cert.storage, "holds": bool(cert.holds), "rtol": float(cert.rtol),
             "alpha": None if cert.alpha is None else float(cert.alpha),
             "min_relative": {c: _finite(v) for c, v in cert.min_relative().items()},
