@@ -281,7 +281,7 @@ def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage:
         if any(not np.any(sc) for _, _, _, sc in items):  # a scale 0 at every sample: reference scales
             refs = [sc for _, _, _, sc in rows_of(*_references(k, d, b, m, dt, alpha))]
         return [ConditionMargin(name, storage, c, f, ti, mg, sc, rtol, note, ref)
-                for (c, f, mg, sc), ref in zip(items, refs)]
+                for (c, f, mg, sc), ref in zip(items, refs, strict=True)]
 
     if storage != "v3":
         return wrap(None)
