@@ -166,7 +166,7 @@ class ConditionMargin(WorstSample):
     def relative(self) -> np.ndarray:
         """margin / scale (dimensionless); margin / reference scale where the scale is 0 at
         every sample (module docstring)."""
-        if self.zero_scale:
+        if self.reference is not None and self.zero_scale:
             return self.margin / self._floor(self.reference)
         return self.margin / self._floored_scale
 
