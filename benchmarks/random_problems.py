@@ -224,14 +224,14 @@ def run_one(data: Dict, mode: str) -> Dict:
             des = Profile(t=t, axes={n: desired.axes[n]})
             floors[n] = ise(Profile(t=t, axes={n: res.profile.axes[n]}), des) <= ise(fax, des)
     rec["filter_infeasible_axes"] = [n for n in problem.axis_names if n not in floors]
-    if storage == "v4":  # the held-profile certificate where the design plans for it (docs/sampled.md)
+    if storage in ("v4", "v3"):  # the held-profile certificate where the design plans for it (docs/sampled.md)
         from vicopt.designer.certify import held_applies
-        from vicopt.sampled import check_sampled
+        from vicopt.sampled import HELD_CERTIFICATE, check_sampled
 
         applies = [n for n in problem.axis_names if held_applies(t, desired.axes[n], res.profile.axes[n])]
         rec["held_axes"] = len(applies)
-        rec["held_fails"] = [n for n in applies
-                             if not check_sampled(Profile(t=t, axes={n: res.profile.axes[n]}), "v3-held").holds]
+        rec["held_fails"] = [n for n in applies if not check_sampled(
+            Profile(t=t, axes={n: res.profile.axes[n]}), HELD_CERTIFICATE[storage]).holds]
     rec["no_worse_feasible"] = all(floors.values())
     rec["ok"] = rec["success"] and rec["holds"] and rec["no_worse_feasible"]
     return rec
@@ -274,7 +274,8 @@ def summarise(records: List[Dict]) -> List[str]:
         if held:
             axes_ = sum(r["held_axes"] for r in held)
             fails = [r["name"] for r in held if r["held_fails"]]
-            out.append(f"{'':10s}v3-held holds on {axes_ - sum(len(r['held_fails']) for r in held)}/{axes_} axes "
+            which = "the held V3 storage with its own b" if m == "v3" else "v3-held"
+            out.append(f"{'':10s}{which} holds on {axes_ - sum(len(r['held_fails']) for r in held)}/{axes_} axes "
                        f"where the design plans for it (problems with a failing axis: {', '.join(fails) or 'none'})")
         bad = [r["name"] for r in valid if not r["ok"]]
         if bad:

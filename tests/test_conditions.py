@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -65,7 +67,32 @@ def test_v3_with_b_equal_d_is_half_v4_and_with_alpha_m_is_half_v2():
     c3 = {c.condition: c.margin for c in check(as_v2, "v3", alpha=alpha).margins}
     c2 = {c.condition: c.margin for c in check(base, "v2", alpha=alpha).margins}
     np.testing.assert_allclose(c3["(27)"], 0.5 * c2["(13)"], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(c3["(26)"], c2["(12)"], rtol=1e-12, atol=1e-12)
+    # (26) is evaluated at every sample, (12) at the interior ones
+    np.testing.assert_allclose(c3["(26)"][1:-1], c2["(12)"], rtol=1e-12, atol=1e-12)
+
+
+def test_v3_b_above_d_at_an_end_sample_fails_26():
+    """(26) d - b >= 0 and b > 0 are checked at every sample, t_0 and t_N included: a b above d
+    at the last sample only (r9-187-end of the random suite: 0.0155 N s/m, which the interior
+    check did not see) fails (26), at t_N, with one violation; at the first sample the same."""
+    prof = quadratic_profile((10.0, 0.0, 0.0), (2.0, 0.0, 0.0), b_coef=(1.9, 0.0, 0.0))
+    assert check(prof, "v3").holds
+    for i in (-1, 0):
+        ax = prof.axes["x"]
+        b = np.array(ax.extra["b"], float)
+        b[i] = ax.d[i] + 0.0155
+        bad = Profile(t=prof.t, axes={"x": replace(ax, extra={"b": b})})
+        cert = check(bad, "v3")
+        assert not cert.holds
+        row = next(r for r in cert.rows() if r["condition"] == "(26)")
+        assert not row["holds"] and row["violations"] == 1
+        assert row["t_min_s"] == pytest.approx(prof.t[i])
+        assert row["min_margin"] == pytest.approx(-0.0155)
+        assert all(r["holds"] for r in cert.rows() if r["condition"] != "(26)")
+    b = np.array(prof.axes["x"].extra["b"], float)
+    b[-1] = 0.0
+    cert = check(Profile(t=prof.t, axes={"x": replace(prof.axes["x"], extra={"b": b})}), "v3")
+    assert not next(r for r in cert.rows() if r["condition"] == "b>0")["holds"]
 
 
 def test_v3_without_b_column_tries_b_equal_d_and_alpha_m():

@@ -46,12 +46,13 @@ def test_solve_v3_exports_b_used_by_the_checker(tmp_path):
     prof = read_profile_csv(out, load_problem(prob))
     cert = check(prof, "v3")
     assert cert.holds and all(m.note == "b from profile" for m in cert.margins)
-    # the held verdict of the design's own b (docs/sampled.md, "A V3 profile's own b"), reported
-    # whatever it is (it is not yet a design condition of V3)
+    # the held verdict of the design's own b (docs/sampled.md, "A V3 profile's own b"), as written
+    # to the CSV: the design imposes the held conditions on its b, so it holds
     from vicopt.sampled import check_sampled
     rep = json.loads((tmp_path / "v3.json").read_text())
     held = check_sampled(prof, "v3")
-    assert rep["sampled"]["storage"] == "v3" and rep["sampled"]["holds"] == held.holds
+    assert held.holds and rep["sampled"]["storage"] == "v3" and rep["sampled"]["holds"]
+    assert main(["check", str(prob), str(out), "--storage", "v3", "--sampled"]) == 0
     assert rep["sampled"]["min_margin"] == held.min_margin
     assert rep["sampled"]["violations"] == sum(a.n_violations for a in held.axes)
 

@@ -13,15 +13,18 @@ V2 (10)  ``(12)`` d - alpha m >= 0                               d           [N 
 V4 (28)  ``(29)`` k - ddot >= 0                                  k           [N/m]
          ``(30)`` 2 (d/m)(k - ddot) - kdot + dddot >= 0          2 d k / m   [N/(m s)]
 V3 (23)  ``(25)`` c = k + b (d - b)/m - bdot >= 0                k           [N/m]
-         ``(26)`` d - b >= 0                                     d           [N s/m]
+         ``(26)`` d - b >= 0  (every sample, the ends included)  d           [N s/m]
          ``(27)`` (b/m)(k - bdot) - cdot/2 >= 0                  b k / m     [N/(m s)]
-         ``b>0``  b > 0 (Lemma 1 needs b >= b_min > 0)           d           [N s/m]
+         ``b>0``  b > 0 (Lemma 1 needs b >= b_min > 0; every     d           [N s/m]
+                  sample)
 ======== ===================================================== ===============================
 
 What a controller replays is the samples, so derivatives are taken on the controller grid:
 first derivatives by central differences (x_{n+1} - x_{n-1}) / (2 dt), second derivatives by the
 three-point difference (x_{n+1} - 2 x_n + x_{n-1}) / dt^2, both at the interior samples
-n = 1 .. N-1, the only ones where central differences exist. cdot in (27) is formed from these
+n = 1 .. N-1, the only ones where central differences exist; V3's (26) and b > 0 need no
+difference and are checked at every sample n = 0 .. N (a storage whose b exceeds d at t_0 or
+t_N is no member of the family (23) there either). cdot in (27) is formed from these
 (cdot = kdot + [bdot (d - b) + b (ddot - bdot)]/m - bddot), so that V3 with b = d gives exactly
 half of (30) and V3 with b = alpha m gives half of (13). The d-double-dot term of (30) is kept:
 this is what catches the paper's filter (36) on stiffness decreases (docs/conditions-and-filters.md §4).
@@ -128,9 +131,11 @@ class WorstSample:
 
 @dataclass(frozen=True)
 class ConditionMargin(WorstSample):
-    """Margin of one condition on one axis, at the interior samples.
+    """Margin of one condition on one axis, at the interior samples (V3's (26) and b > 0: at
+    every sample).
 
-    ``margin`` and ``scale`` have shape (N - 1,) and the unit given in the module table;
+    ``margin`` and ``scale`` have shape (N - 1,) ((N + 1,) for those two) and the unit given in
+    the module table;
     ``t`` are their sample times [s].
     """
 
@@ -246,10 +251,11 @@ def _v4(k, d, m, dt):
 
 
 def _v3(k, d, b, m, dt):
-    bi = b[1:-1]
-    rows = _rows(formulas.v3(k[1:-1], d[1:-1], bi, central_first(k, dt), central_first(d, dt),
+    rows = _rows(formulas.v3(k[1:-1], d[1:-1], b[1:-1], central_first(k, dt), central_first(d, dt),
                              central_first(b, dt), central_second(b, dt), m))
-    return rows + [("b>0", "b > 0", bi, d[1:-1])]
+    # (26) and b > 0 at every sample n = 0 .. N (rows of N + 1 entries; the others N - 1)
+    rows = [r if r[0] != "(26)" else (r[0], r[1], d - b, d) for r in rows]
+    return rows + [("b>0", "b > 0", b, d)]
 
 
 def _references(k: np.ndarray, d: np.ndarray, b: Optional[np.ndarray], m: float, dt: float, alpha: float):
@@ -280,7 +286,8 @@ def _axis_margins(name: str, ax: AxisProfile, t: np.ndarray, dt: float, storage:
         refs = [None] * len(items)
         if any(not np.any(sc) for _, _, _, sc in items):  # a scale 0 at every sample: reference scales
             refs = [sc for _, _, _, sc in rows_of(*_references(k, d, b, m, dt, alpha))]
-        return [ConditionMargin(name, storage, c, f, ti, mg, sc, rtol, note, ref)
+        # V3's (26) and b > 0 rows have every sample (N + 1 entries), the others the interior ones
+        return [ConditionMargin(name, storage, c, f, t if len(mg) == len(t) else ti, mg, sc, rtol, note, ref)
                 for (c, f, mg, sc), ref in zip(items, refs, strict=True)]
 
     if storage != "v3":

@@ -362,3 +362,91 @@ def v3_held_forward(k: float, d: float, v_p: float, w_p: float, m: float, dt: fl
     s = (d0 + d) * k0 / m
     a0 = s - (d * d - d0 * d0) / (m * dt) + (d * k - d0 * k0) / m - w_p * (1.0 - 0.5 * dt * d0 / m) / dt
     return s, a0, (1.0 - 0.5 * dt * d / m) / dt
+
+
+def v3_held_b(k0: X, k1: X, d0: X, d1: X, b0: X, b1: X, b2: X, m: float, dt: float) -> Tuple[X, X]:
+    """:func:`v3_held` with a b of its own (a V3 design's b column), over period n.
+
+    The held V3 storage with the profile's b (:func:`vicopt.sampled.held_storage_b`,
+    docs/sampled.md "A V3 profile's own b"): p_j = k_j + b_j d_j/m - bdot_j (1 - dt d_j/(2m)) -
+    dt b_j k_j/m, bdot_j = (b_{j+1} - b_j)/dt. The e^2 entry of the period's form is dt X_n to
+    leading order, X_n = b_bar k_n/m - (p_{n+1} - p_n)/(2 dt), b_bar = (b_n + b_{n+1})/2. With
+    b_j = beta d_j it is :func:`v3_held`.
+
+    Returns ``(2 X_n, 2 b_bar k_n / m)`` [N/(m s)]: margin and scale.
+
+    Parameters
+    ----------
+    k0, k1 : X
+        Stiffness at samples n, n+1 [N/m].
+    d0, d1 : X
+        Damping at samples n, n+1 [N s/m].
+    b0, b1, b2 : X
+        The storage's b at samples n, n+1, n+2 [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    """
+    s = (b0 + b1) * k0 / m
+    bd0, bd1 = (b1 - b0) / dt, (b2 - b1) / dt
+    dp = ((k1 - k0) + (b1 * d1 - b0 * d0) / m - bd1 * (1 - 0.5 * dt * d1 / m)
+          + bd0 * (1 - 0.5 * dt * d0 / m) - dt * (b1 * k1 - b0 * k0) / m)
+    return s - dp / dt, s
+
+
+def v3_held_b_end(k0: X, d0: X, b0: X, b1: X, m: float, dt: float) -> Tuple[X, X]:
+    """:func:`v3_held_b` for the last period of the grid, N-1 -> N, where p_N = b_N^2/m.
+
+    Returns ``(2 X_{N-1}, 2 b_bar k_{N-1} / m)`` [N/(m s)]: margin and scale.
+
+    Parameters
+    ----------
+    k0 : X
+        Stiffness at sample N-1 [N/m].
+    d0 : X
+        Damping at sample N-1 [N s/m].
+    b0, b1 : X
+        The storage's b at samples N-1, N [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    """
+    s = (b0 + b1) * k0 / m
+    p0 = k0 + b0 * d0 / m - (b1 - b0) / dt * (1 - 0.5 * dt * d0 / m) - dt * b0 * k0 / m
+    return s - (b1 * b1 / m - p0) / dt, s
+
+
+def v3_held_b_state(k0: X, d0: X, b0: X, b1: X, m: float, dt: float) -> Dict[str, Tuple[X, X]]:
+    """The other leading-order conditions of the held V3 storage with its own b, period n.
+
+    - ``"b_n"`` and ``"b_n+1"``: the held damping d_n above b at both ends of the period,
+      (d_n - b_n, d_n) and (d_n - b_{n+1}, d_n) [N s/m]. Their mean is the velocity direction,
+      M_n[e', e'] = dt (d_n - b_bar_n) + O(dt^3); the second is what the force direction needs
+      where b rises: the jump of b at t_{n+1} costs about dt^3 (b_{n+1} - b_n)/(2 m^2) of
+      M_n[f, f], against the dissipation dt^3 (d_n - b_n)/(3 m^2) (r9-156 of the random suite:
+      d_n - b_n = 0.85 (b_{n+1} - b_n) with the velocity direction kept fails in f by 1.9e-6;
+      the v3-held rule b = (1 - epsilon) d, epsilon >= 2 r_n, keeps d_n - b_n >= b_{n+1} - b_n);
+    - ``"storage"``: P_n >= 0, p_n - b_n^2/m with p_n as in :func:`v3_held_b`,
+      (k_n (1 - dt b_n/m) + b_n (d_n - b_n)/m - bdot_n (1 - dt d_n/(2m)), k_n) [N/m]: (25) on
+      the held profile's forward difference.
+
+    Parameters
+    ----------
+    k0, d0 : X
+        Stiffness [N/m] and damping [N s/m] at sample n.
+    b0, b1 : X
+        The storage's b at samples n, n+1 [N s/m].
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+
+    Returns
+    -------
+    dict
+        (margin, scale) per condition.
+    """
+    return {"b_n": (d0 - b0, d0), "b_n+1": (d0 - b1, d0),
+            "storage": (k0 * (1 - dt * b0 / m) + b0 * (d0 - b0) / m - (b1 - b0) / dt * (1 - 0.5 * dt * d0 / m), k0)}

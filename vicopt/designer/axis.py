@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -37,6 +37,60 @@ SOLVER_TOL = 1e-8
 #: V3 outside the windows: b = V3_B_OUTSIDE * dbar (constant on each level; (26) d - b >= 0
 #: then holds with a margin, which the designed constraints need).
 V3_B_OUTSIDE = 1.0 - 1e-7
+
+#: V3's held conditions on b: d_n - b_n, d_n - b_{n+1} >= V3_HELD_B_OMEGA (omega dt)^2 d_n
+#: (:func:`v3_held_b_margin`).
+V3_HELD_B_OMEGA = 1.0
+
+
+class V3HeldPlan(NamedTuple):
+    """V3's plan for the held V3 storage with the design's own b on one axis (storages.v3).
+
+    ``margin``: the relative margin of d_n - b_n, d_n - b_{n+1} >= margin d_n [-];
+    ``eps``: b = (1 - eps) d outside the windows and at the b-free solve's start [-], the
+    epsilon the V4 design plans for (:func:`vicopt.sampled.held_bounds`), so that the V4 optimum
+    with its held conditions and that b is a feasible point of V3's held conditions.
+    """
+
+    margin: float
+    eps: float
+
+
+def v3_held_plan(kbar: np.ndarray, dbar: np.ndarray, m: float, dt: float) -> Optional[V3HeldPlan]:
+    """V3's held plan on an axis (:class:`V3HeldPlan`), or None where the design does not plan
+    for the held V3 storage (as V4: no desired damping, or no held plan, 2 (omega dt)^2 > 1/2;
+    :func:`vicopt.designer.certify.held_applies`).
+
+    The margin is V3_HELD_B_OMEGA (omega dt)^2, omega^2 = max kbar / m: the d - b that the force
+    direction of a constant level needs is about 0.2 (omega dt)^2 d (docs/sampled.md), this keeps
+    five times that; the v3-held rule's epsilon keeps 2 (omega dt)^2 + 2 r_max. With b = (1 - eps)
+    d and eps the V4 plan's epsilon_max = 2 r_max + 2 (omega dt)^2, a damping that rises by a ratio
+    r_n <= r_max per period (the V4 design's "held rise") gives d_n - b_{n+1} of about
+    (eps - 2 r_n) d_n >= 2 (omega dt)^2 d_n, above the margin.
+
+    Parameters
+    ----------
+    kbar, dbar : ndarray, shape (N + 1,)
+        Desired stiffness [N/m] and damping [N s/m] of the axis.
+    m : float
+        Mass [kg].
+    dt : float
+        Period [s].
+    """
+    k_max, d_max = float(np.max(kbar)), float(np.max(dbar))
+    if not d_max > 0:
+        return None
+    eps = held_bounds(k_max, d_max, m, dt)[1]
+    if eps is None:
+        return None
+    return V3HeldPlan(V3_HELD_B_OMEGA * max(k_max, 0.0) / m * dt * dt, eps)
+
+
+def v3_b_start(d: np.ndarray, plan: Optional[V3HeldPlan]) -> np.ndarray:
+    """V3's b [N s/m] where it is not designed (outside the windows) and the b-free solve's start:
+    V3_B_OUTSIDE d without a held plan (b at d: the V4 embedding), (1 - plan.eps) d with one."""
+    return (V3_B_OUTSIDE if plan is None else 1.0 - plan.eps) * np.asarray(d, float)
+
 
 #: Final barrier parameter of the banded interior point. V4 and V2 with coupled damping: 1e-9.
 #: V3 and free damping: 1e-8. With 1e-9 their KKT error, 1e-6 at the first iterate at
@@ -405,10 +459,12 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         # the held V3 storage's bounds, from the whole axis (vicopt.sampled.held_bounds); none
         # where the design does not plan for it (certify.held_applies: no desired damping)
         held_cap, held_eps = held_bounds(float(np.max(kbar)), float(np.max(dbar)), m, problem.dt)
+    # V3: the held V3 storage with the design's own b (storages.v3), where the axis plans for it
+    plan = v3_held_plan(kbar, dbar, m, problem.dt) if held and storage == "v3" else None
     model = WindowModel(storage=storage, mass=m, dt=problem.dt, alpha=alpha, k_lo=k_lo, dk=dk, damping=rule,
                         d_lo=d_lo, dd=dd, b_ref=b_ref, k_max=max(k_hi, 1e-300), d_max=d_max,
                         rho=opts.regularisation, w_d=opts.damping_weight, wide=wide, held_cap=held_cap,
-                        held_eps=held_eps)
+                        held_eps=held_eps, held_b_margin=None if plan is None else plan.margin)
     bound_push = 1e-2
     # V3's b-free solve starts from the V4 optimum, strictly feasible: on step schedules a small
     # initial barrier parameter keeps it near there (V3_WARM_MU0); not on wide windows nor on
@@ -446,7 +502,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     if storage == "v3":
         lb[:, -1] = b_min / b_ref
         ub[:, -1] = np.inf
-    fixed_b = None if storage != "v3" else V3_B_OUTSIDE * dbar
+    fixed_b = None if storage != "v3" else v3_b_start(dbar, plan)
 
     def fixed(lo, hi):
         return model.normalised(_at(kbar, lo, hi), _at(dbar, lo, hi),
@@ -622,7 +678,8 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
             solve_s += r2.solve_s - r.solve_s
             iters += r2.result.iterations - r.result.iterations
     k, d = kbar.copy(), dbar.copy()
-    b = V3_B_OUTSIDE * dbar if storage == "v3" else None
+    b = (v3_b_start(dbar, v3_held_plan(kbar, dbar, problem.axes[axis].mass, problem.dt) if held else None)
+         if storage == "v3" else None)
     reports, failures, rules, notes = [], [], [], []
     t = problem.times()
     for w in windows:

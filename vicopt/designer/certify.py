@@ -20,7 +20,7 @@ from ..filters.paper import MultiLevelFilter, run
 from ..metrics import ise
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
-from ..sampled import HELD_STORAGE, check_sampled, held_bounds
+from ..sampled import HELD_CERTIFICATE, check_sampled, held_bounds, held_epsilon
 from .result import AxisReport, SolveStatus
 from .storages import SAMPLED_MARGIN
 
@@ -86,9 +86,10 @@ def held_applies(t: np.ndarray, des: AxisProfile, ax: Optional[AxisProfile] = No
     return dmax > 0 and held_bounds(kmax, dmax, des.mass, dt)[1] is not None
 
 
-def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
-    """Why a V4 axis fails its held-profile certificate (the held V3 storage, docs/sampled.md),
-    or "" when it holds, when it does not apply (:func:`held_applies`) and for other storages.
+def held_verdict(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
+    """Why a V4 or V3 axis fails its held-profile certificate (docs/sampled.md: V4 the held V3
+    storage ``v3-held``, V3 the held V3 storage with the axis's own b, ``v3``), or "" when it
+    holds, when it does not apply (:func:`held_applies`) and for other storages.
 
     Parameters
     ----------
@@ -97,20 +98,70 @@ def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: A
     name : str
         Axis name.
     ax : AxisProfile
-        The axis's profile (designed or the filter's output).
+        The axis's profile (designed or the filter's output; V3: with its ``b`` column).
     storage : str
-        The design's storage; only ``"v4"`` is checked.
+        The design's storage; ``"v4"`` and ``"v3"`` are checked.
     des : AxisProfile
         The axis's desired profile (the plan, :func:`held_applies`).
     """
-    if storage != "v4" or not held_applies(t, des, ax):
+    if storage not in ("v4", "v3") or not held_applies(t, des, ax):
         return ""
-    cert = check_sampled(single(t, name, ax), HELD_STORAGE)
+    held = HELD_CERTIFICATE[storage]
+    cert = check_sampled(single(t, name, ax), held)
     if cert.holds:
         return ""
     a = cert.axes[0]
-    return (f"held certificate ({HELD_STORAGE}) fails: worst period {a.min_margin:.3g} at t = {a.t_min:.3f} s, "
-            f"{a.n_violations} periods, {a.n_storage_violations} storage samples")
+    return (f"held certificate ({held}) fails: worst period {a.min_margin:.3g} at t = {a.t_min:.3f} s, "
+            f"{a.n_violations} periods, {a.n_storage_violations} storage samples"
+            + (f" ({a.reason})" if a.reason else ""))
+
+
+def held_failure(t: np.ndarray, name: str, ax: AxisProfile, storage: str, des: AxisProfile) -> str:
+    """:func:`held_verdict` where the held certificate is required of a design: V4 (its design
+    imposes the v3-held conditions, so failing it is a solver bug); "" for other storages. A V3
+    design is not required to pass it: among V3's candidates those that pass it are preferred
+    (:func:`vicopt.designer.run._v3_candidates`), and its verdict is reported.
+
+    Parameters
+    ----------
+    t, name, ax, storage, des
+        As :func:`held_verdict`.
+    """
+    return held_verdict(t, name, ax, storage, des) if storage == "v4" else ""
+
+
+def v3_held_b(t: np.ndarray, name: str, ax: AxisProfile, des: AxisProfile, alpha: float) -> np.ndarray:
+    """The b [N s/m] a V4-type axis (the V4 candidate of V3, the smooth filter's output) carries
+    as a V3 profile: (1 - epsilon) d, the b of the held V3 storage ``v3-held``
+    (:func:`vicopt.sampled.held_epsilon`), where the design plans for the held storage
+    (:func:`held_applies`), epsilon < 1 and the axis holds both V3's sample certificate (25)-(27)
+    and the held certificate with that b; else d (the V4 embedding of V3, which holds (25)-(27)
+    wherever V4's (29)-(30) hold). With b = (1 - epsilon) d, (27) is (1 - epsilon) (30)/2 -
+    epsilon kdot/2: a profile at (30)'s limit while k rises fails it (r9-156 of the random suite,
+    explicit damping: -0.2 relative).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N + 1,)
+        Sample times [s].
+    name : str
+        Axis name.
+    ax : AxisProfile
+        The axis (k [N/m], d [N s/m], mass [kg]).
+    des : AxisProfile
+        Its desired profile (the plan, :func:`held_applies`).
+    alpha : float
+        alpha of the V3 sample check [1/s].
+    """
+    d = np.asarray(ax.d, float)
+    if held_applies(t, des, ax):
+        eps = held_epsilon(ax.k, d, float(ax.mass), float(t[1] - t[0]))
+        if eps < 1.0:
+            b = (1.0 - eps) * d
+            held = replace(ax, extra={**ax.extra, "b": b})
+            if axis_certificate(t, name, held, "v3", alpha).holds and not held_verdict(t, name, held, "v3", des):
+                return b
+    return d.copy()
 
 
 def failed_rows(cert) -> str:
@@ -319,12 +370,16 @@ def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile
 
 
 def filter_profile(problem: Problem, storage: str) -> Profile:
-    """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3 with
-    b = d, free damping), filter (19) (V2)."""
+    """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3, free
+    damping), filter (19) (V2). For V3 its b is that of the held V3 storage, (1 - epsilon) d,
+    where the output holds V3's sample certificate and the held one with it (the smooth filter
+    plans for v3-held, docs/sampled.md), else d (:func:`v3_held_b`)."""
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
     if storage == "v3":
-        filt = Profile(t=filt.t, axes={n: replace(a, extra={"b": a.d.copy()}) for n, a in filt.axes.items()},
-                       meta=filt.meta)
+        t = filt.t
+        alpha = problem.alpha()
+        filt = Profile(t=t, axes={n: replace(a, extra={"b": v3_held_b(t, n, a, problem.desired_axis(n), alpha)})
+                                  for n, a in filt.axes.items()}, meta=filt.meta)
     return filt
 
 

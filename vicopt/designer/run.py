@@ -22,10 +22,10 @@ from ..metrics import ise
 from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
-from .axis import V3_B_OUTSIDE, design_axis, objective_value
+from .axis import design_axis, objective_value, v3_b_start, v3_held_plan
 from .mintime import design_min_time
-from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, never_worse, single,
-                      v2_best_lead, v2_start_profile)
+from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
+                      never_worse, single, v2_best_lead, v2_start_profile, v3_held_b)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
@@ -156,42 +156,75 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
 
 
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
-                   progress: Optional[Callable], desired: Profile
+                   progress: Optional[Callable], desired: Profile, filt: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
     """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
     optimum and the V3 optimum started from the V4 one (b free), among those that hold V3. The
-    V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`)."""
+    V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`).
+
+    Every candidate holds V3's sample certificate (25)-(27). Where the axis plans for the held
+    V3 storage (:func:`.certify.held_applies`), those that also hold the held certificate with
+    their own b (:func:`.certify.held_verdict`, ``check_sampled(profile, "v3")``) come first:
+    the b-free solve imposes the held conditions with its b (storages.v3), the V4 optimum
+    carries the v3-held storage's b = (1 - epsilon) d where that holds both (else b = d,
+    :func:`.certify.v3_held_b`), the V2 optimum b = alpha m; the smooth filter's output
+    (``filt``, b as for the V4 optimum) is a candidate too, so that where no design holds the
+    held certificate and the filter does, the axis is the filter's (status ``filter``). Where
+    none holds it, the best by objective stands and its note says that the held certificate
+    fails."""
     t = problem.times()
     cands: Dict[str, list] = {n: [] for n in problem.axis_names}
 
-    def add(prof, reps, label, b_of):
+    def add(prof, reps, label, b_of, only=None):
         for n, a in prof.axes.items():
-            if reps[n].status is SolveStatus.FAILED:
+            if reps[n].status is SolveStatus.FAILED or (only is not None and n not in only):
                 continue
-            ax = replace(a, extra={"b": b_of(a)})
+            ax = replace(a, extra={"b": b_of(n, a)})
             if not axis_certificate(t, n, ax, "v3", alpha).holds:
                 continue
+            held = held_verdict(t, n, ax, "v3", desired.axes[n])
             value = objective_value(problem, single(t, n, ax), opts, desired)
-            cands[n].append((value, ax, replace(reps[n], note=f"V3 result: {label}")))
+            cands[n].append((bool(held), value, ax, replace(reps[n], note=f"V3 result: {label}"), held))
 
-    add(v4, rep4, "V4 optimum (b = d)", lambda a: a.d.copy())
-    start = {n: (a.k, a.d, V3_B_OUTSIDE * a.d) for n, a in v4.axes.items()}
+    add(v4, rep4, "V4 optimum (b = (1 - eps) d where that holds, else d)",
+        lambda n, a: v3_held_b(t, n, a, desired.axes[n], alpha))
+
+    def b_start(n, a):
+        des = desired.axes[n]
+        return v3_b_start(a.d, v3_held_plan(des.k, des.d, des.mass, problem.dt))
+
+    start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
     v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4)
-    add(v3prof, rep3, "V3 optimum (b free)", lambda a: a.extra["b"])
+    add(v3prof, rep3, "V3 optimum (b free)", lambda n, a: a.extra["b"])
+
+    def best(n):
+        return min(cands[n], key=lambda c: (c[0], c[1])) if cands[n] else None
+
     # the V2 candidate only on the axes where it can win: where a lower bound of its objective
-    # (v2_objective_bound) is below the best candidate's so far
+    # (v2_objective_bound) is below the best candidate's so far, or no candidate holds the
+    # held certificate
     need = [n for n in problem.axis_names
-            if not cands[n] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
-            < min(c[0] for c in cands[n]) * (1.0 + V2_BOUND_RTOL)]
+            if best(n) is None or best(n)[0] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
+            < best(n)[1] * (1.0 + V2_BOUND_RTOL)]
     iters, b_s, s_s = 0, 0.0, 0.0
     if need:
         v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
                                               progress, desired, only=need)
-        add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda a: np.full_like(a.d, alpha * a.mass))
+        add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda n, a: np.full_like(a.d, alpha * a.mass))
+    # the smooth filter's output, where no design holds the held certificate
+    freps = {n: replace(rep3[n], status=SolveStatus.FILTER,
+                        detail="no V3 design holds the held certificate with its own b: " + best(n)[4]
+                        if best(n) is not None else "no V3 design holds its certificate")
+             for n in problem.axis_names}
+    add(filt, freps, "the smooth V4 filter's output", lambda n, a: a.extra["b"],
+        only=[n for n in problem.axis_names if best(n) is None or best(n)[0]])
     axes, reps = {}, {}
     for n in problem.axis_names:
-        if cands[n]:
-            _, axes[n], reps[n] = min(cands[n], key=lambda c: c[0])
+        c = best(n)
+        if c is not None:
+            _, _, axes[n], reps[n], held = c
+            if held:
+                reps[n] = replace(reps[n], note=f"{reps[n].note}; {held}")
         else:  # nothing certified: left to never_worse (the filter's output)
             axes[n] = replace(v4.axes[n], extra={"b": v4.axes[n].d.copy()})
             reps[n] = replace(rep3[n], status=SolveStatus.FAILED,
@@ -260,7 +293,7 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
 
 def _v3_refusal(problem: Problem, desired: Profile) -> str:
     """Why V3 cannot serve a desired damping of 0: the checker's own conditions. V3 holds when
-    (26) d - b >= 0 and b > 0 hold at every interior sample (``vicopt.conditions``, rows "(26)"
+    (26) d - b >= 0 and b > 0 hold at every sample (``vicopt.conditions``, rows "(26)"
     and "b>0"), so d > 0 there; the design's damping is the desired one wherever it holds a level
     (outside its windows, and on coupled windows at the levels), so a desired damping of 0 at a
     sample leaves no b. (The checker's rounding tolerance on (26), 1e-12 of the axis's largest
@@ -313,16 +346,16 @@ def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     # point of it (filter (19)'s own output is not); every other design from the online filter
     init_of = v2_start_profile(problem, alpha) if storage == "v2" and opts.damping == "free" else filt
     inits = {n: (a.k, a.d, None) for n, a in init_of.axes.items()}
-    # V3's V4 candidate without the held V3 storage's conditions: V3 designs are certified by V3's
-    # own sample conditions (the held conditions are what V4 designs need for `--storage v3-held
-    # --sampled`, docs/sampled.md), and they cost V4 2-3 x
+    # V3's V4 candidate with the held V3 storage's conditions, as the V4 design: with b = (1 - eps) d
+    # it is a feasible point of V3's held conditions on its own b (axis.v3_held_plan), the start of
+    # the b-free solve
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
-                                             progress, desired, held=storage != "v3")
+                                             progress, desired)
     if storage == "v2":
         prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, progress, desired)
         iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
     if storage == "v3":
-        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired)
+        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired, filt)
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
     prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt,
                                  desired)
@@ -400,7 +433,6 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
             reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
         cert = check(prof, storage, alpha=cert_alpha)
     if storage == "v4":  # the held-profile certificate (docs/sampled.md): failing it is a solver bug
-        from .certify import held_failure
         for n, a in prof.axes.items():
             why = held_failure(prof.t, n, a, storage, desired.axes[n])
             if why:

@@ -15,9 +15,11 @@ difference (x_{n+1} - x_{n-1}) / (2 dt), three-point second difference
   result also passes the checker's V2 with the profile's own alpha (min d / max m >= alpha).
 - V3: (25), (26), (27) with b(t) a decision trajectory, b >= b_min > 0 a bound. (26) is linear
   and imposed without the safety margin (the solver's residual, about 1e-8 of d, is all the
-  checker sees; b = d, the V4 embedding, sits on it); (27) with half the V4 margin (at b = d it
-  is half of (30), and half of a V4 optimum's (30) margin keeps the V4 optimum, the V3 start,
-  strictly feasible).
+  checker sees; b = d, the V4 embedding, sits on it), also at the last sample N (the checker's
+  (26) covers every sample); (27) with half the V4 margin (at b = d it is half of (30), and half
+  of a V4 optimum's (30) margin keeps the V4 optimum, the V3 start, strictly feasible). With
+  ``held_b_margin`` set, also the held V3 storage's conditions with the design's own b
+  ("(27) held b", "held b_n", "held b_n+1", "held storage b", :func:`v3`, docs/sampled.md).
 """
 
 from __future__ import annotations
@@ -87,6 +89,9 @@ class Stencil:
     #: None: no held conditions
     held_cap: float = math.inf
     held_eps: Optional[float] = None
+    #: V3 only: relative margin of the held conditions d_n - b_n, d_n - b_{n+1} >= it * d_n
+    #: (:func:`v3`); None: no held conditions
+    held_b_margin: Optional[float] = None
 
     def first(self, x: Triple) -> ca.SX:
         """Central first difference at the centre sample."""
@@ -171,12 +176,42 @@ def v2(st: Stencil) -> List[Condition]:
 
 
 def v3(st: Stencil) -> List[Condition]:
-    """(25) c >= 0 [N/m]; (26) d - b >= 0 [N s/m]; (27) (b/m)(k - bdot) - cdot/2 >= 0 [N/(m s)]."""
+    """(25) c >= 0 [N/m]; (26) d - b >= 0 [N s/m]; (27) (b/m)(k - bdot) - cdot/2 >= 0 [N/(m s)].
+
+    (26) also at the last sample N (on the stage centred there, ``Condition.end``): the checker
+    evaluates it at every sample, and a free end left b_N unbounded above (r9-187 of the random
+    suite: b_N - d_N = 0.0155 N s/m).
+
+    With ``held_b_margin`` set, also the conditions under which the held V3 storage with the
+    design's own b (:func:`vicopt.sampled.held_storage_b`, ``check_sampled(profile, "v3")``)
+    certifies the profile as the controller applies it, for the period from the stencil's first
+    sample to its centre (and, on the stage centred at N, the grid's last period N-1 -> N,
+    where p_N = b_N^2/m), each the leading order of one direction of the period's form
+    (docs/sampled.md, "What the derivation needs of b"):
+
+    - "(27) held b": the e direction, 2 X_n >= HELD_MARGIN 2 b_bar k_n/m (formulas.v3_held_b;
+      formulas.v3_held_b_end at the last period);
+    - "held b_n", "held b_n+1": the velocity and the force directions, d_n - b_n and
+      d_n - b_{n+1} >= held_b_margin d_n (formulas.v3_held_b_state);
+    - "held storage b": P_n >= 0 on the forward difference, with HELD_MARGIN.
+    """
     t = formulas.v3(st.k[1], st.d[1], st.b[1], st.first(st.k), st.first(st.d), st.first(st.b), st.second(st.b),
                     st.mass)
-    return [Condition("(25)", *t["(25)"], st.k_max),
-            Condition("(26)", *t["(26)"], st.d_max, margin=0.0),
-            Condition("(27)", *t["(27)"], st.d_max * st.k_max / st.mass, margin=0.5 * V4_MARGIN)]
+    norm30 = st.d_max * st.k_max / st.mass
+    out = [Condition("(25)", *t["(25)"], st.k_max),
+           Condition("(26)", *t["(26)"], st.d_max, margin=0.0, end=(st.d[1] - st.b[1], st.d[1])),
+           Condition("(27)", *t["(27)"], norm30, margin=0.5 * V4_MARGIN)]
+    if st.held_b_margin is None:
+        return out
+    (k0, k1, _), (d0, d1, _), (b0, b1, b2) = st.k, st.d, st.b
+    two_x = formulas.v3_held_b(k0, k1, d0, d1, b0, b1, b2, st.mass, st.dt)
+    two_x_end = formulas.v3_held_b_end(k0, d0, b0, b1, st.mass, st.dt)
+    out.append(Condition("(27) held b", *two_x, 2 * norm30, margin=HELD_MARGIN, end=two_x_end))
+    state = formulas.v3_held_b_state(k0, d0, b0, b1, st.mass, st.dt)
+    for j in ("b_n", "b_n+1"):
+        out.append(Condition(f"held {j}", *state[j], st.d_max, margin=st.held_b_margin, end=state[j]))
+    out.append(Condition("held storage b", *state["storage"], st.k_max, margin=HELD_MARGIN, end=state["storage"]))
+    return out
 
 
 STRATEGIES: Dict[str, Callable[[Stencil], List[Condition]]] = {"v2": v2, "v3": v3, "v4": v4}

@@ -116,6 +116,8 @@ class WindowModel:
     #: held V3 storage bounds of the axis (V4 only; storages.Stencil)
     held_cap: float = float("inf")
     held_eps: Optional[float] = None
+    #: V3's held conditions with the design's own b (storages.Stencil.held_b_margin)
+    held_b_margin: Optional[float] = None
 
     @staticmethod
     def is_wide(k_lo: float, k_hi: float) -> bool:
@@ -227,7 +229,7 @@ class WindowModel:
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
                      d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
-                     held_eps=self.held_eps)
+                     held_eps=self.held_eps, held_b_margin=self.held_b_margin)
         conds = STRATEGIES[self.storage](st)
         on, at_end = P[4], (P[5] if end else 0.0)
 
