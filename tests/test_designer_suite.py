@@ -87,6 +87,34 @@ def test_zero_damping_window_without_interior_is_designed(by_name):
     assert res.certificate.holds
 
 
+#: seed 31's r31-153 (edge-zeta0): a fall to a level above the first one, damping ratio 0
+R31_153 = {"name": "r31-153-edge-edge-zeta0", "beta": 8.63, "rate_hz": 500.0, "duration_s": 4.0,
+           "axes": {"x": {"mass": 0.761, "stiffness": [[0, 3.805], [1.0, 50.0], [2.5, 13.140604467805518]],
+                          "damping_ratio": 0.0}}}
+
+
+def test_zero_damping_design_whose_odd_samples_rise_once_is_designed():
+    # V4 with d = 0: (30) is -kdot >= 0 on the central differences, k_{n+1} <= k_{n-1}, exact
+    # (scale 0); the design lifts its odd samples by 5e-5 N/m at sample 1 (allowed: the odd and
+    # even samples are apart) and let them drift up by 1e-13 after the fall (relative -5.8e-17
+    # per sample): the axis was the filter's output (status filter); each parity's running
+    # minimum (axis.no_rise) keeps it a design
+    import numpy as np
+
+    from vicopt.designer import design, resolve
+    from vicopt.filters import filter_problem
+    from vicopt.metrics import ise
+    from vicopt.problem import problem_from_dict
+
+    problem = problem_from_dict(R31_153)
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    assert res.status.value in ("converged", "acceptable"), res.detail
+    assert res.certificate.holds
+    k = res.profile.axes["x"].k
+    assert np.all(k[2:] <= k[:-2])
+    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
+
+
 def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name):
     # the 1 -> 1e6 N/m step r9-133: the interior point ends at its iteration limit on a feasible
     # iterate; IPOPT from the same start failed there too (200 iterations, ~4 s) and the axis kept

@@ -171,12 +171,12 @@ def test_v2_design_with_alpha_zero_is_a_design_not_the_filter(zero_alpha_problem
     assert res.ise <= ise(filter_problem(problem, "v2"), problem.desired_profile())
 
 
-def test_v2_no_rise_removes_a_residual_only():
-    from vicopt.designer.axis import V2_NO_RISE_RTOL, v2_no_rise
+def test_no_rise_removes_a_residual_only():
+    from vicopt.designer.axis import NO_RISE_RTOL, no_rise
 
     k = np.array([40.0, 40.0 + 3e-12, 40.0 + 1e-12, 30.0, 30.0 + 2e-9, 10.0])
-    out = v2_no_rise(k)
+    out = no_rise(k)
     assert np.all(np.diff(out) <= 0.0) and out[0] == 40.0
     assert np.max(np.abs(out - k)) <= 2.1e-9  # the largest rise removed (30 + 2e-9 -> 30)
-    rise = np.array([40.0, 40.0, 40.0 * (1 + 10 * V2_NO_RISE_RTOL), 30.0])  # a real rise stays
-    assert np.array_equal(v2_no_rise(rise), rise)
+    rise = np.array([40.0, 40.0, 40.0 * (1 + 10 * NO_RISE_RTOL), 30.0])  # a real rise stays
+    assert np.array_equal(no_rise(rise), rise)

@@ -229,35 +229,43 @@ def coupled_rule(damping_ratio: Optional[float], mass: float, kl: np.ndarray, dl
     return DampingRule(free=False, a=a, s=s, label="coupled: d affine in k between levels (paper (15)-(16))"), ""
 
 
-#: Largest correction of :func:`v2_no_rise`, relative to the axis's largest stiffness: the
-#: interior point's residual on the zero-margin (13) (1e-12 .. 3e-9 on the random suite's
-#: alpha = 0 problems); a larger rise is left for the certificate to refuse.
-V2_NO_RISE_RTOL = 1e-6
+#: Largest correction of :func:`no_rise`, relative to the axis's largest stiffness: the
+#: interior point's residual on a zero-margin -kdot >= 0 (1e-12 .. 1.4e-8 N/m on the random
+#: suite's alpha = 0 and zero-damping problems); a larger rise is left for the certificate to refuse.
+NO_RISE_RTOL = 1e-6
 
 
-def v2_no_rise(k: np.ndarray) -> np.ndarray:
-    """V2 with alpha = 0 (a desired damping of 0): (13) is -kdot >= 0, over every period too
-    ("(13) period n"), with a scale 2 alpha k = 0, hence neither a design margin nor a checker
-    tolerance. The interior point meets it to its residual, and the designed k rose by 1e-12 to
-    1.4e-8 N/m where it must stay (the random suite's edge-zeta0 and edge-damping-only problems);
-    the checker, exact there, refused those designs. The feasible set is the non-increasing
-    sequences from k_0 = kbar_0 (the first sample is fixed): the design is replaced by its
-    running minimum, k_n = min(k_0 .. k_n), which is in it exactly (every difference is <= 0 in
-    floating point) and moves no sample by more than the largest rise it removes. Where that
-    exceeds V2_NO_RISE_RTOL of the largest stiffness, k is returned as it is (not a residual).
+def no_rise(k: np.ndarray, stride: int = 1) -> np.ndarray:
+    """Where the design's conditions on k reduce to -kdot >= 0 with a zero scale: V2 with
+    alpha = 0 (a desired damping of 0: (13) is -kdot >= 0, over every period too, "(13) period
+    n", scale 2 alpha k = 0) and V4 with d = 0 at every sample (damping ratio 0: (30) is
+    -kdot >= 0 on the central differences only, scale 2 d k / m = 0). There is neither a design
+    margin nor a checker tolerance. The interior point meets it to its residual, and the designed
+    k rose by 1e-12 to 1.4e-8 N/m where it must stay (the random suite's edge-zeta0 and
+    edge-damping-only problems); the checker, exact there, refused those designs. The feasible
+    set is the sequences whose every ``stride``-th sample is non-increasing (stride 1: V2's
+    per-period conditions; stride 2: V4's central differences k_{n+1} <= k_{n-1}, which leave the
+    odd and even samples apart): the design is replaced by the running minimum of each such
+    subsequence, k_n = min(k_n, k_{n-stride}, ...), which is in it exactly (every difference is
+    <= 0 in floating point) and moves no sample by more than the largest rise it removes. Where
+    that exceeds NO_RISE_RTOL of the largest stiffness, k is returned as it is (not a residual).
 
     Parameters
     ----------
     k : ndarray, shape (N + 1,)
         Designed stiffness [N/m] of the axis, k[0] the desired start.
+    stride : {1, 2}
+        Distance of the samples a condition compares.
 
     Returns
     -------
     ndarray, shape (N + 1,)
-        k [N/m], non-increasing where the correction is a residual.
+        k [N/m], non-increasing (per subsequence) where the correction is a residual.
     """
-    low = np.minimum.accumulate(k)
-    if float(np.max(k - low)) > V2_NO_RISE_RTOL * max(float(np.max(np.abs(k))), 1e-300):
+    low = k.copy()
+    for j in range(stride):
+        low[j::stride] = np.minimum.accumulate(k[j::stride])
+    if float(np.max(k - low)) > NO_RISE_RTOL * max(float(np.max(np.abs(k))), 1e-300):
         return k
     return low
 
@@ -700,7 +708,9 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
         elif sol.detail:
             notes.append(f"{where}: {sol.detail}")
     if storage == "v2" and alpha <= 0.0:
-        k = v2_no_rise(k)
+        k = no_rise(k)
+    elif storage == "v4" and not np.any(d):
+        k = no_rise(k, stride=2)
     sw = sorted(int(s) for w in windows for s in w.switches)
     lead, arrival = _transition_report(t, k, kbar, sw)
     label = "; ".join(rules) if rules else ("free" if opts.damping == "free" else "coupled")
