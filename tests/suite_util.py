@@ -17,7 +17,13 @@ else:
     sys.modules["random_problems"] = rp
 
 
-def by_id(csv_dir, count, ids):
-    """The suite's problems (of the first ``count``) whose id (``r9-074``, the name's first six
-    characters) is in ``ids``, as {id: problem dict}; their CSV files are written into csv_dir."""
-    return {d["name"][:6]: d for _, d in rp.suite(csv_dir, count=count) if d["name"][:6] in ids}
+def by_id(csv_dir, count, ids, seed=9):
+    """The suite's problems (of the first ``count`` of seed ``seed``) whose id (``r9-074``, the
+    name up to its second dash) is in ``ids``, as {id: problem dict}; their CSV files are
+    written into csv_dir."""
+    out = {}
+    for _, d in rp.suite(csv_dir, seed=seed, count=count):
+        pid = "-".join(d["name"].split("-")[:2])
+        if pid in ids:
+            out[pid] = d
+    return out

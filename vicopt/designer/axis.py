@@ -425,10 +425,20 @@ def _feasible(res: SolverResult) -> bool:
 def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: DesignOptions, alpha: float,
                   kbar: np.ndarray, dbar: np.ndarray, init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                   spans: Tuple[float, float], progress: Optional[Callable], arrive: Optional[int] = None,
-                  max_iter: int = 300, fallback: bool = True, held: bool = True) -> "_WindowSolution":
+                  max_iter: int = 300, fallback: bool = True, held: bool = True,
+                  free_why: Optional[str] = None) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
     min-time band from that sample on; ``fallback=False`` defers the IPOPT fallback to the
-    solution's ``retry``; ``held=False`` leaves out V4's held-storage conditions."""
+    solution's ``retry``; ``held=False`` leaves out V4's held-storage conditions; ``free_why``
+    makes the window's damping free, for that reason.
+
+    Coupled damping starts from the initial stiffness with the rule's damping, which is not the
+    initial profile (the online filter's output keeps its own d) and need not satisfy the
+    conditions: where the interior point finds no feasible point from there, the window is
+    solved with free damping from the initial (k, d), a feasible point of that problem, instead
+    of by the IPOPT fallback (r31-159 of the random suite: a 2 kHz continuous profile with a
+    damping ratio, (30) failing on 118 samples of the coupled start; 16 s of IPOPT). Not on wide
+    windows: on the 1 -> 1e6 N/m step r9-008 IPOPT converges in 2 s, the free V3 solve took 18 s."""
     spec = problem.axes[axis]
     m = spec.mass
     N = len(kbar) - 1
@@ -438,9 +448,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     k_fixed = dk == 0.0
     if k_fixed:
         dk = max(k_hi, 1.0)
-    free = opts.damping == "free"
+    free = opts.damping == "free" or free_why is not None
     rule = None
     free_label = f"free: d tracked with weight {opts.damping_weight:g}, d >= d_min"
+    if free_why is not None:
+        free_label = f"free on this window ({free_why}): d tracked with weight {opts.damping_weight:g}"
     if not free:
         rule, why = coupled_rule(spec.damping_ratio, m, kl, dl)
         if rule is None:
@@ -526,6 +538,12 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
                                                fallback, bound_push, mu0)
     t2 = time.perf_counter()
+    if (not free and not wide and arrive is None and opts.solver == "ipm"
+            and res.termination is Termination.INFEASIBLE and not _satisfies(nlp, x0.ravel())):
+        why = (f"the coupled start, the initial stiffness with the rule's damping, is infeasible and the "
+               f"interior point found no feasible point ({res.status})")
+        return _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
+                             max_iter, fallback, held, free_why=why)
 
     def solution(res, status, detail, solve_s, retry=None):
         X = res.x.reshape(n, p)
