@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from vicopt.cli import main
@@ -93,17 +94,37 @@ def test_rise_just_before_the_end_is_solved_with_a_free_end(tmp_path, capsys):
     assert main(["check", str(prob), str(out), "--storage", "v4"]) == 0
 
 
+JUMP = {"name": "jump", "rate_hz": 100, "duration_s": 3, "beta": 10,
+        "axes": {"x": {"mass": 10, "stiffness": [[0, 22], [1.0, 2]], "damping_ratio": 0.5}}}
+
+
 def test_infeasible_exit_1_no_output(tmp_path, capsys):
     # causal and never above the desired stiffness: the fall must be a jump, which (30) forbids
-    # (its d-double-dot impulse); the filter's output is no fallback (it lags above the level)
-    data = {"name": "jump", "rate_hz": 100, "duration_s": 3, "beta": 10,
-            "axes": {"x": {"mass": 10, "stiffness": [[0, 22], [1.0, 2]], "damping_ratio": 0.5}}}
-    prob = _write(tmp_path, data)
+    # with coupled damping (d jumps with k: a d-double-dot impulse); the filter's output is no
+    # fallback (it lags above the level). IPOPT solves the coupled problem as asked and fails.
+    prob = _write(tmp_path, JUMP)
     out = tmp_path / "jump.csv"
-    assert main(["solve", str(prob), "--causal", "--never-above-desired", "-o", str(out), "--quiet"]) == 1
+    assert main(["solve", str(prob), "--causal", "--never-above-desired", "--solver", "ipopt",
+                 "-o", str(out), "--quiet"]) == 1
     err = capsys.readouterr().err
     assert "status failed" in err and len(err.strip().splitlines()) == 1
     assert not out.exists() and not (tmp_path / "jump.json").exists()
+
+
+def test_infeasible_coupled_window_is_solved_with_free_damping(tmp_path, capsys):
+    # the same request with the interior point: it finds no feasible point from the coupled
+    # start, and the window is solved with free damping (d constant through the jump of k),
+    # certified; the report says why the damping is free there
+    prob = _write(tmp_path, JUMP)
+    out = tmp_path / "jump.csv"
+    assert main(["solve", str(prob), "--causal", "--never-above-desired", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "certificate v4: HOLDS" in text and "v3-held: HOLDS" in text
+    rep = json.loads(out.with_suffix(".json").read_text())
+    assert "coupled start" in json.dumps(rep), "the report says why the damping is free"
+    prof = read_profile_csv(out, load_problem(prob))
+    assert check(prof, "v4").holds
+    assert np.max(prof.axes["x"].k - np.interp(prof.t, [0, 1 - 1e-9, 1, 3], [22, 22, 2, 2])) <= 1e-9
 
 
 def test_compare_table_and_plots(tmp_path, capsys):
