@@ -118,3 +118,23 @@ def test_v3_design_passes_the_held_check_with_its_own_b(suite, i):
     assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
     assert all("held certificate" not in (r.note or "") for r in res.axes.values())
 
+
+def test_compare_reports_the_v3_design_held_with_its_own_b(suite):
+    """compare's column "sampled V3 (own b)": the held check on the row's own b column, the V3
+    design's verdict; n/a for a profile without b (the smooth filter)."""
+    from vicopt.reports.compare import markdown, table_row
+
+    problem = problem_from_dict(suite[18][1])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    desired = problem.desired_profile()
+    rows = [table_row("offline V3", res.profile, desired, 0.0),
+            table_row("smooth V4 filter", filter_problem(problem, "v4-smooth"), desired, 0.0)]
+    for r in rows:
+        r.update(cl_v4_balance_min_J=0.0, cl_v4_drawdown_J=0.0, tank_blocked_fraction="",
+                 cl_tank_storage_drawdown_J="")
+    held = check_sampled(res.profile, "v3")
+    assert rows[0]["sampled_holds_v3"] is True and rows[0]["sampled_min_v3"] == held.min_margin
+    assert rows[1]["sampled_holds_v3"] == "" and np.isnan(rows[1]["sampled_min_v3"])
+    lines = markdown(rows, "t").splitlines()
+    col = lines[2].split(" | ").index("sampled V3 (own b)")
+    assert lines[4].split(" | ")[col].endswith("ok") and lines[5].split(" | ")[col] == "n/a"

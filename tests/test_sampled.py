@@ -301,6 +301,7 @@ def test_reports_carry_the_sampled_verdict(paper_problem):
     direct = check_sampled(prof, "v4")
     assert row["sampled_min_v4"] == direct.min_margin and row["sampled_holds_v4"] is False
     assert sampled_summary(prof, "v3") is None and summary_text(None) == "n/a"
+    assert row["sampled_holds_v3"] == "" and np.isnan(row["sampled_min_v3"])  # no b column: n/a
     assert "FAILS" in summary_text(sampled_summary(prof, "v4"))
     from conftest import PROBLEMS
     out = simulate_problem(load_problem(PROBLEMS / "needle_short.yaml"), method="v4-smooth")

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Dict, List
 
 from ..conditions import STORAGES, check, profile_alpha
-from ..sampled import SAMPLED_STORAGES, sampled_summary
+from ..sampled import PROFILE_B_STORAGE, SAMPLED_STORAGES, sampled_summary
 from ..errors import SolveError
 from ..metrics import MAX_LISTED, ise, step_time_summary, step_times
 from ..problem import Problem
@@ -69,7 +69,9 @@ def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Di
     -------
     dict
         ``method``, ``ise_s`` [s], ``t90_s`` (text), ``min_rel_<storage>``, ``holds_<storage>``,
-        ``compute_s``.
+        ``sampled_min_<storage>``, ``sampled_holds_<storage>`` (the held check of each storage of
+        SAMPLED_STORAGES, and of ``v3``, the held V3 storage on the profile's own b: NaN and ""
+        for a profile without a ``b`` column), ``compute_s``.
     """
     row: Dict[str, object] = {"method": label, "ise_s": ise(prof, desired)}
     steps = step_time_summary(step_times(prof, desired))
@@ -87,6 +89,10 @@ def table_row(label: str, prof: Profile, desired: Profile, seconds: float) -> Di
         summ = sampled_summary(prof, st)
         row[f"sampled_min_{st}"] = summ["min_margin"]
         row[f"sampled_holds_{st}"] = summ["holds"]
+    # a V3 profile (the offline V3 design) as held with its own b column (docs/sampled.md)
+    own = sampled_summary(prof, PROFILE_B_STORAGE)
+    row[f"sampled_min_{PROFILE_B_STORAGE}"] = float("nan") if own is None else own["min_margin"]
+    row[f"sampled_holds_{PROFILE_B_STORAGE}"] = "" if own is None else own["holds"]
     row["compute_s"] = seconds
     return row
 
@@ -116,7 +122,7 @@ def markdown(rows: List[Dict[str, object]], title: str,
         The Markdown text, ending in a newline.
     """
     head = (["method", "ISE [s]", "time to 90 % [s]"] + [f"min rel. {s.upper()}" for s in STORAGES]
-            + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES]
+            + [f"sampled {s.upper()}" for s in SAMPLED_STORAGES] + ["sampled V3 (own b)"]
             + ["compute [s]", "1-D V4 balance min [J]", "1-D V4 drawdown [J]", "1-D v3-held drawdown [J]",
                "tank blocked",
                "1-D tank H+T drawdown [J]"])
@@ -127,6 +133,9 @@ def markdown(rows: List[Dict[str, object]], title: str,
             cells.append(f"{r[f'min_rel_{s}']:.3g} {'ok' if r[f'holds_{s}'] else 'FAIL'}")
         for s in SAMPLED_STORAGES:
             cells.append(f"{r[f'sampled_min_{s}']:.3g} {'ok' if r[f'sampled_holds_{s}'] else 'FAIL'}")
+        own = r.get(f"sampled_holds_{PROFILE_B_STORAGE}", "")
+        cells.append("n/a" if own == "" else
+                     f"{r[f'sampled_min_{PROFILE_B_STORAGE}']:.3g} {'ok' if own else 'FAIL'}")
         cells.append(f"{r['compute_s']:.3f}")
         cells.append(f"{r['cl_v4_balance_min_J']:.3g}")
         cells.append(f"{r['cl_v4_drawdown_J']:.3g}")
@@ -143,7 +152,9 @@ def markdown(rows: List[Dict[str, object]], title: str,
               f"{MAX_LISTED} switches per axis, else count, worst, median and switches not reached "
               "before the next one.",
               "sampled: the zero-order-hold certificate (vicopt check --sampled, docs/sampled.md), worst "
-              "one-period margin over states and held forces as a fraction of the storage's scale.",
+              "one-period margin over states and held forces as a fraction of the storage's scale; "
+              "V3 (own b): the held V3 storage on the profile's own b column (vicopt check --storage v3 "
+              "--sampled; the offline V3 design's, n/a for profiles without one).",
               f"1-D columns: each axis replayed in the 1-D impedance simulation ({loop}); balance min = "
               "min over t of int r f_ext - (V4(t) - V4(0)) >= 0 when passive, "
               "drawdown = its largest decrease (v3-held: the same for the held V3 storage that certifies "
