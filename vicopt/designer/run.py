@@ -423,17 +423,24 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
     # V2 (and V3's b = alpha m) with the design's alpha: any alpha <= min d / max m makes (12) hold
     cert_alpha = alpha if storage in ("v2", "v3") else None
     cert = check(prof, storage, alpha=cert_alpha)
+    replaced = False  # the whole profile replaced by the filter's output after never_worse
     if not cert.holds:  # every axis holds on its own: not expected
         reason = "certificate fails: " + failed_rows(cert)
         if check(filt, storage, alpha=cert_alpha).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
                                                                     for n, a in filt.axes.items()):
             prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
             reports = {n: replace(r, status=SolveStatus.FILTER, detail=reason) for n, r in reports.items()}
+            replaced = True
         else:
             reports = {n: replace(r, status=SolveStatus.FAILED, detail=reason) for n, r in reports.items()}
         cert = check(prof, storage, alpha=cert_alpha)
     if storage == "v4":  # the held-profile certificate (docs/sampled.md): failing it is a solver bug
+        # never_worse has checked it on every axis it kept (the design or the filter's output): left
+        # to check are the axes that failed (their detail becomes the held failure, if there is one)
+        # and the filter's output where it replaced the whole profile above
         for n, a in prof.axes.items():
+            if not (replaced or reports[n].status is SolveStatus.FAILED):
+                continue
             why = held_failure(prof.t, n, a, storage, desired.axes[n])
             if why:
                 reports[n] = replace(reports[n], status=SolveStatus.FAILED, detail=why)
