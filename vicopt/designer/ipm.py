@@ -150,11 +150,18 @@ def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None) 
     return min(1.0, TAU / worst)
 
 
-def _barrier(xx, ss, mu, lb, ub, hl, hu) -> float:
-    """Log-barrier terms of the slacks and of the finite bounds."""
+def _selector(mask: np.ndarray) -> Callable:
+    """``sel(a, fill)``: np.where(mask, a, fill), or ``a`` itself where the mask is all True."""
+    if mask.all():
+        return lambda a, fill: a
+    return lambda a, fill: np.where(mask, a, fill)
+
+
+def _barrier(xx, ss, mu, lb, ub, L, U) -> float:
+    """Log-barrier terms of the slacks and of the finite bounds (L, U: their :func:`_selector`)."""
     bar = -mu * np.sum(np.log(ss))
-    bar -= mu * np.sum(np.log(np.where(hl, xx - lb, 1.0)))
-    bar -= mu * np.sum(np.log(np.where(hu, ub - xx, 1.0)))
+    bar -= mu * np.sum(np.log(L(xx - lb, 1.0)))
+    bar -= mu * np.sum(np.log(U(ub - xx, 1.0)))
     return float(bar)
 
 
@@ -209,6 +216,9 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
 def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     lb, ub = nlp.lb, nlp.ub
     hl, hu = np.isfinite(lb), np.isfinite(ub)
+    # np.where(hl, a, fill) without the pass over the samples where every bound is finite
+    L, U = _selector(hl), _selector(hu)
+    ml, mu_ = (None if hl.all() else hl), (None if hu.all() else hu)  # the masks of _max_step
     nu = 1.0
     n_fail = 0
     best_kkt, stall = np.inf, 0
@@ -227,14 +237,14 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             f_s, c = nlp.evaluate(Z, nlp.params)
         grad = lay.scatter_vec(grad_s)
         jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z))
-        dl = np.where(hl, x - lb, 1.0)
-        du = np.where(hu, ub - x, 1.0)
+        dl = L(x - lb, 1.0)
+        du = U(ub - x, 1.0)
         # ---------------------------------------------------------- convergence test
         r_dual = grad - jtz - zl + zu
         r_prim = c - s
         comp = max(np.max(np.abs(s * z)) if s.size else 0.0,
-                   float(np.max(np.abs(np.where(hl, dl * zl, 0.0)))) if x.size else 0.0,
-                   float(np.max(np.abs(np.where(hu, du * zu, 0.0)))) if x.size else 0.0)
+                   float(np.max(np.abs(L(dl * zl, 0.0)))) if x.size else 0.0,
+                   float(np.max(np.abs(U(du * zu, 0.0)))) if x.size else 0.0)
         sd = max(1.0, (np.sum(np.abs(z)) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
         kkt0 = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp / sd)
         kkt = kkt0
@@ -291,8 +301,8 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         # barrier error and mu update
         while True:
             comp_mu = max(np.max(np.abs(s * z - mu), initial=0.0),
-                          float(np.max(np.abs(np.where(hl, dl * zl - mu, 0.0)), initial=0.0)),
-                          float(np.max(np.abs(np.where(hu, du * zu - mu, 0.0)), initial=0.0)))
+                          float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
+                          float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
             e_mu = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp_mu / sd)
             if e_mu <= 10.0 * mu and mu > mu_min:
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
@@ -302,10 +312,10 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         sig = z / s
         JSJ = np.einsum("ri,rai,rbi->abi", sig, jac_s, jac_s)
         band = lay.scatter_band(hess_s + JSJ)
-        diag_b = np.where(hl, zl / dl, 0.0) + np.where(hu, zu / du, 0.0)
+        diag_b = L(zl / dl, 0.0) + U(zu / du, 0.0)
         band[0] += diag_b
         rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mu / s - sig * (c - s)))
-        rhs += np.where(hl, mu / dl, 0.0) - np.where(hu, mu / du, 0.0)
+        rhs += L(mu / dl, 0.0) - U(mu / du, 0.0)
         scale_d = max(1.0, float(np.max(np.abs(band[0]))))
         delta = 0.0
         factor = None
@@ -329,23 +339,23 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         Jdx = np.einsum("rai,ai->ri", jac_s, Zd)
         ds = Jdx + c - s
         dz = mu / s - z - sig * ds
-        dzl = np.where(hl, mu / dl - zl - zl / dl * dx, 0.0)
-        dzu = np.where(hu, mu / du - zu + zu / du * dx, 0.0)
+        dzl = L(mu / dl - zl - zl / dl * dx, 0.0)
+        dzu = U(mu / du - zu + zu / du * dx, 0.0)
         # ---------------------------------------------------------- step lengths
-        a_p = min(_max_step(s, ds), _max_step(dl, dx, hl), _max_step(du, -dx, hu))
-        a_d = min(_max_step(z, dz), _max_step(zl, dzl, hl), _max_step(zu, dzu, hu))
+        a_p = min(_max_step(s, ds), _max_step(dl, dx, ml), _max_step(du, -dx, mu_))
+        a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
         # ---------------------------------------------------------- line search
         # feasible mode (c(x) > 0): s = c(x), merit = the barrier function (no penalty term);
         # infeasible mode: l1 merit on c(x) - s, as in IPOPT's slack formulation.
         def barrier(xx, ss, mu=mu):
-            return _barrier(xx, ss, mu, lb, ub, hl, hu)
+            return _barrier(xx, ss, mu, lb, ub, L, U)
 
         feasible = bool(np.all(c > 0))
-        dphi = float(np.sum(grad * dx)) - mu * float(np.sum(ds / s)) - mu * float(np.sum(np.where(hl, dx / dl, 0.0)))
-        dphi += mu * float(np.sum(np.where(hu, dx / du, 0.0)))
+        dphi = float(np.sum(grad * dx)) - mu * float(np.sum(ds / s)) - mu * float(np.sum(L(dx / dl, 0.0)))
+        dphi += mu * float(np.sum(U(dx / du, 0.0)))
         if feasible:
             phi0 = float(np.sum(f_s)) + barrier(x, s)
-            alpha = min(_max_step(dl, dx, hl), _max_step(du, -dx, hu))
+            alpha = min(_max_step(dl, dx, ml), _max_step(du, -dx, mu_))
             if mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)):
                 # no progress left to make: the predicted decrease is below rounding; acceptable
                 # only if the KKT error is, otherwise say so (not a success)
@@ -410,11 +420,11 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         zu = zu + ad * dzu
         # keep the multipliers within kappa_sigma of the primal-dual centre (IPOPT (16))
         ks = 1e10
-        z = np.clip(z, mu / (ks * s), ks * mu / s)
-        dl = np.where(hl, x - lb, 1.0)
-        du = np.where(hu, ub - x, 1.0)
-        zl = np.where(hl, np.clip(zl, mu / (ks * dl), ks * mu / dl), 0.0)
-        zu = np.where(hu, np.clip(zu, mu / (ks * du), ks * mu / du), 0.0)
+        z = np.minimum(np.maximum(z, mu / (ks * s)), ks * mu / s)
+        dl = L(x - lb, 1.0)
+        du = U(ub - x, 1.0)
+        zl = L(np.minimum(np.maximum(zl, mu / (ks * dl)), ks * mu / dl), 0.0)
+        zu = U(np.minimum(np.maximum(zu, mu / (ks * du)), ks * mu / du), 0.0)
     # the best feasible iterate instead of the last one: after a failure, when it meets the
     # acceptable tolerance; after a success, when the last one does not (or after the stop on
     # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier
