@@ -185,6 +185,25 @@ def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
                 np.testing.assert_allclose(g, w, rtol=1e-12, atol=1e-9 * max(1.0, float(np.max(np.abs(w)))))
 
 
+def test_vectorize_reads_inputs_in_place_and_never_writes_them():
+    # the compiled replay reads input rows where they are (no copy) until their work slot is
+    # reused: outputs that are inputs, an input used after its slot's reuse, and the same
+    # program with other constants (a cached replay); the input arrays are left as they were
+    x = ca.SX.sym("x", 3)
+    outs = []
+    for c in (2.0, -0.5):
+        y = x[0] * c + x[1]
+        fun = ca.Function("f", [x], [ca.vertcat(x[2], y, y * x[0] - x[1], x[0], ca.sqrt(ca.fabs(y)) * x[2])])
+        X = np.random.default_rng(6).normal(size=(3, 17))
+        X0 = X.copy()
+        got = VectorFunction(fun)(X)[0]
+        np.testing.assert_array_equal(X, X0)
+        np.testing.assert_allclose(got, _casadi_columns(fun, X)[0], rtol=1e-14, atol=1e-15)
+        np.testing.assert_array_equal(got[0], X0[2])
+        outs.append(got)
+    assert not np.array_equal(outs[0], outs[1])
+
+
 def _held_model():
     from vicopt.designer.transcription import DampingRule, WindowModel
 
