@@ -58,6 +58,27 @@ def test_solve_v3_exports_b_used_by_the_checker(tmp_path):
     assert rep["sampled"]["violations"] == sum(a.n_violations for a in held.axes)
 
 
+def test_solve_v3_says_in_one_line_where_no_held_plan_exists(tmp_path, capsys):
+    """omega dt = 0.71 at the stiffest level (2 (omega dt)^2 = 1 > 1/2): no held plan, the V3
+    design does not impose the held conditions there and solve says so, on the axis, in the
+    JSON too; where a plan exists, no such line."""
+    slow = {"name": "slow", "rate_hz": 100, "duration_s": 3, "beta": 10,
+            "axes": {"x": {"mass": 1.0, "stiffness": [[0, 1000], [1.0, 5000], [2.0, 1000]], "damping_ratio": 0.5},
+                     "y": {"mass": 10.0, "stiffness": [[0, 2], [1.0, 22]], "damping_ratio": 0.5}}}
+    prob = _write(tmp_path, slow)
+    out = tmp_path / "s.csv"
+    assert main(["solve", str(prob), "--storage", "v3", "-o", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    lines = [x for x in text.splitlines() if "no held plan" in x]
+    assert len(lines) == 1 and lines[0].strip().startswith("x: no held plan: 2 (omega dt)^2 = 1 > 0.5"), text
+    assert "does not impose the held conditions" in lines[0]
+    rep = json.loads((tmp_path / "s.json").read_text())
+    assert len(rep["sampled"]["notes"]) == 1 and rep["sampled"]["notes"][0].startswith("x: no held plan")
+    from vicopt.sampled import check_sampled
+    held = {a.axis: a for a in check_sampled(read_profile_csv(out, load_problem(prob)), "v3").axes}
+    assert held["y"].holds  # where the plan exists the design holds the held check with its own b
+
+
 def test_problem_file_options_and_cli_override(tmp_path):
     data = dict(STEP, design={"causal": True})
     prob = _write(tmp_path, data)

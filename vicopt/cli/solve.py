@@ -158,14 +158,21 @@ def run(args) -> int:
     if not res.success:
         raise SolveError(f"{opts.storage} design of {problem.name}: {res.summary}; nothing written")
     text = profile_to_csv_text(res.profile)
-    from ..sampled import HELD_CERTIFICATE, sampled_summary, summary_text
+    from ..sampled import HELD_CERTIFICATE, held_plan_note, sampled_summary, summary_text
     # V2: with the design's alpha (a fraction below min d / max m, designer.storages.SAMPLED_ALPHA);
     # V4: the held V3 storage (docs/sampled.md), which the designer certifies; V3: the held V3
-    # storage with the design's own b (reported, not yet imposed by the design)
+    # storage with the design's own b, whose conditions the V3 design imposes where it plans for it
     held = HELD_CERTIFICATE.get(res.storage, res.storage)
     sampled = sampled_summary(res.profile, held, res.alpha)
+    notes = []
     if sampled is not None:
-        sampled = {"storage": held, **sampled}
+        if res.storage in ("v4", "v3"):  # axes without a held plan: the design does not impose it there
+            for n in problem.axis_names:
+                des = problem.desired_axis(n)
+                note = held_plan_note(des.k, des.d, des.mass, problem.dt)
+                if note:
+                    notes.append(f"{n}: {note}; the design does not impose the held conditions on this axis")
+        sampled = {"storage": held, **sampled, "notes": notes}
     rep = json.dumps({**report_dict(res, problem.name, wall), "sampled": sampled}, indent=2, default=float)
     with OutputSet(inputs=[args.problem]) as staged:  # both files or neither
         staged.write_text(out, text, "-o")
@@ -177,5 +184,7 @@ def run(args) -> int:
     print(f"  certificate {res.storage}: HOLDS, min relative margins "
           + ", ".join(f"{c} {v:.3g}" for c, v in cert.items()))
     print(f"  sampled (zero-order hold) {held}: {summary_text(sampled)}")
+    for note in notes:
+        print(f"  {note}")
     print(f"  starts before each switch by [s]: {leads}" + ("" if not opts.causal else " (causal)"))
     return 0
