@@ -98,6 +98,28 @@ def test_infeasible_problem_is_detected_and_said():
     assert ref.termination is Termination.INFEASIBLE and not ref.success, ref.status
 
 
+@pytest.mark.parametrize("start", [1.0, 0.0])
+def test_adaptive_barrier_finds_the_known_solutions(start):
+    # Mehrotra's predictor-corrector once feasible (start 1.0: feasible; 0.0: below the floor
+    # on half the samples, the l1 phase first): the same solutions as the monotone update, the
+    # strongly active floor to the solver's tolerance
+    n = 3000
+    a = np.sin(6 * np.pi * np.linspace(0.0, 1.0, n))
+    mono = ipm.solve(_track_with_floor(a, np.full(n, 0.3)), np.full(n, start))
+    res = ipm.solve(_track_with_floor(a, np.full(n, 0.3)), np.full(n, start), barrier="adaptive")
+    assert res.success and mono.success, (res.status, mono.status)
+    assert np.max(np.abs(res.x - np.maximum(a, 0.3))) < 1e-4 and res.kkt_error <= 1e-8
+    assert res.iterations <= mono.iterations
+    # the degenerate floor (target on the constraint) and the rate-limited step as well
+    deg = ipm.solve(_track_with_floor(np.full(n, 0.5), np.full(n, 0.5)), np.full(n, 2.0), barrier="adaptive")
+    assert deg.success and np.max(np.abs(deg.x - 0.5)) < 1e-4 and np.all(deg.x >= 0.5 - 1e-12)
+
+
+def test_barrier_rule_is_checked():
+    with pytest.raises(ValueError, match="barrier"):
+        ipm.solve(_track_with_floor(np.zeros(5), np.zeros(5)), np.ones(5), barrier="mehrotra")
+
+
 def test_terminations_of_nlpsol_statuses():
     assert nlpsol_termination("Solve_Succeeded", True) is Termination.CONVERGED
     assert nlpsol_termination("Solved_To_Acceptable_Level", True) is Termination.ACCEPTABLE

@@ -275,9 +275,15 @@ def _at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
     return x[np.clip(np.arange(lo, hi), 0, len(x) - 1)]
 
 
+def _barrier_rule(storage: str, free: bool, wide: bool) -> str:
+    """The interior point's barrier update (``ipm.solve``'s ``barrier``): adaptive on V4 windows
+    with coupled damping that are not wide, monotone elsewhere (docs/designer.md, "Solvers")."""
+    return "adaptive" if (storage == "v4" and not free and not wide) else "monotone"
+
+
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
-               mu0: Optional[float] = None):
+               mu0: Optional[float] = None, barrier: str = "monotone"):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -291,11 +297,11 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         warm_iter = max_iter if mu0 is None else min(max_iter, V3_WARM_MAX_ITER)
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                        bound_push=bound_push, **({} if mu0 is None else {"mu0": mu0}))
+                        bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}))
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
-                            bound_push=bound_push)
+                            bound_push=bound_push, barrier=barrier)
             if not res.success and _feasible(warm) and (not _feasible(res) or warm.f <= res.f):
                 res = warm  # neither succeeded: the better certified-feasible iterate
             res = replace(res, iterations=warm.iterations + (res.iterations if res is not warm else 0))
@@ -536,7 +542,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
-                                               fallback, bound_push, mu0)
+                                               fallback, bound_push, mu0, _barrier_rule(storage, free, wide))
     t2 = time.perf_counter()
     if (not free and not wide and arrive is None and opts.solver == "ipm"
             and res.termination is Termination.INFEASIBLE and not _satisfies(nlp, x0.ravel())):

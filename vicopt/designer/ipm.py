@@ -21,7 +21,13 @@ slacks raised onto the constraint values where those are larger while the violat
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
 and on the pure barrier function once
 c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone barrier update
-mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu.
+mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu, or (``barrier=
+"adaptive"``) once feasible Mehrotra's predictor-corrector: the affine-scaling step (mu = 0)
+from the same factorisation predicts the complementarity mu_aff, mu = (mu_aff / mu_c)^3 mu_c
+(mu_c the average complementarity, ADAPTIVE_DROP bounding the decrease per iteration) and the
+step carries the second-order correction of the complementarity; back to the monotone update
+for good when the KKT error stops decreasing (KKT_PROGRESS; the acceptable and stall tests
+below apply from then on).
 Termination: scaled KKT error <= tol (it includes the complementarity max(s z), so the barrier
 parameter need not have reached mu_min), or "acceptable" when the iterate is feasible at
 mu <= ACCEPTABLE_MU and the predicted merit decrease is below rounding (or the KKT error,
@@ -131,14 +137,28 @@ class _Layout:
         return band
 
 
+#: Adaptive barrier: it starts once the iterate is feasible; mu = sigma mu_c (Mehrotra: mu_c the
+#: average complementarity, sigma = (mu_aff / mu_c)^3 from the affine-scaling step), within
+#: [mu_min, mu0] and at least the previous mu / ADAPTIVE_DROP (without that bound, r9-044 of
+#: the random suite dropped mu from 2e-3 to 7e-8 at a KKT error of 4e2 and ended on the IPOPT
+#: fallback, 24 s). An iteration continues it while its KKT error is at most KKT_PROGRESS
+#: times one of the last KKT_REFS errors (IPOPT's kkt-error globalisation of its free mode);
+#: otherwise, or when it reaches mu_min with no predicted decrease left short of the
+#: tolerance, the monotone update takes over for good, from MONOTONE_RESTART times the
+#: average complementarity.
+ADAPTIVE_DROP = 50.0
+KKT_PROGRESS = 0.9999
+KKT_REFS = 4
+MONOTONE_RESTART = 0.8
+
 #: Fraction-to-the-boundary parameter.
 TAU = 0.995
 
 
-def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None) -> float:
-    """Largest step in (0, 1] keeping v + step dv >= (1 - TAU) v (v > 0 where ``mask`` holds).
+def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None, tau: float = TAU) -> float:
+    """Largest step in (0, 1] keeping v + step dv >= (1 - tau) v (v > 0 where ``mask`` holds).
 
-    TAU / max(-dv / v) over the entries where dv < 0 (NaN entries ignored): one division and
+    tau / max(-dv / v) over the entries where dv < 0 (NaN entries ignored): one division and
     one reduction over the arrays, no boolean indexing (85 us a call on 10,000 samples)."""
     if v.size == 0:
         return 1.0
@@ -147,7 +167,14 @@ def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None) 
     worst = -float(np.fmin.reduce(q if mask is None else np.where(mask, q, 0.0), axis=None))
     if not worst > 0.0:  # no entry decreases
         return 1.0
-    return min(1.0, TAU / worst)
+    return min(1.0, tau / worst)
+
+
+def _avg_comp(s, z, dl, zl, du, zu, L, U, count: int) -> float:
+    """Average complementarity (s z and the bounds' (x - lb) zl, (ub - x) zu) over ``count`` pairs;
+    L, U the bounds' selectors (:func:`_selector`)."""
+    tot = float(np.sum(s * z)) + float(np.sum(L(dl * zl, 0.0))) + float(np.sum(U(du * zu, 0.0)))
+    return tot / max(1, count)
 
 
 def _selector(mask: np.ndarray) -> Callable:
@@ -172,7 +199,7 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x, s, mu):
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
-          bound_push: float = 1e-2) -> SolverResult:
+          bound_push: float = 1e-2, barrier: str = "monotone") -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -192,7 +219,13 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     bound_push : float
         A start closer to a bound than bound_push max(1, |bound|) (and bound_push of a finite
         range) is moved that far inside (IPOPT's bound_push and bound_frac).
+    barrier : {"monotone", "adaptive"}
+        The barrier parameter's update (module docstring): monotone, or adaptive (Mehrotra's
+        predictor-corrector) once feasible, back to monotone for good when the KKT error stops
+        decreasing.
     """
+    if barrier not in ("monotone", "adaptive"):
+        raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
     lay = _Layout(nlp.n, nlp.p)
     lb, ub = nlp.lb, nlp.ub
     hl, hu = np.isfinite(lb), np.isfinite(ub)
@@ -210,10 +243,10 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     zl = np.where(hl, mu / np.where(hl, x - lb, 1.0), 0.0)
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        return _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress)
+        return _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, barrier == "adaptive")
 
 
-def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
+def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive):
     lb, ub = nlp.lb, nlp.ub
     hl, hu = np.isfinite(lb), np.isfinite(ub)
     # np.where(hl, a, fill) without the pass over the samples where every bound is finite
@@ -229,6 +262,11 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
     kkt = np.inf
     use_best = False
     best = None  # (kkt, x, s, z, mu) of the feasible iterate with the smallest KKT error so far
+    monotone = False  # adaptive barrier: switched back to the monotone update for good
+    mu_next = None  # adaptive barrier: the monotone mu after its switch within an iteration
+    kkt_refs: list = []  # adaptive barrier: the KKT errors of its last KKT_REFS iterations
+    n_comp = z.size + int(np.sum(hl)) + int(np.sum(hu))
+    mu_max = mu
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -247,7 +285,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                    float(np.max(np.abs(U(du * zu, 0.0)))) if x.size else 0.0)
         sd = max(1.0, (np.sum(np.abs(z)) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
         kkt0 = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp / sd)
-        kkt = kkt0
+        kkt_prev, kkt = kkt, kkt0
         if progress is not None:
             progress(it, mu, kkt0)
         feasible_it = bool(np.all(c > 0))
@@ -261,7 +299,10 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         # acceptable point: feasible, barrier parameter small, KKT error small and stalled (the
         # barrier parameter itself may stall above mu_min when the barrier error cannot reach
         # 10 mu for rounding reasons, e.g. the 1/dt^2 of (30) at 4 kHz)
-        if mu <= ACCEPTABLE_MU and np.all(c > 0):
+        # (not while the adaptive barrier runs: its mu is small early, and its own progress test
+        # hands over to the monotone update, after which these tests apply)
+        settling = not (adaptive and not monotone)
+        if settling and mu <= ACCEPTABLE_MU and np.all(c > 0):
             if kkt0 < 0.5 * best_kkt:
                 best_kkt, stall = kkt0, 0
             else:
@@ -270,7 +311,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
-        if mu <= 10.0 * mu_min and np.all(c > 0):
+        if settling and mu <= 10.0 * mu_min and np.all(c > 0):
             if kkt0 < 0.5 * best_late:
                 best_late, stall_late = kkt0, 0
             else:
@@ -281,7 +322,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                 break
         # near the final mu the KKT error of an earlier feasible iterate may not be reached again
         # (rounding of the condensed system at kHz rates): return that iterate
-        if (mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
+        if (settling and mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
                 and stall_late >= BEST_STALL):
             status, term, use_best = "converged (acceptable)", Termination.ACCEPTABLE, True
             break
@@ -298,8 +339,19 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
                           f"for {INFEASIBLE_STALL} iterations")
                 term = Termination.INFEASIBLE
                 break
-        # barrier error and mu update
-        while True:
+        # barrier error and mu update; the adaptive barrier (module docstring) once feasible,
+        # while the KKT error keeps decreasing
+        free_mode = adaptive and feasible_it and not monotone
+        if free_mode:
+            if kkt_refs and not any(kkt0 <= KKT_PROGRESS * r for r in kkt_refs):
+                monotone = True  # for the rest of the run, from the current complementarity
+                free_mode = False
+                mu = max(mu_min, MONOTONE_RESTART * _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp))
+            else:
+                kkt_refs.append(kkt0)
+                if len(kkt_refs) > KKT_REFS:
+                    kkt_refs.pop(0)
+        while not free_mode:
             comp_mu = max(np.max(np.abs(s * z - mu), initial=0.0),
                           float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
                           float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
@@ -314,8 +366,6 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         band = lay.scatter_band(hess_s + JSJ)
         diag_b = L(zl / dl, 0.0) + U(zu / du, 0.0)
         band[0] += diag_b
-        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mu / s - sig * (c - s)))
-        rhs += L(mu / dl, 0.0) - U(mu / du, 0.0)
         scale_d = max(1.0, float(np.max(np.abs(band[0]))))
         delta = 0.0
         factor = None
@@ -334,13 +384,36 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             status, term = "inertia correction failed", Termination.INERTIA
             break
         delta_prev = delta
+        cs, cl, cu = 0.0, 0.0, 0.0  # Mehrotra's second-order correction of s z, (x - lb) zl, (ub - x) zu
+        if free_mode:
+            # Mehrotra's predictor: the affine-scaling step (mu = 0), with the same factor
+            rhs_a = -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * (c - s)))
+            dx_a = cho_solve_banded((factor, True), rhs_a, check_finite=False)
+            Zd = lay.stencils(dx_a, np.zeros(2 * nlp.p), np.zeros(2 * nlp.p))
+            ds_a = np.einsum("rai,ai->ri", jac_s, Zd) + c - s
+            dz_a = -z - sig * ds_a
+            dzl_a = L(-zl - zl / dl * dx_a, 0.0)
+            dzu_a = U(-zu + zu / du * dx_a, 0.0)
+            ap = min(_max_step(s, ds_a, tau=1.0), _max_step(dl, dx_a, ml, tau=1.0), _max_step(du, -dx_a, mu_, tau=1.0))
+            ad = min(_max_step(z, dz_a, tau=1.0), _max_step(zl, dzl_a, ml, tau=1.0), _max_step(zu, dzu_a, mu_, tau=1.0))
+            mu_c = _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp)
+            mu_a = _avg_comp(s + ap * ds_a, z + ad * dz_a, dl + ap * dx_a, zl + ad * dzl_a, du - ap * dx_a,
+                             zu + ad * dzu_a, L, U, n_comp)
+            # centring sigma = (mu_aff / mu)^3 (Mehrotra's rule)
+            sigma = min(1.0, (mu_a / mu_c) ** 3) if mu_c > 0 else 0.0
+            mu = float(min(mu_max, max(mu_min, sigma * mu_c, mu / ADAPTIVE_DROP)))
+            cs = ap * ad * ds_a * dz_a
+            cl = L(ap * ad * dx_a * dzl_a, 0.0)
+            cu = U(-ap * ad * dx_a * dzu_a, 0.0)
+        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, (mu - cs) / s - sig * (c - s)))
+        rhs += L((mu - cl) / dl, 0.0) - U((mu - cu) / du, 0.0)
         dx = cho_solve_banded((factor, True), rhs, check_finite=False)
         Zd = lay.stencils(dx, np.zeros(2 * nlp.p), np.zeros(2 * nlp.p))
         Jdx = np.einsum("rai,ai->ri", jac_s, Zd)
         ds = Jdx + c - s
-        dz = mu / s - z - sig * ds
-        dzl = L(mu / dl - zl - zl / dl * dx, 0.0)
-        dzu = U(mu / du - zu + zu / du * dx, 0.0)
+        dz = (mu - cs) / s - z - sig * ds
+        dzl = L((mu - cl) / dl - zl - zl / dl * dx, 0.0)
+        dzu = U((mu - cu) / du - zu + zu / du * dx, 0.0)
         # ---------------------------------------------------------- step lengths
         a_p = min(_max_step(s, ds), _max_step(dl, dx, ml), _max_step(du, -dx, mu_))
         a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
@@ -356,7 +429,13 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
         if feasible:
             phi0 = float(np.sum(f_s)) + barrier(x, s)
             alpha = min(_max_step(dl, dx, ml), _max_step(du, -dx, mu_))
-            if mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)):
+            if free_mode and mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)) and kkt > tol:
+                # the adaptive barrier reached mu_min before the solution: monotone from the
+                # current complementarity from the next iteration on
+                monotone = True
+                mu_next = max(mu_min, MONOTONE_RESTART * _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp))
+            elif (mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0))
+                  and not (adaptive and kkt0 < 0.5 * kkt_prev)):  # adaptive: while the error halves
                 # no progress left to make: the predicted decrease is below rounding; acceptable
                 # only if the KKT error is, otherwise say so (not a success)
                 if kkt <= ACCEPTABLE_KKT:
@@ -414,6 +493,8 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress):
             st = ct  # slack reset onto the constraint values once feasible
         x, s = xt, st
         f_s, c = ft, ct
+        if mu_next is not None:
+            mu, mu_next = mu_next, None
         ad = min(a_d, 1.0) if accepted else 0.0
         z = z + ad * dz
         zl = zl + ad * dzl
