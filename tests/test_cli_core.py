@@ -67,6 +67,28 @@ def test_filter_then_check_exit_codes(tmp_path):
     assert vicopt("check", PAPER, tmp_path / "s.csv", "--storage", "v3").returncode == 0
 
 
+def test_check_relative_column_where_the_scale_is_zero(tmp_path):
+    """d = 0 throughout (alpha = 0): (13) is -kdot >= 0 with scale 0. A rise of 1e-9 of k per
+    sample fails (exit 1), and the relative column is that rise per sample (it was margin / 1e-300,
+    -2e+295), marked as relative to the reference scale in the table and the JSON."""
+    import json
+
+    prob = tmp_path / "p.yaml"
+    prob.write_text("name: zero\nrate_hz: 500\nduration_s: 1\nbeta: 10\naxes:\n  x:\n    mass: 2\n"
+                    "    stiffness: [[0, 40]]\n    damping: [[0, 0]]\n")
+    t = np.arange(501) / 500.0
+    k = 40.0 * (1.0 + 1e-9) ** np.arange(501)
+    csv = tmp_path / "k.csv"
+    csv.write_text("t,k_x,d_x\n" + "".join(f"{float(a)!r},{float(b)!r},0.0\n" for a, b in zip(t, k, strict=True)))
+    r = vicopt("check", prob, csv, "--storage", "v2", "--json", tmp_path / "m.json")
+    assert r.returncode == 1, r.stdout + r.stderr
+    line = next(x for x in r.stdout.splitlines() if x.startswith("x     (13)"))
+    assert "FAIL" in line and "reference scale" in line and "e+" not in line
+    row = next(m for m in json.loads((tmp_path / "m.json").read_text())["margins"] if m["condition"] == "(13)")
+    assert row["relative_to"] == "reference" and not row["holds"] and row["violations"] == 499
+    assert row["min_relative"] == pytest.approx(-1e-9, rel=1e-3)
+
+
 def _write(tmp_path, name, text):
     p = tmp_path / name
     p.write_text(text)
