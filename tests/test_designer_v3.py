@@ -125,9 +125,14 @@ def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_sam
     for n in problem.axis_names:
         a = objective_value(problem, Profile(t=t, axes={n: warm.profile.axes[n]}), opts)
         b = objective_value(problem, Profile(t=t, axes={n: cold.profile.axes[n]}), opts)
-        assert a == pytest.approx(b, rel=1e-6)
+        if i == 87:
+            assert a == pytest.approx(b, rel=1e-6)
+        else:  # on one window neither the warm nor the default solve succeeds (iteration limits at
+            # mu 1.5e-4): the better feasible iterate is kept, here the warm one's
+            assert a <= b * (1 + 1e-6)
     if i == 87:
-        assert warm_b < 0.8 * cold_b, (warm_b, cold_b)
+        # 113 against 135 since V3 imposes the held conditions on its b (119 against 237 before)
+        assert warm_b < 0.9 * cold_b, (warm_b, cold_b)
     else:  # the cold solve of that window plus at most V3_WARM_MAX_ITER warm iterations per window
         assert warm.iterations < cold.iterations + 2 * axis.V3_WARM_MAX_ITER
 

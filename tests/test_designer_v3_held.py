@@ -68,7 +68,9 @@ def test_held_b_forms_with_b_proportional_to_d_are_the_v4_forms():
 
 def test_design_conditions_carry_the_held_forms_and_26_at_the_last_sample():
     """storages.v3: without a held plan (25)-(27) with (26) also on the stage centred at N; with
-    one, the four held conditions, each also for the grid's last period."""
+    one, "held b" in place of (26) (b_n <= (1 - eps) smin(d_{n-1}, d_n), which implies d_n - b_n
+    and d_{n-1} - b_n >= eps d) and the two other held conditions, each also for the grid's last
+    period."""
     import casadi as ca
 
     from vicopt.designer.storages import Stencil, v3
@@ -80,17 +82,29 @@ def test_design_conditions_carry_the_held_forms_and_26_at_the_last_sample():
     plain = v3(Stencil(**base))
     assert [c.name for c in plain] == ["(25)", "(26)", "(27)"]
     assert plain[1].end is not None and plain[0].end is None and plain[2].end is None
-    held = v3(Stencil(**base, held_b_margin=2e-4))
+    eps = 2e-4
+    held = v3(Stencil(**base, held_b_margin=eps))
     names = [c.name for c in held]
-    assert names == ["(25)", "(26)", "(27)", "(27) held b", "held b_n", "held b_n+1", "held storage b"]
-    assert all(c.end is not None for c in held[3:])
-    assert held[4].margin == held[5].margin == 2e-4
-    f = ca.Function("f", [z], [ca.vertcat(*[c.expr for c in held[3:]]), ca.vertcat(*[c.end[0] for c in held[3:]])])
+    assert names == ["(25)", "held b", "(27)", "(27) held b", "held storage b"]
+    assert all(held[i].end is not None for i in (1, 3, 4))
+    f = ca.Function("f", [z], [ca.vertcat(*[held[i].expr for i in (1, 3, 4)]),
+                               ca.vertcat(*[held[i].end[0] for i in (1, 3, 4)])])
     k, d, b, m, dt = _axis(3)
     vals, ends = (np.asarray(x).ravel() for x in f(np.r_[k[0], d[0], b[0], k[1], d[1], b[1], k[2], d[2], b[2]]))
-    assert vals[0] == pytest.approx(formulas.v3_held_b(k[0], k[1], d[0], d[1], b[0], b[1], b[2], m, dt)[0])
-    assert ends[0] == pytest.approx(formulas.v3_held_b_end(k[0], d[0], b[0], b[1], m, dt)[0])
-    assert vals[2] == pytest.approx(d[0] - b[1])
+    assert vals[1] == pytest.approx(formulas.v3_held_b(k[0], k[1], d[0], d[1], b[0], b[1], b[2], m, dt)[0])
+    assert ends[1] == pytest.approx(formulas.v3_held_b_end(k[0], d[0], b[0], b[1], m, dt)[0])
+    st = formulas.v3_held_b_state(k[0], d[0], b[0], b[1], m, dt)
+    assert vals[2] == pytest.approx(st["storage"][0])
+    # "held b" >= 0 implies d_n - b_n and d_{n-1} - b_n >= eps d (hence (26)); at equal dampings it
+    # is b_n <= (1 - eps)^2 d
+    ok = RNG.uniform(0.5, 2.0, (2, 2000))
+    for a_, c_ in ok.T:
+        bb = RNG.uniform(0.9, 1.0) * min(a_, c_)
+        v = np.asarray(f(np.r_[1.0, a_, 0.0, 1.0, c_, bb, 1.0, 1.0, 1.0])[0]).ravel()[0]
+        if v >= 0:
+            assert c_ - bb >= eps * c_ * (1 - 1e-12) and a_ - bb >= eps * a_ * (1 - 1e-12)
+    v = np.asarray(f(np.r_[1.0, 2.0, 0.0, 1.0, 2.0, 2.0 * (1 - eps) ** 2, 1.0, 1.0, 1.0])[0]).ravel()[0]
+    assert v == pytest.approx(0.0, abs=1e-12)
 
 
 @pytest.fixture(scope="module")

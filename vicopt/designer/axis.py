@@ -118,18 +118,21 @@ WIDE_MAX_ITER = 1000
 #: free damping it did not help (the damping variable's push dominates).
 WIDE_BOUND_PUSH = 1e-4
 
-#: Initial barrier parameter of V3's b-free solve on the windows of a step schedule that are not
-#: wide. The solve starts from the V4 optimum (b = (1 - 1e-7) d), strictly feasible for V3; from
-#: ipm.solve's default mu0 = 0.1 the first iterations move it to the centre of the feasible set
-#: and back (r9-087 of the random suite: 237 iterations, 119 from this mu0; r9-172 259 and 129;
-#: same objective to 1e-6). It is a value of the default's barrier sequence (0.1, 0.02, 2.8e-3,
-#: 1.5e-4, 1.8e-6, mu_min): from 1e-3 the sequence stopped at 1.8e-7, above ipm.ACCEPTABLE_MU, where
-#: the KKT error's rounding floor at 4 kHz (4e-6) keeps it (r9-184: iteration limit). Not on
-#: continuous profiles: on r9-024 (4 kHz) a warm start stayed at the V4 optimum, a local optimum
-#: of V3, where the default start found an objective 10 x lower (0.45 % lower on r9-104). Not on
-#: wide windows (1 -> 1e6 -> 1 N/m), where V4 cannot follow the step and V3 can: the V3 optimum is
-#: far from the start (r9-108: iteration limit, ISE 0.31 against 0.017). A warm solve that does
-#: not succeed is solved again from the default.
+#: Initial barrier parameter of V3's b-free solve on the windows that are not wide. The solve
+#: starts from the V4 design (b = (1 - eps_max) d with a held plan, (1 - 1e-7) d without),
+#: feasible for V3; from ipm.solve's default mu0 = 0.1 the first iterations move it to the centre
+#: of the feasible set and back (r9-087 of the random suite: 237 iterations, 119 from this mu0;
+#: r9-172 259 and 129; same objective to 1e-6). It is a value of the default's barrier sequence
+#: (0.1, 0.02, 2.8e-3, 1.5e-4, 1.8e-6, mu_min): from 1e-3 the sequence stopped at 1.8e-7, above
+#: ipm.ACCEPTABLE_MU, where the KKT error's rounding floor at 4 kHz (4e-6) keeps it (r9-184:
+#: iteration limit). Continuous profiles too since the start is the V4 design with its held
+#: conditions: from the V4 design without them a warm start on r9-024 (4 kHz) stayed at the V4
+#: optimum, a local optimum of V3, where the default start found an objective 10 x lower (0.45 %
+#: lower on r9-104); from the held V4 design both starts reach the same ISE there (r9-024
+#: 0.0160417 s, 324 -> 220 iterations; r9-104 1.08037e-6 s). Not on wide windows (1 -> 1e6 -> 1
+#: N/m), where V4 cannot follow the step and V3 can: the V3 optimum is far from the start
+#: (r9-108: iteration limit, ISE 0.31 against 0.017). A warm solve that does not succeed is
+#: solved again from the default.
 V3_WARM_MU0 = 2.8284e-3
 
 #: Iteration limit of that warm solve: successful ones took 20-62 iterations on 40 suite
@@ -492,10 +495,9 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                         rho=opts.regularisation, w_d=opts.damping_weight, wide=wide, held_cap=held_cap,
                         held_eps=held_eps, held_b_margin=None if plan is None else plan.margin)
     bound_push = 1e-2
-    # V3's b-free solve starts from the V4 optimum, strictly feasible: on step schedules a small
-    # initial barrier parameter keeps it near there (V3_WARM_MU0); not on wide windows nor on
-    # continuous profiles
-    warm = storage == "v3" and not wide and problem.desired_is_steps(axis) and opts.solver == "ipm"
+    # V3's b-free solve starts from the V4 design, feasible: a small initial barrier parameter
+    # keeps it near there (V3_WARM_MU0); not on wide windows
+    warm = storage == "v3" and not wide and opts.solver == "ipm"
     mu0 = V3_WARM_MU0 if warm else None  # None: ipm.solve's default
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
         max_iter = max(max_iter, WIDE_MAX_ITER)

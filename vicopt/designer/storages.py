@@ -19,7 +19,7 @@ difference (x_{n+1} - x_{n-1}) / (2 dt), three-point second difference
   (26) covers every sample); (27) with half the V4 margin (at b = d it is half of (30), and half
   of a V4 optimum's (30) margin keeps the V4 optimum, the V3 start, strictly feasible). With
   ``held_b_margin`` set, also the held V3 storage's conditions with the design's own b
-  ("(27) held b", "held b_n", "held b_n+1", "held storage b", :func:`v3`, docs/sampled.md).
+  ("(27) held b", "held b" in place of (26), "held storage b", :func:`v3`, docs/sampled.md).
 """
 
 from __future__ import annotations
@@ -191,25 +191,39 @@ def v3(st: Stencil) -> List[Condition]:
 
     - "(27) held b": the e direction, 2 X_n >= HELD_MARGIN 2 b_bar k_n/m (formulas.v3_held_b;
       formulas.v3_held_b_end at the last period);
-    - "held b_n", "held b_n+1": the velocity and the force directions, d_n - b_n and
-      d_n - b_{n+1} >= held_b_margin d_n (formulas.v3_held_b_state);
+    - "held b" instead of (26): b_n <= (1 - eps) smin(d_{n-1}, d_n) <= (1 - eps) min(d_{n-1}, d_n),
+      eps = held_b_margin: d_n - b_n and d_{n-1} - b_n >= eps d, the velocity and the force
+      directions (formulas.v3_held_b_state "b_n", "b_n+1"), and (26) with it;
     - "held storage b": P_n >= 0 on the forward difference, with HELD_MARGIN.
     """
     t = formulas.v3(st.k[1], st.d[1], st.b[1], st.first(st.k), st.first(st.d), st.first(st.b), st.second(st.b),
                     st.mass)
     norm30 = st.d_max * st.k_max / st.mass
-    out = [Condition("(25)", *t["(25)"], st.k_max),
-           Condition("(26)", *t["(26)"], st.d_max, margin=0.0, end=(st.d[1] - st.b[1], st.d[1])),
-           Condition("(27)", *t["(27)"], norm30, margin=0.5 * V4_MARGIN)]
-    if st.held_b_margin is None:
+    out = [Condition("(25)", *t["(25)"], st.k_max)]
+    eps = st.held_b_margin
+    if eps is None:
+        out.append(Condition("(26)", *t["(26)"], st.d_max, margin=0.0, end=(st.d[1] - st.b[1], st.d[1])))
+    else:
+        # "held b": b_n <= (1 - eps) smin(d_{n-1}, d_n), smin(a, c) = (a + c)/2 - sqrt(((a - c)/2)^2 +
+        # delta^2) <= min(a, c), delta = eps (a + c)/2: one smooth condition for d_{n-1} - b_n and
+        # d_n - b_n >= eps d (formulas.v3_held_b_state "b_n+1" of period n-1 and "b_n" of period
+        # n), which implies (26). As two conditions they are nearly parallel wherever d is
+        # constant and b at its cap (the same variable b_n, d_{n-1} ~ d_n): the interior point
+        # crawled at mu 1.5e-4 to its iteration limit on a 62-sample window of r9-067.
+        b1 = st.b[1]
+        a_, c_ = st.d[0], st.d[1]
+        half = 0.5 * (a_ + c_)
+        smin = half - ca.sqrt(0.25 * (a_ - c_) ** 2 + (eps * half) ** 2)
+        cap = ((1.0 - eps) * smin - b1, half)
+        out.append(Condition("held b", *cap, st.d_max, end=cap))
+    out.append(Condition("(27)", *t["(27)"], norm30, margin=0.5 * V4_MARGIN))
+    if eps is None:
         return out
     (k0, k1, _), (d0, d1, _), (b0, b1, b2) = st.k, st.d, st.b
     two_x = formulas.v3_held_b(k0, k1, d0, d1, b0, b1, b2, st.mass, st.dt)
     two_x_end = formulas.v3_held_b_end(k0, d0, b0, b1, st.mass, st.dt)
     out.append(Condition("(27) held b", *two_x, 2 * norm30, margin=HELD_MARGIN, end=two_x_end))
     state = formulas.v3_held_b_state(k0, d0, b0, b1, st.mass, st.dt)
-    for j in ("b_n", "b_n+1"):
-        out.append(Condition(f"held {j}", *state[j], st.d_max, margin=st.held_b_margin, end=state[j]))
     out.append(Condition("held storage b", *state["storage"], st.k_max, margin=HELD_MARGIN, end=state["storage"]))
     return out
 
