@@ -308,6 +308,17 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             if not res.success and _feasible(warm) and (not _feasible(res) or warm.f <= res.f):
                 res = warm  # neither succeeded: the better certified-feasible iterate
             res = replace(res, iterations=warm.iterations + (res.iterations if res is not warm else 0))
+        if barrier != "monotone" and not res.success and res.termination is not Termination.INFEASIBLE:
+            # the adaptive barrier update failed where the monotone one succeeds (random suite
+            # r9-162-end, axis x: "no further decrease at KKT error 0.017", then 10 s of IPOPT;
+            # monotone: acceptable in 0.4 s). Both are the same until the first feasible iterate,
+            # so an infeasible run is not repeated.
+            first = res
+            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+                            bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
+            if not res.success and _feasible(first) and (not _feasible(res) or first.f <= res.f):
+                res = first
+            res = replace(res, iterations=first.iterations + (res.iterations if res is not first else 0))
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
