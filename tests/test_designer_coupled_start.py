@@ -43,6 +43,9 @@ def test_infeasible_coupled_start_is_solved_with_free_damping_not_by_fallback(pr
     filt = filter_problem(problem, "v4-smooth")
     assert check(filt, "v4").holds  # the filter's own (k, d): the feasible point started from
     assert res.ise <= ise(filt, desired), (res.ise, ise(filt, desired))
+    # the failed coupled attempt's iterations are counted: more than the free solve's alone
+    free = design(problem, resolve(problem, {"storage": "v4", "damping": "free"}))
+    assert res.iterations > free.iterations, (res.iterations, free.iterations)
 
 
 def test_the_coupled_start_of_that_problem_fails_30(problem):

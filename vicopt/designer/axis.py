@@ -561,8 +561,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
             and res.termination is Termination.INFEASIBLE and not _satisfies(nlp, x0.ravel())):
         why = (f"the coupled start, the initial stiffness with the rule's damping, is infeasible and the "
                f"interior point found no feasible point ({res.status})")
-        return _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
-                             max_iter, fallback, held, free_why=why)
+        sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
+                            max_iter, fallback, held, free_why=why)
+        # the coupled attempt's iterations and times count too
+        return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
+                       build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
 
     def solution(res, status, detail, solve_s, retry=None):
         X = res.x.reshape(n, p)
