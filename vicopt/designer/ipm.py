@@ -21,7 +21,8 @@ slacks raised onto the constraint values where those are larger while the violat
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
 and on the pure barrier function once
 c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone barrier update
-mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu, or (``barrier=
+mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu (one decrease per
+iteration at most), or (``barrier=
 "adaptive"``) once feasible Mehrotra's predictor-corrector: the affine-scaling step (mu = 0)
 from the same factorisation predicts the complementarity mu_aff, mu = (mu_aff / mu_c)^3 mu_c
 (mu_c the average complementarity, ADAPTIVE_DROP bounding the decrease per iteration) and the
@@ -351,15 +352,19 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
                 kkt_refs.append(kkt0)
                 if len(kkt_refs) > KKT_REFS:
                     kkt_refs.pop(0)
-        while not free_mode:
+        if not free_mode:
+            # one decrease per iteration at most: IPOPT repeats the test after each decrease,
+            # and from a start that is already centred and nearly stationary (the online
+            # filter's output on a free-damping window) that dropped mu from 0.1 to 1.8e-6 at
+            # once; the iterate then sat at mu = 1.8e-6 until the iteration limit (random suite
+            # seed 31, r31-031: 298 of 300 iterations there, 1.1 s of a window that was grown
+            # and solved again; the design 3.65 -> 0.72 s CPU)
             comp_mu = max(np.max(np.abs(s * z - mu), initial=0.0),
                           float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
                           float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
             e_mu = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp_mu / sd)
             if e_mu <= 10.0 * mu and mu > mu_min:
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
-            else:
-                break
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
         JSJ = np.einsum("ri,rai,rbi->abi", sig, jac_s, jac_s)
