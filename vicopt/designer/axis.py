@@ -284,6 +284,17 @@ def _barrier_rule(storage: str, free: bool, wide: bool) -> str:
     return "adaptive" if (storage == "v4" and not free and not wide) else "monotone"
 
 
+def _second_try(first: SolverResult, second: SolverResult) -> SolverResult:
+    """The outcome of a window solved twice (``first`` failed): ``second``, or ``first`` where
+    neither succeeded and ``first`` is the better certified-feasible iterate. Its iteration count
+    is both runs' where ``second`` stands, ``first``'s alone where ``first`` stands (as the two
+    call sites counted them)."""
+    res = second
+    if not second.success and _feasible(first) and (not _feasible(second) or first.f <= second.f):
+        res = first
+    return replace(res, iterations=first.iterations + (second.iterations if res is not first else 0))
+
+
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
                mu0: Optional[float] = None, barrier: str = "monotone"):
@@ -305,9 +316,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             warm = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push, barrier=barrier)
-            if not res.success and _feasible(warm) and (not _feasible(res) or warm.f <= res.f):
-                res = warm  # neither succeeded: the better certified-feasible iterate
-            res = replace(res, iterations=warm.iterations + (res.iterations if res is not warm else 0))
+            res = _second_try(warm, res)
         if barrier != "monotone" and not res.success and res.termination is not Termination.INFEASIBLE:
             # the adaptive barrier update failed where the monotone one succeeds (random suite
             # r9-162-end, axis x: "no further decrease at KKT error 0.017", then 10 s of IPOPT;
@@ -316,9 +325,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             first = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
-            if not res.success and _feasible(first) and (not _feasible(res) or first.f <= res.f):
-                res = first
-            res = replace(res, iterations=first.iterations + (res.iterations if res is not first else 0))
+            res = _second_try(first, res)
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
