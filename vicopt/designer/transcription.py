@@ -45,6 +45,7 @@ its own scale (the checker's relative margin; the same feasible set, since scale
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import List, Optional, Tuple
 
 import casadi as ca
@@ -279,5 +280,21 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     StageNLP
     """
     # the last period's conditions only where a stage of the window is centred at N
-    stage, deriv, _ = model.stage_functions(end=bool(np.any(np.asarray(params)[5] != 0.0)))
+    stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)))
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)
+
+
+#: Stage-function pairs kept by :func:`_cached_stage_functions` (most recently used).
+STAGE_CACHE_SIZE = 32
+
+
+@lru_cache(maxsize=STAGE_CACHE_SIZE)
+def _cached_stage_functions(model: WindowModel, end: bool) -> Tuple[ca.Function, ca.Function]:
+    """``model.stage_functions(end)`` without the names, built once per process for each
+    (model, end): the functions depend on nothing else (the model is a frozen dataclass of every
+    constant that enters them; the sample data are their parameters), and CasADi functions are
+    immutable. The windows of an axis share their model (paper_1d's two windows, a window and
+    the grown window that replaces it), so each pair is built once per axis and storage instead
+    of once per window (about 12 ms each for V4 with the held conditions)."""
+    stage, deriv, _ = model.stage_functions(end=end)
+    return stage, deriv
