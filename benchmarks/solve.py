@@ -62,6 +62,18 @@ def _load() -> str:
     return f"load average {os.getloadavg()[0]:.2f}"
 
 
+def machine_reference() -> float:
+    """CPU time [s] of a fixed pure-Python loop (1e7 integer additions), printed with the figures.
+    CPU time is not load-free on a shared 2-core machine (one machine ran this loop in 0.64 to
+    1.22 s of CPU within an hour, at load averages of 0.7 to 5), so a time is comparable with
+    another one only next to this reference."""
+    c0 = time.process_time()
+    s = 0
+    for i in range(10_000_000):
+        s += i
+    return time.process_time() - c0
+
+
 def full_grid_solve(problem) -> float:
     """One IPM solve over all interior samples of axis x (no windows), from the smooth filter."""
     ax = problem.desired_axis("x")
@@ -143,7 +155,8 @@ def run_suite(count: int, workers: int, jsonl, modes=None, seed: int = 9) -> Non
     modes = MODES if not modes else modes
     jobs = [(data, mode) for _, data in suite(tmp, seed=seed, count=count) for mode in modes]
     records = []
-    print(f"random suite starts, {_load()}")
+    print(f"random suite starts, {_load()}, machine reference {machine_reference():.2f} s CPU "
+          "(pure-Python loop of 1e7 additions)")
     t0 = time.perf_counter()
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for rec in pool.map(_run_job, jobs, chunksize=1):
@@ -184,7 +197,8 @@ def main() -> None:
     if args.memory:
         memory()
         return
-    print(f"load average {os.getloadavg()[0]:.2f} (2 cores shared; timings perturbed by other jobs)")
+    print(f"load average {os.getloadavg()[0]:.2f} (2 cores shared; timings perturbed by other jobs); "
+          f"machine reference {machine_reference():.2f} s CPU (pure-Python loop of 1e7 additions)")
     sine_timings()
     paper = load_problem(ROOT / "problems" / "paper_1d.yaml")
     desired = paper.desired_profile()
