@@ -10,7 +10,7 @@ the filter's output (status ``filter``), unless a design option excludes it
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Dict, Optional, Tuple
+from typing import Dict, FrozenSet, Optional, Tuple
 
 import numpy as np
 
@@ -153,6 +153,28 @@ def v3_held_b(t: np.ndarray, name: str, ax: AxisProfile, des: AxisProfile, alpha
     alpha : float
         alpha of the V3 sample check [1/s].
     """
+    return v3_held_b_checked(t, name, ax, des, alpha)[0]
+
+
+def v3_held_b_checked(t: np.ndarray, name: str, ax: AxisProfile, des: AxisProfile, alpha: float
+                      ) -> Tuple[np.ndarray, bool]:
+    """:func:`v3_held_b` and whether it has already found, for that b, both V3's sample
+    certificate (:func:`axis_certificate` with ``alpha``) and the held one (:func:`held_verdict`
+    "") to hold: True where it returns (1 - epsilon) d (it checked both to choose it), False
+    where it returns d (nothing checked for that b). V3's candidates
+    (:func:`vicopt.designer.run._v3_candidates`) then need not check the V4 candidate again.
+
+    Parameters
+    ----------
+    t, name, ax, des, alpha
+        As :func:`v3_held_b`.
+
+    Returns
+    -------
+    b : ndarray, shape (N + 1,)
+        [N s/m].
+    checked : bool
+    """
     d = np.asarray(ax.d, float)
     if held_applies(t, des, ax):
         eps = held_epsilon(ax.k, d, float(ax.mass), float(t[1] - t[0]))
@@ -160,8 +182,8 @@ def v3_held_b(t: np.ndarray, name: str, ax: AxisProfile, des: AxisProfile, alpha
             b = (1.0 - eps) * d
             held = replace(ax, extra={**ax.extra, "b": b})
             if axis_certificate(t, name, held, "v3", alpha).holds and not held_verdict(t, name, held, "v3", des):
-                return b
-    return d.copy()
+                return b, True
+    return d.copy(), False
 
 
 def failed_rows(cert) -> str:
@@ -195,7 +217,8 @@ def filter_admissible(opts: DesignOptions, fax: AxisProfile, kbar: np.ndarray) -
 
 
 def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: float, prof: Profile,
-                 reports: Dict[str, AxisReport], filt: Profile, desired: Profile) -> Tuple[Profile, Dict[str, AxisReport]]:
+                 reports: Dict[str, AxisReport], filt: Profile, desired: Profile,
+                 certified: FrozenSet[str] = frozenset()) -> Tuple[Profile, Dict[str, AxisReport]]:
     """Per axis: keep the designed samples when they hold the certificate and their ISE is at most the filter's;
     otherwise take the filter's output (a feasible point of the design) and say so in the axis's status.
 
@@ -220,6 +243,9 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         The online filter's output.
     desired : Profile
         The desired profile (for the ISE [s]).
+    certified : frozenset of str
+        Axes of ``prof`` already found to hold :func:`axis_certificate` (``storage``, ``alpha``):
+        not checked again (V3's candidates are each checked before one is chosen).
 
     Returns
     -------
@@ -239,9 +265,10 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
         if rep.status is SolveStatus.FAILED:
             reason = rep.detail
         else:
-            cert = axis_certificate(t, name, ax, storage, alpha)
-            held_why = held_failure(t, name, ax, storage, desired.axes[name]) if cert.holds else ""
-            if not cert.holds:
+            cert = None if name in certified else axis_certificate(t, name, ax, storage, alpha)
+            holds = cert is None or cert.holds
+            held_why = held_failure(t, name, ax, storage, desired.axes[name]) if holds else ""
+            if not holds:
                 reason = "certificate fails: " + failed_rows(cert)
             elif held_why:  # not expected: the design imposes it
                 reason = held_why

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, FrozenSet, List, Optional, Tuple
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -25,7 +25,7 @@ from ..profile import AxisProfile, Profile
 from .axis import design_axis, objective_value, v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
-                      never_worse, single, v2_best_lead, v2_start_profile, v3_held_b)
+                      never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
@@ -157,7 +157,7 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
 
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
                    progress: Optional[Callable], desired: Profile, filt: Profile
-                   ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float]:
+                   ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, FrozenSet[str]]:
     """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
     optimum and the V3 optimum started from the V4 one (b free), among those that hold V3. The
     V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`).
@@ -171,23 +171,27 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     (``filt``, b as for the V4 optimum) is a candidate too, so that where no design holds the
     held certificate and the filter does, the axis is the filter's (status ``filter``). Where
     none holds it, the best by objective stands and its note says that the held certificate
-    fails."""
+    fails. The last value returned: the axes whose result holds V3's sample certificate (every
+    candidate is checked; :func:`.certify.never_worse` need not check it again)."""
     t = problem.times()
     cands: Dict[str, list] = {n: [] for n in problem.axis_names}
 
     def add(prof, reps, label, b_of, only=None):
+        # b_of(n, a) -> (b, checked): checked when V3's sample certificate and the held one with
+        # that b are already known to hold (v3_held_b_checked found them choosing b)
         for n, a in prof.axes.items():
             if reps[n].status is SolveStatus.FAILED or (only is not None and n not in only):
                 continue
-            ax = replace(a, extra={"b": b_of(n, a)})
-            if not axis_certificate(t, n, ax, "v3", alpha).holds:
+            b, checked = b_of(n, a)
+            ax = replace(a, extra={"b": b})
+            if not checked and not axis_certificate(t, n, ax, "v3", alpha).holds:
                 continue
-            held = held_verdict(t, n, ax, "v3", desired.axes[n])
+            held = "" if checked else held_verdict(t, n, ax, "v3", desired.axes[n])
             value = objective_value(problem, single(t, n, ax), opts, desired)
             cands[n].append((bool(held), value, ax, replace(reps[n], note=f"V3 result: {label}"), held))
 
     add(v4, rep4, "V4 optimum (b = (1 - eps) d where that holds, else d)",
-        lambda n, a: v3_held_b(t, n, a, desired.axes[n], alpha))
+        lambda n, a: v3_held_b_checked(t, n, a, desired.axes[n], alpha))
 
     def b_start(n, a):
         des = desired.axes[n]
@@ -195,7 +199,7 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
 
     start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
     v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4)
-    add(v3prof, rep3, "V3 optimum (b free)", lambda n, a: a.extra["b"])
+    add(v3prof, rep3, "V3 optimum (b free)", lambda n, a: (a.extra["b"], False))
 
     def best(n):
         return min(cands[n], key=lambda c: (c[0], c[1])) if cands[n] else None
@@ -210,13 +214,13 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     if need:
         v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
                                               progress, desired, only=need)
-        add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda n, a: np.full_like(a.d, alpha * a.mass))
+        add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda n, a: (np.full_like(a.d, alpha * a.mass), False))
     # the smooth filter's output, where no design holds the held certificate
     freps = {n: replace(rep3[n], status=SolveStatus.FILTER,
                         detail="no V3 design holds the held certificate with its own b: " + best(n)[4]
                         if best(n) is not None else "no V3 design holds its certificate")
              for n in problem.axis_names}
-    add(filt, freps, "the smooth V4 filter's output", lambda n, a: a.extra["b"],
+    add(filt, freps, "the smooth V4 filter's output", lambda n, a: (a.extra["b"], False),
         only=[n for n in problem.axis_names if best(n) is None or best(n)[0]])
     axes, reps = {}, {}
     for n in problem.axis_names:
@@ -230,7 +234,8 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
             reps[n] = replace(rep3[n], status=SolveStatus.FAILED,
                               detail="no V3 candidate holds its certificate: " + (rep3[n].detail or "V3 solve"))
     prof = Profile(t=t, axes=axes, meta={**v4.meta, "method": "offline-v3"})
-    return prof, reps, iters + it3, b_s + b3, s_s + s3
+    certified = frozenset(n for n in problem.axis_names if best(n) is not None)
+    return prof, reps, iters + it3, b_s + b3, s_s + s3, certified
 
 
 #: Weight of the damping tracking term in the V2 free-damping candidate of a coupled design
@@ -354,11 +359,13 @@ def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     if storage == "v2":
         prof, reports, it2, b2, s2 = _v2_candidates(problem, opts, alpha, prof, reports, filt, progress, desired)
         iters, b_s, s_s = iters + it2, b_s + b2, s_s + s2
+    certified: FrozenSet[str] = frozenset()
     if storage == "v3":
-        prof, reports, it3, b3, s3 = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired, filt)
+        prof, reports, it3, b3, s3, certified = _v3_candidates(problem, opts, alpha, prof, reports, progress, desired,
+                                                               filt)
         iters, b_s, s_s = iters + it3, b_s + b3, s_s + s3
     prof, reports = never_worse(problem, storage, opts, alpha, prof.with_meta(method=f"offline-{storage}"), reports, filt,
-                                 desired)
+                                 desired, certified)
     return prof, reports, iters, b_s, s_s
 
 
