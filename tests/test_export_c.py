@@ -70,10 +70,10 @@ def test_c_bit_identical_on_paper_problem(clib, paper_problem):
 
 
 def test_c_smooth_filter_bit_identical_on_suite_problems(clib, tmp_path):
-    """The Python smooth filter's step writes the conditions' formulas out in place
-    (vicopt/filters/smooth.py); the C filter, written from those formulas, must still agree with
-    it bit for bit on problems of every class of the random suite (all 341 axes of seed 9's 200
-    problems do)."""
+    """The C filter writes the conditions' formulas (vicopt.formulas, which the Python smooth
+    filter calls) out in C; it must agree with the Python step bit for bit on problems of every
+    class of the random suite (all 341 axes of seed 9's 200 problems do): a reassociated
+    operation fails it."""
     from suite_util import rp
     from vicopt.problem import problem_from_dict
 

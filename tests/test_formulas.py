@@ -162,3 +162,25 @@ def test_v3_held_end_is_the_e_direction_of_the_last_period_of_the_held_storage()
     assert np.isclose(got_end, two_x[-1], rtol=1e-9, atol=1e-9 * abs(scale_end))
     got, _ = v3_held(k[:-2], k[1:-1], d[:-2], d[1:-1], d[2:], m, dt, 1.0 - eps)
     assert np.allclose(got, two_x[:-1], rtol=1e-9, atol=1e-9 * abs(scale_end))
+
+
+def test_the_smooth_filter_takes_its_conditions_from_formulas(monkeypatch):
+    """The smooth V4 filter's step evaluates (29)-(31) and the held storage's (27) through
+    vicopt.formulas, the module the checker and the designer use, not a copy of them: each
+    formula it needs is called during a rise (a step that wrote them out would leave the
+    counters at 0)."""
+    from vicopt.filters import smooth
+
+    calls = {}
+    for name in ("v4_coefficients", "v4_forward", "v3_held_forward"):
+        real = getattr(formulas, name)
+
+        def counted(*args, _real=real, _name=name):
+            calls[_name] = calls.get(_name, 0) + 1
+            return _real(*args)
+
+        monkeypatch.setattr(smooth, name, counted)
+    f = smooth.SmoothV4Filter(mass=1.0, beta=10.0, dt=0.002, k_init=10.0, d_init=2.0, k_max=200.0, d_max=20.0)
+    for _ in range(50):
+        f.step(200.0, 20.0)
+    assert set(calls) == {"v4_coefficients", "v4_forward", "v3_held_forward"} and min(calls.values()) > 0

@@ -60,10 +60,10 @@ from __future__ import annotations
 import math
 from typing import Optional, Tuple
 
+from ..formulas import v3_held_forward, v4_coefficients, v4_forward
 from ..sampled import HELD_MARGIN, held_bounds
 
 _EPS = 2.220446049250313e-16
-_sqrt, _copysign = math.sqrt, math.copysign
 
 
 class SmoothV4Filter:
@@ -104,9 +104,6 @@ class SmoothV4Filter:
         #: target every later step does too (step is a function of the state and the target)
         self._fixed = False
         # range of the run, for the held storage's epsilon (docs/sampled.md); grows with the targets
-        # constants of step() [kg^-1], [1/s], [s], [kg s], [-]
-        self._two_m, self._inv_dt, self._half_dt = 2.0 / self.m, 1.0 / self.dt, 0.5 * self.dt
-        self._m_dt, self._held_factor = self.m * self.dt, 1.0 - 2.0 * HELD_MARGIN
         self.k_max = max(self.k, 0.0 if k_max is None else float(k_max))
         self.d_max = max(self.d, 0.0 if d_max is None else float(d_max))
         self._held_bounds()
@@ -115,8 +112,6 @@ class SmoothV4Filter:
     def _held_bounds(self) -> None:
         """Rise cap and epsilon bound of the held V3 storage (:func:`vicopt.sampled.held_bounds`)."""
         self.rise_cap, self.eps_max = held_bounds(self.k_max, self.d_max, self.m, self.dt)
-        # the factors of the storage bound on the damping rate in step() [-], [-], [s]
-        self._rise2, self._rise_den = 2.0 * self.rise_cap, (1.0 - self.rise_cap) * self.dt
 
     def _set_target(self, k1: float, d1: float) -> None:
         self.k1, self.d1 = k1, d1
@@ -129,6 +124,37 @@ class SmoothV4Filter:
         # margin kept on (30) against rounding of the checker's differences [N/(m s)]
         self._tol = 256.0 * _EPS * (4.0 * dmax / (dt * dt) + 2.0 * kmax / dt + 2.0 * dmax * kmax / m
                                     + 2.0 * dmax * dmax / (m * dt))
+
+    def _u_brake(self, k: float, d: float, ek: float, ed: float) -> float:
+        """Largest rate [1/s, in units of the line from (k, d) to the target] from which
+        (31)-limited braking stops at the target (ed > 0)."""
+        _, a2, a3, a4, a5, a6 = v4_coefficients(k, d, ek, ed, self.m)
+        if a2 > 0.0:
+            h3 = a6 / a2
+            den = a2 + 0.5 * a3
+            if den > 0.0:
+                h3 = min(h3, (0.5 * a4 + 0.25 * a5 + a6) / den)
+            den = a2 + a3
+            if den > 0.0:
+                h3 = min(h3, (a4 + a5 + a6) / den)
+            if h3 <= 0.0:  # e.g. k = d = 0: (29) allows no rise of d, so no rate can brake in time
+                return 0.0
+            tau = 1.1 * ed / a2 + self.dt
+            return (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
+        # a2 <= 0: the braking deceleration is at least a6 / a1
+        return math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
+
+    def _held_w_lo(self, k: float, d: float, v_p: float, w_p: float) -> float:
+        """Smallest w = (d[n+1] - d[n]) / dt for which (27) of the held storage holds over period
+        n-1 with margin HELD_MARGIN, for every epsilon in [0, eps_max] [N/m].
+
+        With beta = 1 - epsilon, 2 X = beta (a0 + c_w w) - v_p (:func:`vicopt.formulas.v3_held_forward`):
+        affine in beta, so the two ends of the interval suffice, and only one matters:
+        beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1.
+        """
+        s, a0, c_w = v3_held_forward(k, d, v_p, w_p, self.m, self.dt)
+        beta = 1.0 - self.eps_max if v_p > 0.0 else 1.0
+        return (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
 
     def hold(self, k_des: float, d_des: float, count: int) -> Optional[Tuple[float, float]]:
         """``count`` steps with the desired level (k_des, d_des) at once, where the state is a
@@ -161,24 +187,7 @@ class SmoothV4Filter:
         return self.k, self.d
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
-        """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n]).
-
-        The conditions' formulas are written out in place, operation for operation as in
-        :mod:`vicopt.formulas` (the same results bit for bit; the C filter of ``vicopt.export``
-        matches them, ``tests/test_export_c.py``): one Python call per sample instead of six
-        (paper_1d's filter run 34 -> 19 ms CPU). Their parts:
-
-        - the braking rate ``u_brake``: with the coefficients a2 .. a6 of (31) along the line
-          (:func:`vicopt.formulas.v4_coefficients` of (k, d, ek, ed)), h3 at its smallest over
-          the transition (gamma = 0, 1/2, 1) and tau = 1.1 ed / a2 + dt [s],
-          u_brake = (sqrt(1 + 2 tau h3) - 1) / tau; where a2 <= 0 the braking deceleration is at
-          least a6 / a1 and u_brake = sqrt(2 a6 / ed) / 1.1;
-        - (29) and (30) at sample n: :func:`vicopt.formulas.v4_forward`;
-        - the held storage's lower bound ``w_lo`` on the damping rate: (27) over period n-1 with
-          margin HELD_MARGIN for every epsilon in [0, eps_max]. With beta = 1 - epsilon and
-          (s, a0, c_w) of :func:`vicopt.formulas.v3_held_forward`, 2 X = beta (a0 + c_w w) - v_p
-          is affine in beta, so the two ends of the interval suffice and only one matters:
-          beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1."""
+        """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
         k, d, v_p, w_p = self.k, self.d, self.kdot, self.ddot
         self.n += 1
         if k_des != self.k1 or d_des != self.d1:
@@ -186,51 +195,23 @@ class SmoothV4Filter:
             self._fixed = False
         elif self._fixed:  # a fixed point of the step (settled one rounding short of the target)
             return k, d
-        k1 = self.k1
-        ek, ed = k1 - k, self.d1 - d
+        conflicts = self.conflicts
+        ek, ed = self.k1 - k, self.d1 - d
         if ek == 0.0 and ed == 0.0 and v_p == 0.0 and w_p == 0.0:
             return k, d
-        conflicts = self.conflicts
-        dt, m, tm = self.dt, self.m, self._two_m
+        dt, m = self.dt, self.m
         # 2. desired rate along the line to the target
         u = self.beta
         if ed > 0.0:
-            # u_brake (docstring), with the coefficients of formulas.v4_coefficients(k, d, ek, ed)
-            a2 = ek + tm * d * ed
-            a6 = tm * k * d
-            if a2 > 0.0:
-                a3 = tm * ed * ed
-                a4 = tm * (d * ek + k * ed)
-                a5 = tm * ek * ed
-                h3 = a6 / a2
-                den = a2 + 0.5 * a3
-                if den > 0.0:
-                    x = (0.5 * a4 + 0.25 * a5 + a6) / den
-                    if x < h3:
-                        h3 = x
-                den = a2 + a3
-                if den > 0.0:
-                    x = (a4 + a5 + a6) / den
-                    if x < h3:
-                        h3 = x
-                if h3 <= 0.0:  # e.g. k = d = 0: (29) allows no rise of d, so no rate can brake in time
-                    ub = 0.0
-                else:
-                    tau = 1.1 * ed / a2 + dt
-                    ub = (_sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
-            else:  # a2 <= 0: the braking deceleration is at least a6 / a1
-                ub = _sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
+            ub = self._u_brake(k, d, ek, ed)
             if ub < u:
                 u = ub
-            ub = 0.99 * (k1 if k1 < k else k) / ed
+            ub = 0.99 * min(k, self.k1) / ed
             if ub < u:
                 u = ub
         v, w = u * ek, u * ed
         # 3. exact (29) and (30) at sample n (formulas.v4_forward: (30) = c_d w - v/2 + c0)
-        w_29 = 2.0 * k - w_p
-        dm = d / m
-        c_d = self._inv_dt - dm
-        c0 = tm * d * k - dm * w_p - 0.5 * v_p - w_p / dt
+        w_29, c_d, _, c0 = v4_forward(k, d, v_p, w_p, m, dt)
         w_hi = w_29 * (1.0 - 1e-12)
         if w > w_hi:
             if w_hi > 0.0:
@@ -257,27 +238,13 @@ class SmoothV4Filter:
         # 4. the held V3 storage (docs/sampled.md): (27) over period n-1 on the held profile's
         # stencil for every epsilon in [0, eps_max] (a lower bound on w), the storage at n
         # positive definite and the damping's rise per period at most rise_cap (upper bounds)
-        eps_max = self.eps_max
+        w_lo = self._held_w_lo(k, d, v_p, w_p) if self.eps_max is not None else -math.inf
         w_top = w_hi
-        if eps_max is not None:
-            # w_lo (docstring), with formulas.v3_held_forward(k, d, v_p, w_p)
-            d0, k0 = d - dt * w_p, k - dt * v_p
-            s = (d0 + d) * k0 / m
-            a0 = (s - (d * d - d0 * d0) / self._m_dt + (d * k - d0 * k0) / m
-                  - w_p * (1.0 - self._half_dt * d0 / m) / dt)
-            c_w = (1.0 - self._half_dt * d / m) / dt
-            beta = 1.0 - eps_max if v_p > 0.0 else 1.0
-            w_lo = (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
-            if d > 0.0:
-                # the storage bound with twice the margin: where d rises at the (29) limit while k
-                # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
-                x = k * (1.0 - dt * d / m) * self._held_factor
-                y = self._rise2 * d / self._rise_den
-                x = (y if y < x else x) * (1.0 - 1e-12)
-                if x < w_top:
-                    w_top = x
-        else:
-            w_lo = -math.inf
+        if d > 0.0 and self.eps_max is not None:
+            # the storage bound with twice the margin: where d rises at the (29) limit while k
+            # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
+            w_top = min(w_top, min(k * (1.0 - dt * d / m) * (1.0 - 2.0 * HELD_MARGIN),
+                                   2.0 * self.rise_cap * d / ((1.0 - self.rise_cap) * dt)) * (1.0 - 1e-12))
         if w < w_lo:
             w = w_lo
         if w > w_top:
@@ -290,11 +257,11 @@ class SmoothV4Filter:
             v = -k / dt
         if d + dt * w < 0.0:
             w = -d / dt
-        k_new, d_new = self.k, self.d = k + dt * v, d + dt * w
+        self.k, self.d = k + dt * v, d + dt * w
         self.kdot, self.ddot = v, w
         # the same state bit for bit (the sign of a zero rate included) and no conflict counted
-        self._fixed = (k_new == k and d_new == d and v == v_p and w == w_p and self.conflicts == conflicts
-                       and _copysign(1.0, v) == _copysign(1.0, v_p) and _copysign(1.0, w) == _copysign(1.0, w_p)
-                       and _copysign(1.0, k_new) == _copysign(1.0, k)
-                       and _copysign(1.0, d_new) == _copysign(1.0, d))
+        sign = math.copysign
+        self._fixed = (self.k == k and self.d == d and v == v_p and w == w_p and self.conflicts == conflicts
+                       and sign(1.0, v) == sign(1.0, v_p) and sign(1.0, w) == sign(1.0, w_p)
+                       and sign(1.0, self.k) == sign(1.0, k) and sign(1.0, self.d) == sign(1.0, d))
         return k, d

@@ -160,7 +160,7 @@ static void vic_smooth_set_target(vic_filter *f, double k1, double d1)
                                 + 2.0 * dmax * dmax / (m * dt));
 }
 
-/* u_brake of SmoothV4Filter.step: largest rate [1/s, in units of the line from (k, d) to the target]
+/* SmoothV4Filter._u_brake(): largest rate [1/s, in units of the line from (k, d) to the target]
  * from which (31)-limited braking stops at the target (ed > 0). */
 static double vic_u_brake(const vic_filter *f, double k, double d, double ek, double ed)
 {
@@ -186,7 +186,7 @@ static double vic_u_brake(const vic_filter *f, double k, double d, double ek, do
     return sqrt(2.0 * a6 / ed) / 1.1;
 }
 
-/* w_lo of SmoothV4Filter.step: smallest damping rate for (27) of the held storage over the
+/* SmoothV4Filter._held_w_lo(): smallest damping rate for (27) of the held storage over the
  * period before [N/m]. */
 static double vic_held_w_lo(const vic_filter *f, double k, double d, double v_p, double w_p)
 {
