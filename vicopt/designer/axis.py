@@ -141,6 +141,32 @@ V3_WARM_MU0 = 2.8284e-3
 #: 265 from the default), and where neither succeeds the better feasible iterate is kept.
 V3_WARM_MAX_ITER = 150
 
+#: V3 on a wide window: b's variable is normalised by this fraction of the window's largest
+#: damping, c = b / (WIDE_V3_B_REF d_max) (elsewhere c = b / d_max). From the V4 optimum on a
+#: 1 -> 1e6 -> 1 N/m step, with c = b / d_max, the b-free solve sat at mu = 0.1 for 280-650
+#: iterations: V4's active (30) makes (27) active, the barrier's multipliers there grow to mu / s
+#: ~ 1e5, and the bilinear b k terms of (27) (log-stiffness variable: k L, L = ln(k_hi / k_lo))
+#: times those multipliers made the Newton matrix indefinite; its inertia correction (delta ~
+#: 1e13 I) turned the steps into tiny gradient steps. The correction acts on the normalised
+#: variables, and b's cross terms with k scale with its normaliser. Random suite, the 8
+#: `edge-huge` problems of seed 9 (b-free iterations, then ISE): 594-1000 (r9-008 at the limit,
+#: the axis IPOPT's V4 candidate, ISE 1.4997 s) -> 282-888, every one acceptable at ISE 0.01709
+#: - 0.01710 s (+0.01-0.06 %); 0.1: one failed from its infeasible start (r9-033; then 190-380),
+#: 0.03: ISE +0.2-0.5 %. Where the solve with it does not succeed, the window is solved again
+#: with c = b / d_max (``_solve_window``).
+WIDE_V3_B_REF = 0.3
+
+#: Bound push of the second warm attempt of V3's b-free solve, where the first (ipm's bound push
+#: 1e-2) does not succeed. On a free-damping window the V4 optimum's damping sits at its bound
+#: d_min up to the window's edge; pushed 1e-2 of its range inside, the free samples' damping
+#: steps away from the fixed neighbours' and V3's (27) fails there by a relative -1 (r9-096 of
+#: the random suite, explicit damping: the warm solve 150 and the default one 300 iterations
+#: without success, then IPOPT; status fallback, 8.6 s CPU). With 1e-4: 31 iterations, acceptable,
+#: 1.7 s, ISE +5e-7 relative. Not the first attempt's push: on coupled windows the stiffness's
+#: plateaus on its bounds, pushed 1e-4 inside, took longer (r9-057: 40 -> 133 iterations), and on
+#: free-damping windows of 15 explicit-damping suite problems 1-4 % more iterations.
+V3_WARM_RETRY_PUSH = 1e-4
+
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
@@ -312,6 +338,13 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         warm_iter = max_iter if mu0 is None else min(max_iter, V3_WARM_MAX_ITER)
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}))
+        if mu0 is not None and not res.success and bound_push > V3_WARM_RETRY_PUSH:
+            # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
+            # a bound, pushed inside, can violate V3's conditions), then from ipm's default
+            warm = res
+            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
+                            bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0)
+            res = _second_try(warm, res)
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
@@ -453,11 +486,12 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                   kbar: np.ndarray, dbar: np.ndarray, init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                   spans: Tuple[float, float], progress: Optional[Callable], arrive: Optional[int] = None,
                   max_iter: int = 300, fallback: bool = True, held: bool = True,
-                  free_why: Optional[str] = None) -> "_WindowSolution":
+                  free_why: Optional[str] = None, b_scale: Optional[float] = None) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
     min-time band from that sample on; ``fallback=False`` defers the IPOPT fallback to the
     solution's ``retry``; ``held=False`` leaves out V4's held-storage conditions; ``free_why``
-    makes the window's damping free, for that reason.
+    makes the window's damping free, for that reason; ``b_scale`` the fraction of the window's
+    largest damping that normalises V3's b (default :data:`WIDE_V3_B_REF` on wide windows, else 1).
 
     Coupled damping starts from the initial stiffness with the rule's damping, which is not the
     initial profile (the online filter's output keeps its own d) and need not satisfy the
@@ -498,9 +532,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     else:
         d_lo, dd = 0.0, 1.0
         d_max = max(float(np.max(dl)), float(rule.of(np.array([k_hi]))[0]), d_floor)
-    b_ref = d_max
-    b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
     wide = WindowModel.is_wide(k_lo, k_hi)
+    if b_scale is None:
+        b_scale = WIDE_V3_B_REF if (storage == "v3" and wide and opts.solver == "ipm") else 1.0
+    b_ref = b_scale * d_max  # [N s/m]
+    b_min = 0.5 * alpha * m if alpha > 0 else 1e-6 * d_max
     held_cap, held_eps = float("inf"), None
     if held and storage == "v4" and float(np.max(dbar)) > 0:
         # the held V3 storage's bounds, from the whole axis (vicopt.sampled.held_bounds); none
@@ -571,6 +607,14 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
         sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
                             max_iter, fallback, held, free_why=why)
         # the coupled attempt's iterations and times count too
+        return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
+                       build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
+
+    if b_scale != 1.0 and not res.success and arrive is None:
+        # V3 on a wide window: where b's scaled normaliser does not succeed, the window is solved
+        # again with b / d_max (before any IPOPT fallback); its iterations and times count too
+        sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
+                            max_iter, fallback, held, free_why=free_why, b_scale=1.0)
         return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
                        build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
 

@@ -1,0 +1,61 @@
+"""V3's b-free solve where the V4 optimum is a poor start for it (vicopt/designer/axis.py):
+
+- a wide window (1 -> 1e6 -> 1 N/m, the suite's ``edge-huge`` class) normalises b by
+  ``axis.WIDE_V3_B_REF`` of the window's largest damping: with b / d_max the interior point sat
+  at mu = 0.1 to its iteration limit on r9-008 (then the V4 candidate, IPOPT's, ISE 1.4997 s);
+- a warm start that fails is tried again with the smaller bound push ``axis.V3_WARM_RETRY_PUSH``
+  before ipm's default start: on r9-096's free-damping window the default push moved the V4
+  optimum's damping off its bound d_min next to the fixed samples, (27) failed there, both
+  solves ran to their limits and IPOPT took the window (status ``fallback``).
+
+Each design is judged by the checker, the online filter and the per-window reports.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vicopt.conditions import check
+from vicopt.designer import design, resolve
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.problem import problem_from_dict
+from vicopt.profile import Profile
+from suite_util import by_id
+
+
+@pytest.fixture(scope="module")
+def problems(tmp_path_factory):
+    return by_id(tmp_path_factory.mktemp("suite_csv"), 97, ("r9-008", "r9-096"))
+
+
+def _certified_no_worse(problem, res):
+    assert res.success, res.detail
+    assert check(res.profile, "v3", alpha=res.alpha).holds
+    t, desired = problem.times(), problem.desired_profile()
+    filt = filter_problem(problem, "v4-smooth")
+    for n, a in res.profile.axes.items():
+        assert np.all(a.extra["b"] > 0) and np.all(a.extra["b"] <= a.d)
+        one = Profile(t=t, axes={n: desired.axes[n]})
+        assert ise(Profile(t=t, axes={n: a}), one) <= ise(Profile(t=t, axes={n: filt.axes[n]}), one)
+
+
+def test_wide_window_b_free_solve_succeeds_from_the_v4_optimum(problems):
+    problem = problem_from_dict(problems["r9-008"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    _certified_no_worse(problem, res)
+    (n, rep), = res.axes.items()
+    assert rep.note.startswith("V3 result: V3 optimum (b free)"), rep.note  # was the V4 candidate
+    assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
+    # the b-free optimum tracks the 1 -> 1e6 N/m step; the V4 candidate (IPOPT's) stays near 1.5 s
+    assert res.ise < 0.05, res.ise
+
+
+def test_failed_warm_start_is_retried_with_a_smaller_bound_push_before_ipopt(problems):
+    problem = problem_from_dict(problems["r9-096"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    _certified_no_worse(problem, res)
+    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)  # was fallback
+    for rep in res.axes.values():
+        assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
