@@ -214,3 +214,24 @@ def test_solve_cli_solver_names_match_the_designer():
     from vicopt.designer import SOLVERS
 
     assert set(SOLVER_NAMES) == set(SOLVERS)
+
+
+def test_check_v2_tries_the_problems_alpha(tmp_path):
+    """V2 holds when some alpha satisfies (12) and (13). Filter (19)'s output on this problem
+    fails (13) with its own alpha (min d / max m = 2.36 1/s: d rises faster than 2 k after the
+    1 -> 2.718 N/m step) and holds with the problem's 1.51 1/s, which `vicopt check` tries next
+    (exit 0, and it says so); with --alpha given, only that alpha is checked (exit 1)."""
+    import yaml
+
+    prob = tmp_path / "p.yaml"
+    prob.write_text(yaml.safe_dump({"name": "cex", "rate_hz": 200, "duration_s": 2.0, "beta": 9.0,
+                                    "axes": {"x": {"mass": 7.0, "damping_ratio": 2.0,
+                                                   "stiffness": [[0, 7.389], [0.9375, 20.086], [1.0, 1.0],
+                                                                 [1.125, 2.718]]}}}))
+    out = tmp_path / "f.csv"
+    assert vicopt("filter", prob, "--method", "v2", "-o", out).returncode == 0
+    r = vicopt("check", prob, out, "--storage", "v2")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "holds with the problem's alpha 1.51186 1/s" in r.stdout
+    r = vicopt("check", prob, out, "--storage", "v2", "--alpha", "2.361862803245938")
+    assert r.returncode == 1 and "FAIL" in r.stdout

@@ -263,7 +263,42 @@ def test_v2_filter_output_passes_v2_check(data):
     prof = filter_problem(problem, "v2")
     cert = check(prof, "v2", alpha=problem.alpha())
     assert cert.holds, cert.rows()
-    assert check(prof, "v2").holds  # the profile's own alpha is never smaller
+    _v2_own_alpha_fails_only_where_d_rises_fast(prof, problem.alpha())
+
+
+def _v2_own_alpha_fails_only_where_d_rises_fast(prof, alpha):
+    """The checker's default alpha is the profile's own min d / max m, never below the problem's
+    (the filter's damping stays within the desired levels), so (12) holds with it; (13),
+    alpha (2 k - ddot) - kdot >= 0, is affine in alpha and can only fail with the larger alpha
+    where ddot > 2 k (where 2 k - ddot >= 0 a larger alpha adds to a margin that holds). The
+    filter's output need not hold V2 with its own alpha (a Hypothesis example: 200 Hz, m 7 kg,
+    damping ratio 2, levels 7.389 / 20.086 / 1 / 2.718 N/m at 0 / 0.9375 / 1 / 1.125 s: (13)
+    -0.336 at t = 1.13 s with alpha 2.36 1/s, holds with the problem's 1.51); `vicopt check`
+    then tries the problem's alpha (tests/test_cli_core.py)."""
+    from vicopt.conditions import central_first, profile_alpha
+
+    own = profile_alpha(prof)
+    assert own >= alpha * (1.0 - 1e-12)
+    for m in check(prof, "v2").margins:
+        bad = m.margin < -m.rtol * m._floored_scale  # the samples ConditionMargin.holds refuses
+        if not np.any(bad):
+            continue
+        assert m.condition == "(13)", m.condition
+        ax = prof.axes[m.axis]
+        ddot = central_first(ax.d, prof.dt)
+        assert np.all(ddot[bad] > 2.0 * ax.k[1:-1][bad]), m.t[bad]
+
+
+def test_v2_filter_output_with_its_own_alpha_on_the_known_example():
+    """The example above: V2 with the problem's alpha, (13) fails with the profile's own alpha
+    only where d rises faster than 2 k."""
+    problem = make_problem({"name": "cex", "rate_hz": 200, "duration_s": 2.0, "beta": 9.0,
+                            "axes": {"x": {"mass": 7.0, "damping_ratio": 2.0,
+                                           "stiffness": [[0, 7.389], [0.9375, 20.086], [1.0, 1.0], [1.125, 2.718]]}}})
+    prof = filter_problem(problem, "v2")
+    assert check(prof, "v2", alpha=problem.alpha()).holds
+    assert not check(prof, "v2").holds
+    _v2_own_alpha_fails_only_where_d_rises_fast(prof, problem.alpha())
 
 
 @given(random_problems())
