@@ -7,7 +7,8 @@ checker). The Newton matrix of the condensed primal-dual system,
     W = hess(f - z^T c) + J^T diag(z / s) J + diag(zl / (x - lb) + zu / (ub - x)),
 
 is therefore banded with half-bandwidth 3 p - 1, and one Newton step costs O(N): a banded
-Cholesky factorisation (LAPACK ``pbtrf`` through :func:`scipy.linalg.cholesky_banded`). This is
+Cholesky factorisation (LAPACK ``pbtrf``, called directly, as ``scipy.linalg.cholesky_banded``
+does). This is
 what a general sparse solver (IPOPT with MUMPS) does not exploit well on long horizons.
 
 The problem is :class:`vicopt.designer.nlp.StageNLP` (stage i couples samples i-1, i, i+1).
@@ -51,7 +52,8 @@ from __future__ import annotations
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_solve_banded, cholesky_banded
+from scipy.linalg import cho_solve_banded
+from scipy.linalg.lapack import dpbtrf, dpbtrs
 
 from .nlp import SolverResult, StageNLP, Termination
 
@@ -156,6 +158,28 @@ MONOTONE_RESTART = 0.8
 TAU = 0.995
 
 
+def _cholesky(band: np.ndarray) -> Optional[np.ndarray]:
+    """Lower banded Cholesky factor of ``band`` (LAPACK storage; overwritten), None where the
+    matrix is not positive definite: LAPACK ``dpbtrf`` itself, as scipy's ``cholesky_banded``
+    calls it, without that wrapper's checks, copy and exception (0.04 ms a call)."""
+    if band.size == 0:
+        return band
+    factor, info = dpbtrf(band, lower=1, overwrite_ab=1)
+    if info < 0:
+        raise ValueError(f"dpbtrf: illegal value in argument {-info}")
+    return factor if info == 0 else None
+
+
+def _cho_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve with the factor of :func:`_cholesky` (LAPACK ``dpbtrs``, as ``cho_solve_banded``)."""
+    if rhs.size == 0:
+        return cho_solve_banded((factor, True), rhs, check_finite=False)
+    x, info = dpbtrs(factor, rhs, lower=1)
+    if info != 0:
+        raise ValueError(f"dpbtrs: illegal value in argument {-info}")
+    return x
+
+
 def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None, tau: float = TAU) -> float:
     """Largest step in (0, 1] keeping v + step dv >= (1 - tau) v (v > 0 where ``mask`` holds).
 
@@ -185,15 +209,25 @@ def _selector(mask: np.ndarray) -> Callable:
     return lambda a, fill: np.where(mask, a, fill)
 
 
-def _barrier(xx, ss, mu, lb, ub, L, U) -> float:
-    """Log-barrier terms of the slacks and of the finite bounds (L, U: their :func:`_selector`)."""
-    bar = -mu * np.sum(np.log(ss))
-    bar -= mu * np.sum(np.log(L(xx - lb, 1.0)))
-    bar -= mu * np.sum(np.log(U(ub - xx, 1.0)))
+def _log_sums(xx, ss, lb, ub, L, U) -> tuple:
+    """The sums of log s, log(x - lb) and log(ub - x) over the slacks and the finite bounds (L, U:
+    their :func:`_selector`): the barrier without its factor mu, kept for the accepted point (the
+    next iteration's merit at its current point; the logarithm is the costliest ufunc of the
+    line search, 0.45 ms of 67,700 entries on paper_1d's 9,675-sample window)."""
+    return np.sum(np.log(ss)), np.sum(np.log(L(xx - lb, 1.0))), np.sum(np.log(U(ub - xx, 1.0)))
+
+
+def _barrier(sums: tuple, mu: float) -> float:
+    """Log-barrier terms -mu (sum log s + sum log(x - lb) + sum log(ub - x)) from :func:`_log_sums`
+    (in this order of operations: the same value as summed at once)."""
+    bar = -mu * sums[0]
+    bar -= mu * sums[1]
+    bar -= mu * sums[2]
     return float(bar)
 
 
-def _merit_parts(nlp: StageNLP, lay: _Layout, x, s, mu):
+def _merit_parts(nlp: StageNLP, lay: _Layout, x):
+    """The objective sum f(x) and the constraint values c(x) (ms, n + 2)."""
     f, c = nlp.evaluate(lay.stencils(x, nlp.left, nlp.right), nlp.params)
     return float(np.sum(f)), c
 
@@ -238,16 +272,22 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     x = np.where(hl, np.maximum(x, lb + push), x)
     x = np.where(hu, np.minimum(x, ub - push), x)
     mu = mu0
-    _, c = _merit_parts(nlp, lay, x, None, mu)
+    f_s, c = _merit_parts(nlp, lay, x)  # the first iteration's values too
     s = np.maximum(c, 1e-2)
     z = mu / s
     zl = np.where(hl, mu / np.where(hl, x - lb, 1.0), 0.0)
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        return _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, barrier == "adaptive")
+        return _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress,
+                           barrier == "adaptive")
 
 
-def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive):
+def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive):
+    """The iterations from (x, s, z, zl, zu), f_s = sum f(x) and c = c(x) (module docstring).
+
+    Every quantity is computed once per iteration (the feasibility test, s z, the residuals,
+    the step bounds of x) and the log sums of the barrier at the accepted trial point are kept
+    for the next iteration's merit: the same iterates and values as computing them where used."""
     lb, ub = nlp.lb, nlp.ub
     hl, hu = np.isfinite(lb), np.isfinite(ub)
     # np.where(hl, a, fill) without the pass over the samples where every bound is finite
@@ -268,12 +308,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
     kkt_refs: list = []  # adaptive barrier: the KKT errors of its last KKT_REFS iterations
     n_comp = z.size + int(np.sum(hl)) + int(np.sum(hu))
     mu_max = mu
+    sums = None  # (x, s, _log_sums(x, s)) of the last accepted trial point
+    zeros = np.zeros(2 * nlp.p)  # the fixed samples of a step's stencils
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
         grad_s, jac_s, hess_s = nlp.derivatives(Z, nlp.params, z)
-        if it == 1:
-            f_s, c = nlp.evaluate(Z, nlp.params)
         grad = lay.scatter_vec(grad_s)
         jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z))
         dl = L(x - lb, 1.0)
@@ -281,20 +321,23 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
         # ---------------------------------------------------------- convergence test
         r_dual = grad - jtz - zl + zu
         r_prim = c - s
-        comp = max(np.max(np.abs(s * z)) if s.size else 0.0,
-                   float(np.max(np.abs(L(dl * zl, 0.0)))) if x.size else 0.0,
-                   float(np.max(np.abs(U(du * zu, 0.0)))) if x.size else 0.0)
+        sz, dlzl, duzu = s * z, L(dl * zl, 0.0), U(du * zu, 0.0)
+        comp = max(np.max(np.abs(sz)) if s.size else 0.0,
+                   float(np.max(np.abs(dlzl))) if x.size else 0.0,
+                   float(np.max(np.abs(duzu))) if x.size else 0.0)
         sd = max(1.0, (np.sum(np.abs(z)) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
-        kkt0 = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp / sd)
+        e_dual = float(np.max(np.abs(r_dual)))
+        e_prim = float(np.max(np.abs(r_prim), initial=0.0))
+        kkt0 = max(e_dual / sd, e_prim, comp / sd)
         kkt_prev, kkt = kkt, kkt0
         if progress is not None:
             progress(it, mu, kkt0)
-        feasible_it = bool(np.all(c > 0))
+        feasible_it = bool(np.all(c > 0))  # c is that of x for the whole iteration
         if feasible_it and (best is None or kkt0 < best[0]):
             best = (kkt0, x.copy(), s.copy(), z.copy(), mu)
         # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
         # solution to the tolerance whatever the barrier parameter it was computed for
-        if kkt0 <= tol and float(np.max(np.abs(r_prim), initial=0.0)) <= tol:
+        if kkt0 <= tol and e_prim <= tol:
             status, term = "converged", Termination.CONVERGED
             break
         # acceptable point: feasible, barrier parameter small, KKT error small and stalled (the
@@ -303,7 +346,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
         # (not while the adaptive barrier runs: its mu is small early, and its own progress test
         # hands over to the monotone update, after which these tests apply)
         settling = not (adaptive and not monotone)
-        if settling and mu <= ACCEPTABLE_MU and np.all(c > 0):
+        if settling and mu <= ACCEPTABLE_MU and feasible_it:
             if kkt0 < 0.5 * best_kkt:
                 best_kkt, stall = kkt0, 0
             else:
@@ -312,7 +355,7 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
-        if settling and mu <= 10.0 * mu_min and np.all(c > 0):
+        if settling and mu <= 10.0 * mu_min and feasible_it:
             if kkt0 < 0.5 * best_late:
                 best_late, stall_late = kkt0, 0
             else:
@@ -359,17 +402,18 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
             # once; the iterate then sat at mu = 1.8e-6 until the iteration limit (random suite
             # seed 31, r31-031: 298 of 300 iterations there, 1.1 s of a window that was grown
             # and solved again; the design 3.65 -> 0.72 s CPU)
-            comp_mu = max(np.max(np.abs(s * z - mu), initial=0.0),
+            comp_mu = max(np.max(np.abs(sz - mu), initial=0.0),
                           float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
                           float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
-            e_mu = max(float(np.max(np.abs(r_dual))) / sd, float(np.max(np.abs(r_prim), initial=0.0)), comp_mu / sd)
+            e_mu = max(e_dual / sd, e_prim, comp_mu / sd)
             if e_mu <= 10.0 * mu and mu > mu_min:
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
         JSJ = np.einsum("ri,rai,rbi->abi", sig, jac_s, jac_s)
         band = lay.scatter_band(hess_s + JSJ)
-        diag_b = L(zl / dl, 0.0) + U(zu / du, 0.0)
+        zl_dl, zu_du = zl / dl, zu / du
+        diag_b = L(zl_dl, 0.0) + U(zu_du, 0.0)
         band[0] += diag_b
         scale_d = max(1.0, float(np.max(np.abs(band[0]))))
         delta = 0.0
@@ -377,14 +421,13 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
         for _ in range(40):
             trial = band.copy()
             trial[0] += delta
-            try:
-                factor = cholesky_banded(trial, lower=True, check_finite=False)
+            factor = _cholesky(trial)
+            if factor is not None:
                 break
-            except LinAlgError:
-                if delta == 0.0:
-                    delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
-                else:
-                    delta *= 10.0 if delta_prev == 0 else 8.0
+            if delta == 0.0:
+                delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
+            else:
+                delta *= 10.0 if delta_prev == 0 else 8.0
         if factor is None:
             status, term = "inertia correction failed", Termination.INERTIA
             break
@@ -392,13 +435,13 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
         cs, cl, cu = 0.0, 0.0, 0.0  # Mehrotra's second-order correction of s z, (x - lb) zl, (ub - x) zu
         if free_mode:
             # Mehrotra's predictor: the affine-scaling step (mu = 0), with the same factor
-            rhs_a = -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * (c - s)))
-            dx_a = cho_solve_banded((factor, True), rhs_a, check_finite=False)
-            Zd = lay.stencils(dx_a, np.zeros(2 * nlp.p), np.zeros(2 * nlp.p))
+            rhs_a = -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * r_prim))
+            dx_a = _cho_solve(factor, rhs_a)
+            Zd = lay.stencils(dx_a, zeros, zeros)
             ds_a = np.einsum("rai,ai->ri", jac_s, Zd) + c - s
             dz_a = -z - sig * ds_a
-            dzl_a = L(-zl - zl / dl * dx_a, 0.0)
-            dzu_a = U(-zu + zu / du * dx_a, 0.0)
+            dzl_a = L(-zl - zl_dl * dx_a, 0.0)
+            dzu_a = U(-zu + zu_du * dx_a, 0.0)
             ap = min(_max_step(s, ds_a, tau=1.0), _max_step(dl, dx_a, ml, tau=1.0), _max_step(du, -dx_a, mu_, tau=1.0))
             ad = min(_max_step(z, dz_a, tau=1.0), _max_step(zl, dzl_a, ml, tau=1.0), _max_step(zu, dzu_a, mu_, tau=1.0))
             mu_c = _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp)
@@ -410,30 +453,33 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
             cs = ap * ad * ds_a * dz_a
             cl = L(ap * ad * dx_a * dzl_a, 0.0)
             cu = U(-ap * ad * dx_a * dzu_a, 0.0)
-        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, (mu - cs) / s - sig * (c - s)))
-        rhs += L((mu - cl) / dl, 0.0) - U((mu - cu) / du, 0.0)
-        dx = cho_solve_banded((factor, True), rhs, check_finite=False)
-        Zd = lay.stencils(dx, np.zeros(2 * nlp.p), np.zeros(2 * nlp.p))
+        mcs = (mu - cs) / s
+        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs - sig * r_prim))
+        mcl, mcu = (mu - cl) / dl, (mu - cu) / du
+        rhs += L(mcl, 0.0) - U(mcu, 0.0)
+        dx = _cho_solve(factor, rhs)
+        Zd = lay.stencils(dx, zeros, zeros)
         Jdx = np.einsum("rai,ai->ri", jac_s, Zd)
         ds = Jdx + c - s
-        dz = (mu - cs) / s - z - sig * ds
-        dzl = L((mu - cl) / dl - zl - zl / dl * dx, 0.0)
-        dzu = U((mu - cu) / du - zu + zu / du * dx, 0.0)
+        dz = mcs - z - sig * ds
+        dzl = L(mcl - zl - zl_dl * dx, 0.0)
+        dzu = U(mcu - zu + zu_du * dx, 0.0)
         # ---------------------------------------------------------- step lengths
-        a_p = min(_max_step(s, ds), _max_step(dl, dx, ml), _max_step(du, -dx, mu_))
+        a_x = min(_max_step(dl, dx, ml), _max_step(du, -dx, mu_))  # the bounds' on x
+        a_p = min(_max_step(s, ds), a_x)
         a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
         # ---------------------------------------------------------- line search
         # feasible mode (c(x) > 0): s = c(x), merit = the barrier function (no penalty term);
         # infeasible mode: l1 merit on c(x) - s, as in IPOPT's slack formulation.
-        def barrier(xx, ss, mu=mu):
-            return _barrier(xx, ss, mu, lb, ub, L, U)
-
-        feasible = bool(np.all(c > 0))
+        feasible = feasible_it
+        if sums is None or sums[0] is not x or sums[1] is not s:
+            sums = (x, s, _log_sums(x, s, lb, ub, L, U))
+        bar0 = _barrier(sums[2], mu)
         dphi = float(np.sum(grad * dx)) - mu * float(np.sum(ds / s)) - mu * float(np.sum(L(dx / dl, 0.0)))
         dphi += mu * float(np.sum(U(dx / du, 0.0)))
         if feasible:
-            phi0 = float(np.sum(f_s)) + barrier(x, s)
-            alpha = min(_max_step(dl, dx, ml), _max_step(du, -dx, mu_))
+            phi0 = float(np.sum(f_s)) + bar0
+            alpha = a_x
             if free_mode and mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)) and kkt > tol:
                 # the adaptive barrier reached mu_min before the solution: monotone from the
                 # current complementarity from the next iteration on
@@ -450,20 +496,23 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
                 break
         else:
             nu = max(nu, 1.1 * float(np.max(np.abs(z + dz), initial=0.0)))
-            phi0 = float(np.sum(f_s)) + barrier(x, s) + nu * float(np.sum(np.abs(c - s)))
-            dphi -= nu * float(np.sum(np.abs(c - s)))
+            l1 = float(np.sum(np.abs(r_prim)))
+            phi0 = float(np.sum(f_s)) + bar0 + nu * l1
+            dphi -= nu * l1
             alpha = a_p
         accepted = False
         slack_r = 1e-13 * max(1.0, abs(phi0))  # rounding of the merit sums
         for _ in range(40):
             xt = x + alpha * dx
-            ft, ct = _merit_parts(nlp, lay, xt, None, mu)
+            ft, ct = _merit_parts(nlp, lay, xt)
             if np.isfinite(ft) and np.all(np.isfinite(ct)):
                 if feasible:
-                    if np.all(ct > 0) and ft + barrier(xt, ct) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
-                        st = ct
-                        accepted = True
-                        break
+                    if np.all(ct > 0):
+                        sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
+                        if ft + _barrier(sums_t[2], mu) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
+                            st = ct
+                            accepted = True
+                            break
                 else:
                     st = s + alpha * ds
                     if theta > INFEASIBLE_THETA:
@@ -477,7 +526,9 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
                         # without interior) the raised slacks left the last iterate 3e-10 outside
                         # (30), whose checker tolerance is 0 there
                         st = np.maximum(st, ct)
-                    if ft + barrier(xt, st) + nu * np.sum(np.abs(ct - st)) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
+                    sums_t = (xt, st, _log_sums(xt, st, lb, ub, L, U))
+                    if (ft + _barrier(sums_t[2], mu) + nu * np.sum(np.abs(ct - st))
+                            <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r):
                         accepted = True
                         break
             alpha *= 0.5
@@ -492,10 +543,12 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
                 break
             alpha = 0.0
             xt, st, ct, ft = x, s, c, float(np.sum(f_s))
+            sums_t = None
         else:
             n_fail = 0
         if np.all(ct > 0):
             st = ct  # slack reset onto the constraint values once feasible
+        sums = sums_t  # for (xt, st) only if it is that pair (tested by identity)
         x, s = xt, st
         f_s, c = ft, ct
         if mu_next is not None:
@@ -516,12 +569,13 @@ def _solve_loop(nlp, lay, x, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, 
     # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier
     # parameter, the least biased, even when its KKT error is a little larger)
     last_ok = term.success and kkt <= ACCEPTABLE_KKT and not use_best
+    f_val = float(np.sum(f_s))  # f_s, c: those of the last iterate x (or of the best, below)
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
         kkt, x, s, z, mu = best
+        f_val, c = _merit_parts(nlp, lay, x)
         if not term.success or kkt > tol:
             status = "converged (acceptable)" if not term.success else status
             term = Termination.ACCEPTABLE
-    f_val, c = _merit_parts(nlp, lay, x, s, mu)
     viol = float(max(0.0, -np.min(c, initial=0.0)))
     return SolverResult(x=x, z=z, f=f_val, termination=term, status=status, iterations=it,
                         primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm", mu=float(mu))

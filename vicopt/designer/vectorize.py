@@ -121,13 +121,16 @@ class VectorFunction:
         self._replay(rows, args, outs)
 
 
-def _operand(a, names, consts: list) -> str:
-    """Source text of an operand: a constant (an entry of the constant table K) or the row it
-    is in."""
+def _operand(a, names, consts: list, rows: set) -> str:
+    """Source text of an operand: a constant (``k<j>``, entry j of the constant table K) or the
+    row it is in (an input row's alias, or ``r<slot>``, the work row; slot added to ``rows``)."""
     if type(a) is float:
         consts.append(a)
-        return f"K[{len(consts) - 1}]"
-    return names.get(a, f"R[{a}]")
+        return f"k{len(consts) - 1}"
+    if a in names:
+        return names[a]
+    rows.add(a)
+    return f"r{a}"
 
 
 #: Compiled replays by source text (the source does not hold the constants: windows of one
@@ -138,13 +141,14 @@ _CACHE_MAX = 256
 
 def _compile(prog: list, name: str):
     """The program as one straight-line Python function ``replay(R, A, Y)`` (R the work rows, A
-    the inputs, Y the outputs): one ufunc call per instruction with its operands bound, no
+    the inputs, Y the outputs; the rows and the constants bound to locals ``r<slot>``, ``k<j>``): one ufunc call per instruction with its operands bound, no
     dispatch per instruction (the interpreter loop cost 0.3 ms per call of 450 instructions).
     An input row is read where it is, not copied into the work array, until its slot is
     overwritten."""
     ufuncs: Dict[str, np.ufunc] = {}
     names: Dict[int, str] = {}  # work slot -> the input row it holds (until overwritten)
     consts: list = []
+    rows: set = set()  # the work slots the program uses
     lines = []
 
     def fn(f) -> str:
@@ -160,20 +164,28 @@ def _compile(prog: list, name: str):
             lines.append(f"    {alias} = A[{i}][{j}]")
             names[dest] = alias
         elif kind == "out":
-            lines.append(f"    Y[{ins[2]}][{ins[3]}] = {_operand(ins[1], names, consts)}")
+            lines.append(f"    Y[{ins[2]}][{ins[3]}] = {_operand(ins[1], names, consts, rows)}")
         elif kind == "copy":
-            src = _operand(ins[2], names, consts)
+            src = _operand(ins[2], names, consts, rows)
             names.pop(ins[1], None)
-            lines.append(f"    copyto(R[{ins[1]}], {src})")
+            rows.add(ins[1])
+            lines.append(f"    copyto(r{ins[1]}, {src})")
         elif kind == "bin":
-            a, b = _operand(ins[3], names, consts), _operand(ins[4], names, consts)
+            a, b = _operand(ins[3], names, consts, rows), _operand(ins[4], names, consts, rows)
             names.pop(ins[2], None)
-            lines.append(f"    {fn(ins[1])}({a}, {b}, R[{ins[2]}])")
+            rows.add(ins[2])
+            lines.append(f"    {fn(ins[1])}({a}, {b}, r{ins[2]})")
         else:  # un
-            a = _operand(ins[3], names, consts)
+            a = _operand(ins[3], names, consts, rows)
             names.pop(ins[2], None)
-            lines.append(f"    {fn(ins[1])}({a}, R[{ins[2]}])")
-    src = "def replay(R, A, Y, K):\n" + ("\n".join(lines) if lines else "    pass") + "\n"
+            rows.add(ins[2])
+            lines.append(f"    {fn(ins[1])}({a}, r{ins[2]})")
+    # the work rows and the constants bound to local names once per call (a list or tuple
+    # subscript per operand cost ~30 ns of the ~1 us of an instruction on 1,286 samples)
+    head = [f"    r{i} = R[{i}]" for i in sorted(rows)]
+    if consts:
+        head.append("    " + ", ".join(f"k{i}" for i in range(len(consts))) + ", = K")
+    src = "def replay(R, A, Y, K):\n" + ("\n".join(head + lines) if lines else "    pass") + "\n"
     replay = _CACHE.get(src)
     if replay is None:
         env = {"copyto": np.copyto, **ufuncs}
@@ -182,5 +194,8 @@ def _compile(prog: list, name: str):
         if len(_CACHE) >= _CACHE_MAX:
             _CACHE.clear()
         _CACHE[src] = replay
-    table = tuple(consts)
+    # the constants as 0-d float64 arrays: a ufunc converts a Python float operand on every call
+    # (0.3 us of the 0.9 .. 2.9 us of a multiplication on 1,286 .. 9,677 samples); the values
+    # and the float64 results are the same
+    table = tuple(np.array(c, dtype=np.float64) for c in consts)
     return lambda R, A, Y: replay(R, A, Y, table)
