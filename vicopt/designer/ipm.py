@@ -209,20 +209,35 @@ def _selector(mask: np.ndarray) -> Callable:
     return lambda a, fill: np.where(mask, a, fill)
 
 
+#: Products of the barrier's factors within [PROD_RANGE, 1 / PROD_RANGE] are taken the logarithm
+#: of once (:func:`_log_sums`); outside, every factor's logarithm is summed.
+PROD_RANGE = 1e-250
+
+
 def _log_sums(xx, ss, lb, ub, L, U) -> tuple:
-    """The sums of log s, log(x - lb) and log(ub - x) over the slacks and the finite bounds (L, U:
-    their :func:`_selector`): the barrier without its factor mu, kept for the accepted point (the
-    next iteration's merit at its current point; the logarithm is the costliest ufunc of the
-    line search, 0.45 ms of 67,700 entries on paper_1d's 9,675-sample window)."""
-    return np.sum(np.log(ss)), np.sum(np.log(L(xx - lb, 1.0))), np.sum(np.log(U(ub - xx, 1.0)))
+    """The sums of log s and of log(x - lb) + log(ub - x) over the slacks and the finite bounds
+    (L, U: their :func:`_selector`): the barrier without its factor mu, kept for the accepted
+    point (the next iteration's merit at its current point).
+
+    The logarithm is the costliest ufunc of the line search (6.7 ns an entry where numpy has no
+    SIMD logarithm, e.g. without AVX-512: 0.45 ms of the 67,700 entries on paper_1d's
+    9,675-sample window): it is taken of the products of each stage's ms slacks and of each
+    variable's two bound distances, which sum the same logarithms to rounding (a relative
+    1e-16 per product), unless a product leaves [PROD_RANGE, 1 / PROD_RANGE] (under- or
+    overflow: then the logarithms of the factors, as NaN for a non-positive one)."""
+    ps = np.multiply.reduce(ss, axis=0) if ss.ndim == 2 else ss
+    pb = L(xx - lb, 1.0) * U(ub - xx, 1.0)
+    lo = min(np.min(ps, initial=1.0), np.min(pb, initial=1.0))
+    hi = max(np.max(ps, initial=1.0), np.max(pb, initial=1.0))
+    if PROD_RANGE <= lo and hi <= 1.0 / PROD_RANGE:  # NaN fails too
+        return np.sum(np.log(ps)), np.sum(np.log(pb))
+    return np.sum(np.log(ss)), np.sum(np.log(L(xx - lb, 1.0))) + np.sum(np.log(U(ub - xx, 1.0)))
 
 
 def _barrier(sums: tuple, mu: float) -> float:
-    """Log-barrier terms -mu (sum log s + sum log(x - lb) + sum log(ub - x)) from :func:`_log_sums`
-    (in this order of operations: the same value as summed at once)."""
+    """Log-barrier terms -mu (sum log s + sum log(x - lb) + sum log(ub - x)) from :func:`_log_sums`."""
     bar = -mu * sums[0]
     bar -= mu * sums[1]
-    bar -= mu * sums[2]
     return float(bar)
 
 

@@ -95,12 +95,15 @@ class VectorFunction:
             else:
                 prog.append(("un", fn, dest, args[0]))
         self.prog = prog
+        # every output nonzero written by the program: the outputs need not be zeroed first
+        written = {(ins[2], ins[3]) for ins in prog if ins[0] == "out"}
+        self._fill = np.empty if len(written) == sum(self.out_nnz) else np.zeros
         self._replay = _compile(prog, self.name)
         self._work: Dict[int, list] = {}
 
     def __call__(self, *args: np.ndarray) -> List[np.ndarray]:
         n = args[0].shape[1]
-        outs = [np.zeros((nnz, n)) for nnz in self.out_nnz]
+        outs = [self._fill((nnz, n)) for nnz in self.out_nnz]
         # long arrays in chunks of at most CHUNK columns: the work array of a chunk stays in the
         # cache (the stage derivatives of a 96,000-sample window: 320 -> 220 ns per sample)
         parts = -(-n // CHUNK)
