@@ -5,7 +5,9 @@ problems/paper_1d.yaml in one process, their iterations and ISE, the full-grid (
 60 s / 6 s time ratio of ``benchmarks/solve.py`` (``--grid`` times) and the load average; with
 ``--trace`` also every interior-point iterate's objective and KKT error of one design (to
 compare two versions' iterates), with ``--profile`` a cProfile of the designs; and the
-interior point alone on each of the design's windows (CPU min and median of ``--repeats``).
+interior point alone on each of the design's windows (CPU min and median of ``--repeats``), and
+the CPU time of the first design (in a fresh process: the first unless ``--trace``) and of the
+replays' set-up (``VectorFunction``) in it and in the later designs.
 
     PYTHONPATH=. python benchmarks/ipm_cost.py [--repeats 5] [--grid 3] [--trace F] [--profile]
 """
@@ -28,6 +30,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from solve import full_grid_solve
 
 from vicopt.designer import design, ipm, resolve
+from vicopt.designer.vectorize import VectorFunction
 from vicopt.problem import load_problem, problem_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -42,6 +45,15 @@ def main() -> None:
     args = ap.parse_args()
     paper = load_problem(ROOT / "problems" / "paper_1d.yaml")
     opts = resolve(paper, {})
+    setup = [0.0]  # CPU time in VectorFunction's set-up (reading the program from CasADi)
+    vf_init = VectorFunction.__init__
+
+    def timed_init(self, fun):
+        c0 = time.process_time()
+        vf_init(self, fun)
+        setup[0] += time.process_time() - c0
+
+    VectorFunction.__init__ = timed_init
     if args.trace:
         trace = []
         inner = ipm.solve
@@ -64,7 +76,10 @@ def main() -> None:
         return inner(nlp, x0, **kw)
 
     ipm.solve = grab
-    design(paper, opts)  # also the warm-up (compiled replays)
+    c0 = time.process_time()
+    design(paper, opts)  # the first design of the process (unless --trace), also the warm-up
+    first, first_setup = time.process_time() - c0, setup[0]
+    setup[0] = 0.0
     ipm.solve = inner
     prof = cProfile.Profile() if args.profile else None
     rows = []
@@ -81,6 +96,8 @@ def main() -> None:
     print(f"paper_1d V4: CPU median {cpu[len(cpu) // 2]:.3f} s (min {cpu[0]:.3f}, max {cpu[-1]:.3f}), wall median "
           f"{wall[len(wall) // 2]:.3f} s, {res.iterations} iterations, ISE {res.ise:.6f} s, "
           f"load {os.getloadavg()[0]:.2f}")
+    print(f"  first design {first:.3f} s CPU, of it {first_setup * 1e3:.1f} ms VectorFunction set-up; later designs "
+          f"{setup[0] / max(1, args.repeats) * 1e3:.1f} ms set-up each")
     if prof is not None:
         pstats.Stats(prof).sort_stats("tottime").print_stats(25)
     for nlp, x0, kw in windows:  # the interior point alone, on each window: min and median CPU

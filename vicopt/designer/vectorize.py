@@ -42,6 +42,11 @@ class VectorFunction:
     """
 
     def __init__(self, fun: ca.Function):
+        self._work: Dict[int, list] = {}  # per instance: the work arrays are not shared
+        known = _PROGRAMS.get(id(fun))
+        if known is not None and known[0] is fun:  # the same function object: its program
+            self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay, self._fill = known[1:]
+            return
         if not fun.is_a("SXFunction"):
             raise TypeError("VectorFunction needs an SX function")
         self.name = fun.name()
@@ -99,7 +104,10 @@ class VectorFunction:
         written = {(ins[2], ins[3]) for ins in prog if ins[0] == "out"}
         self._fill = np.empty if len(written) == sum(self.out_nnz) else np.zeros
         self._replay = _compile(prog, self.name)
-        self._work: Dict[int, list] = {}
+        if len(_PROGRAMS) >= _CACHE_MAX:
+            _PROGRAMS.clear()
+        _PROGRAMS[id(fun)] = (fun, self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay,
+                              self._fill)
 
     def __call__(self, *args: np.ndarray) -> List[np.ndarray]:
         n = args[0].shape[1]
@@ -135,6 +143,13 @@ def _operand(a, names, consts: list, rows: set) -> str:
     rows.add(a)
     return f"r{a}"
 
+
+#: The programs of the functions seen, by id (with the function, which keeps the id its own): a
+#: CasADi function is immutable, and the designer's windows of one model share their stage
+#: functions (transcription's cache), so their programs are read from CasADi once (5-7 ms for the
+#: stage derivatives of a V4 window with the held conditions); cleared when it exceeds
+#: _CACHE_MAX entries.
+_PROGRAMS: Dict[int, tuple] = {}
 
 #: Compiled replays by source text (the source does not hold the constants: windows of one
 #: design share theirs); cleared when it exceeds _CACHE_MAX entries.
