@@ -294,24 +294,31 @@ def test_converged_at_the_tolerance_before_mu_reaches_mu_min():
     assert np.max(np.abs(res.x - np.maximum(a, -0.2))) < 1e-4
 
 
-def test_failure_after_an_acceptable_iterate_returns_that_iterate():
-    # the derivatives turn to NaN once an iterate has a KKT error below 1e-6 (standing in for a
-    # Newton system that rounding ruins near mu_min): the method fails from then on, and must
-    # return the best feasible iterate, acceptable, with that iterate's KKT error
+def nan_derivatives_after(nlp, kkt):
+    """``nlp`` whose derivatives turn to NaN once ``seen["kkt"]`` (the smallest KKT error the
+    caller's progress callback has recorded) is below ``kkt``; returns (that nlp, seen)."""
     from dataclasses import replace
 
-    n = 1000
-    a = np.linspace(-1.0, 1.0, n)
-    nlp = _track_with_floor(a, np.zeros(n))
     seen = {"kkt": np.inf}
 
     def derivatives(Z, P, lam):
         g, J, H = nlp.derivatives(Z, P, lam)
-        if seen["kkt"] < 1e-6:
+        if seen["kkt"] < kkt:
             g, J, H = g * np.nan, J * np.nan, H * np.nan
         return g, J, H
 
-    res = ipm.solve(replace(nlp, derivatives=derivatives), np.full(n, 0.5), mu_min=1e-12,
+    return replace(nlp, derivatives=derivatives), seen
+
+
+def test_failure_after_an_acceptable_iterate_returns_that_iterate():
+    # the derivatives turn to NaN once an iterate has a KKT error below 1e-6 (standing in for a
+    # Newton system that rounding ruins near mu_min): the method fails from then on, and must
+    # return the best feasible iterate, acceptable, with that iterate's KKT error
+    n = 1000
+    a = np.linspace(-1.0, 1.0, n)
+    nlp = _track_with_floor(a, np.zeros(n))
+    broken, seen = nan_derivatives_after(nlp, 1e-6)
+    res = ipm.solve(broken, np.full(n, 0.5), mu_min=1e-12,
                     progress=lambda it, mu, kkt: seen.__setitem__("kkt", min(seen["kkt"], kkt)))
     assert res.success and res.acceptable, res.status
     assert res.kkt_error == seen["kkt"] and res.kkt_error < 1e-6

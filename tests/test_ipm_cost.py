@@ -12,7 +12,7 @@ import pytest
 from vicopt.designer import ipm
 from vicopt.designer.vectorize import VectorFunction
 
-from test_ipm import _casadi_columns, _track_with_floor
+from test_ipm import _casadi_columns, _track_with_floor, nan_derivatives_after
 
 
 def _plain(xx, ss, lb, ub):
@@ -58,20 +58,10 @@ def test_the_reported_objective_and_violation_are_those_of_the_returned_iterate(
     # the objective of the last iterate is kept from its line search, not evaluated again: it
     # must be the objective at the returned x, exactly; also for the best earlier iterate that a
     # failure returns (there it is evaluated)
-    from dataclasses import replace
-
     n = 600
     a = np.sin(np.linspace(0.0, 9.0, n))
     nlp = _track_with_floor(a, np.full(n, 0.2))
-    seen = {"kkt": np.inf}
-
-    def derivatives(Z, P, lam):
-        g, J, H = nlp.derivatives(Z, P, lam)
-        if seen["kkt"] < 1e-6:
-            g, J, H = g * np.nan, J * np.nan, H * np.nan
-        return g, J, H
-
-    broken = replace(nlp, derivatives=derivatives)
+    broken, seen = nan_derivatives_after(nlp, 1e-6)
     for problem, kw in ((nlp, {}), (nlp, {"barrier": "adaptive"}), (nlp, {"max_iter": 4}),
                         (broken, {"progress": lambda it, mu, kkt: seen.__setitem__("kkt", min(seen["kkt"], kkt))})):
         res = ipm.solve(problem, np.full(n, 0.9), mu_min=1e-12, **kw)
