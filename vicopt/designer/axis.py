@@ -600,23 +600,23 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
                                                fallback, bound_push, mu0, _barrier_rule(storage, free, wide))
     t2 = time.perf_counter()
-    if (not free and not wide and arrive is None and opts.solver == "ipm"
-            and res.termination is Termination.INFEASIBLE and not _satisfies(nlp, x0.ravel())):
-        why = (f"the coupled start, the initial stiffness with the rule's damping, is infeasible and the "
-               f"interior point found no feasible point ({res.status})")
+
+    def again(**change) -> "_WindowSolution":
+        # the window solved again with ``change``; this attempt's iterations and times count too
         sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
-                            max_iter, fallback, held, free_why=why)
-        # the coupled attempt's iterations and times count too
+                            max_iter, fallback, held, **{"free_why": free_why, "b_scale": b_scale, **change})
         return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
                        build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
 
+    if (not free and not wide and arrive is None and opts.solver == "ipm"
+            and res.termination is Termination.INFEASIBLE and not _satisfies(nlp, x0.ravel())):
+        return again(free_why=(f"the coupled start, the initial stiffness with the rule's damping, is infeasible "
+                               f"and the interior point found no feasible point ({res.status})"), b_scale=None)
+
     if b_scale != 1.0 and not res.success and arrive is None:
         # V3 on a wide window: where b's scaled normaliser does not succeed, the window is solved
-        # again with b / d_max (before any IPOPT fallback); its iterations and times count too
-        sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
-                            max_iter, fallback, held, free_why=free_why, b_scale=1.0)
-        return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
-                       build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
+        # again with b / d_max (before any IPOPT fallback)
+        return again(b_scale=1.0)
 
     def solution(res, status, detail, solve_s, retry=None):
         X = res.x.reshape(n, p)
