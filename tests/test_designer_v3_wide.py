@@ -27,7 +27,7 @@ from suite_util import by_id
 
 @pytest.fixture(scope="module")
 def problems(tmp_path_factory):
-    return by_id(tmp_path_factory.mktemp("suite_csv"), 97, ("r9-008", "r9-096"))
+    return by_id(tmp_path_factory.mktemp("suite_csv"), 97, ("r9-008", "r9-033", "r9-096"))
 
 
 def _certified_no_worse(problem, res):
@@ -59,3 +59,29 @@ def test_failed_warm_start_is_retried_with_a_smaller_bound_push_before_ipopt(pro
     assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)  # was fallback
     for rep in res.axes.values():
         assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
+
+
+def test_wide_window_is_solved_again_with_b_over_d_max_where_the_scaled_b_fails(problems, monkeypatch):
+    """Where the scaled normaliser of b does not succeed, the window is solved again with
+    b / d_max before any fallback (axis._solve_window). With WIDE_V3_B_REF = 0.1 the b-free solve
+    of r9-033 finds no feasible point (docs/designer.md; without the second solve the axis fell
+    back to its V4 candidate, ISE 0.94 s); with it the b-free optimum stands."""
+    from vicopt.designer import axis
+
+    problem = problem_from_dict(problems["r9-033"])
+    monkeypatch.setattr(axis, "WIDE_V3_B_REF", 0.1)
+    scales = []
+    solve_window = axis._solve_window
+
+    def recorded(*args, **kw):
+        scales.append(kw.get("b_scale"))
+        return solve_window(*args, **kw)
+
+    monkeypatch.setattr(axis, "_solve_window", recorded)
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    _certified_no_worse(problem, res)
+    assert 1.0 in scales, scales  # the second solve, with b / d_max
+    (n, rep), = res.axes.items()
+    assert rep.note.startswith("V3 result: V3 optimum (b free)"), rep.note
+    assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
+    assert res.ise < 0.05, res.ise
