@@ -170,6 +170,24 @@ V3_WARM_RETRY_PUSH = 1e-4
 #: Rounds of window growth before giving up on a window that keeps binding.
 MAX_GROW_ROUNDS = 5
 
+#: Initial barrier parameter of the solve of a grown window with the monotone barrier update
+#: (free damping, V2; not wide) where every window it grew from has a solution: it starts from
+#: those solutions (the filter's output on the added samples), and from ipm's default mu0 = 0.1
+#: the first iterations moved that start away and back. A value of ipm's default barrier
+#: sequence (0.1, 0.02, 2.8e-3, 1.5e-4, ...). Random suite, r9-191 (explicit damping; its last
+#: growth, 6,289 -> 6,396 samples): 107 iterations from 0.1, 49 from 0.02, 23 from 1.5e-4. Over
+#: 11 slow suite problems with grown free windows the sum of (samples x iterations) of all their
+#: solves fell by 3-33 % on 10 (0.02: 0-23 %), the ISE the same to 1e-6 except r31-166 (-1.2e-5
+#: relative) and r9-036 (+0.22 %, cost +18 %: the first grown window's warm solve ends on another
+#: local optimum, judged unsettled, grown once more; with 0.02 as before). Not with the adaptive
+#: barrier (V4 coupled windows): r31-090's grown window took 150 warm iterations (acceptable)
+#: where the default start converged in 32, and r9-040 cost +44 %. Not where a window it grew
+#: from has no solution (the start is partly the filter's output there). A warm solve that does
+#: not succeed within GROWN_WARM_MAX_ITER iterations is solved again from ipm's default start
+#: (the better feasible iterate of the two stands).
+GROWN_MU0 = 1.5e-4
+GROWN_WARM_MAX_ITER = 150
+
 
 @dataclass(frozen=True)
 class _WindowSolution:
@@ -323,22 +341,23 @@ def _second_try(first: SolverResult, second: SolverResult) -> SolverResult:
 
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
-               mu0: Optional[float] = None, barrier: str = "monotone"):
+               mu0: Optional[float] = None, barrier: str = "monotone", warm_max_iter: int = V3_WARM_MAX_ITER):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
     Returns (result, status, detail, deferred): ``deferred`` when the fallback applied but was
-    not run."""
+    not run. A solve from ``mu0`` (a warm start) that does not succeed within ``warm_max_iter``
+    iterations is solved again from ipm's default (V3 first with a smaller bound push)."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
         res = fatrop.solve(nlp, x0, tol=SOLVER_TOL)
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
-        warm_iter = max_iter if mu0 is None else min(max_iter, V3_WARM_MAX_ITER)
+        warm_iter = max_iter if mu0 is None else min(max_iter, warm_max_iter)
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}))
-        if mu0 is not None and not res.success and bound_push > V3_WARM_RETRY_PUSH:
+        if mu0 is not None and not res.success and storage == "v3" and bound_push > V3_WARM_RETRY_PUSH:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
@@ -486,7 +505,8 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
                   kbar: np.ndarray, dbar: np.ndarray, init: Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]],
                   spans: Tuple[float, float], progress: Optional[Callable], arrive: Optional[int] = None,
                   max_iter: int = 300, fallback: bool = True, held: bool = True,
-                  free_why: Optional[str] = None, b_scale: Optional[float] = None) -> "_WindowSolution":
+                  free_why: Optional[str] = None, b_scale: Optional[float] = None,
+                  grown: bool = False) -> "_WindowSolution":
     """Build and solve one window (see :mod:`vicopt.designer.transcription`); ``arrive`` adds the
     min-time band from that sample on; ``fallback=False`` defers the IPOPT fallback to the
     solution's ``retry``; ``held=False`` leaves out V4's held-storage conditions; ``free_why``
@@ -553,6 +573,11 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     # keeps it near there (V3_WARM_MU0); not on wide windows
     warm = storage == "v3" and not wide and opts.solver == "ipm"
     mu0 = V3_WARM_MU0 if warm else None  # None: ipm.solve's default
+    warm_max_iter = V3_WARM_MAX_ITER
+    if (grown and storage != "v3" and arrive is None and opts.solver == "ipm"
+            and _barrier_rule(storage, free, wide) == "monotone" and not wide):
+        # a grown window starts from the solution of the window it grew from (GROWN_MU0)
+        mu0, warm_max_iter = GROWN_MU0, GROWN_WARM_MAX_ITER
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
         max_iter = max(max_iter, WIDE_MAX_ITER)
         if not free:
@@ -598,13 +623,15 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
-                                               fallback, bound_push, mu0, _barrier_rule(storage, free, wide))
+                                               fallback, bound_push, mu0, _barrier_rule(storage, free, wide),
+                                               warm_max_iter)
     t2 = time.perf_counter()
 
     def again(**change) -> "_WindowSolution":
         # the window solved again with ``change``; this attempt's iterations and times count too
         sol = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, init, spans, progress, arrive,
-                            max_iter, fallback, held, **{"free_why": free_why, "b_scale": b_scale, **change})
+                            max_iter, fallback, held, **{"free_why": free_why, "b_scale": b_scale, "grown": grown,
+                                                         **change})
         return replace(sol, result=replace(sol.result, iterations=res.iterations + sol.result.iterations),
                        build_s=sol.build_s + (t1 - t0), solve_s=sol.solve_s + (t2 - t1))
 
@@ -736,15 +763,20 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     iters = 0
     # a grown window starts from the solution of the window it grew from (the filter elsewhere)
     start = tuple(None if x is None else np.array(x, float) for x in init)
+    solved: List[Tuple[int, int, bool]] = []  # the last round's windows: lo, hi, a solution found
     for rnd in range(rounds + 1):
         grown: List[Window] = []
         changed = False
         for w in windows:
             key = (w.lo, w.hi)
             if key not in cache:
+                # a grown window starts warm where every window it grew from has a solution (not
+                # from the filter's output where a window found none)
+                inner = [ok for lo, hi, ok in solved if w.lo <= lo and hi <= w.hi]
                 # IPOPT fallback deferred: a window that is grown again is solved again
                 cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, start, spans,
-                                           progress, arrive, max_iter, fallback=False, held=held)
+                                           progress, arrive, max_iter, fallback=False, held=held,
+                                           grown=bool(inner) and all(inner))
                 r = cache[key]
                 if r.status is not SolveStatus.FAILED:
                     idx = slice(w.lo, w.hi + 1)
@@ -768,6 +800,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
             grown.append(g)
         if not changed or rnd == rounds:
             break
+        solved = [(w.lo, w.hi, cache[(w.lo, w.hi)].status is not SolveStatus.FAILED) for w in windows]
         windows = _no_pre_rise(merge(grown, opts.causal), kbar, opts)
     for w in windows:  # the final windows: the deferred IPOPT fallbacks
         r = cache[(w.lo, w.hi)]

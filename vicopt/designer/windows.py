@@ -7,8 +7,7 @@ outside each window being held at the desired levels. A window spans the switch'
 time in the online smooth V4 (or V2) filter, before the switch (non-causal design) and after it
 (x 1.5 plus 0.2 s); windows that overlap are merged. After the solve, a window whose solution
 has not settled onto the fixed level near an edge is grown (by its length) and solved again
-from its previous solution
-(:func:`grow`), so the window never binds.
+from its previous solution (:func:`grow`; warm, ``axis.GROWN_MU0``), so the window never binds.
 
 The first sample is the desired value (the profile starts there), so a window starts at
 sample 1 at the earliest. The end of the horizon is free: a window that would come within two
