@@ -23,7 +23,8 @@ import numpy as np
 
 from vicopt.filters import filter_problem
 from vicopt.problem import load_problem
-from vicopt.sampled import HELD_STORAGE, _run_starts, check_sampled, held_storage, storage_matrices
+from vicopt.sampled import HELD_STORAGE, check_sampled, held_storage, storage_matrices
+from vicopt.sampled.margins import _run_starts
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = (("v4-smooth", "v4"), ("v4-smooth", HELD_STORAGE), ("v2", "v2"))

@@ -17,7 +17,7 @@ import pytest
 PKG = Path(__file__).resolve().parents[1] / "vicopt"
 
 #: Layer of each room (the first component below ``vicopt``). Top-level modules are the
-#: foundation; every package must be listed.
+#: foundation, with the packages of FOUNDATION_PACKAGES; every other package must be listed.
 LAYERS = {
     "foundation": 0,
     "filters": 1, "designer": 1, "baselines": 1, "analysis": 1,
@@ -25,6 +25,8 @@ LAYERS = {
     "export": 3, "reports": 3, "sweep": 3, "audit": 3,
     "cli": 4,
 }
+#: Packages that are part of the foundation room (they and the top-level modules import each other).
+FOUNDATION_PACKAGES = {"sampled"}
 LAYER_NAMES = ["foundation", "methods", "closed loops", "outputs", "CLI"]
 
 #: Allowed imports between rooms of one layer, with the reason.
@@ -40,6 +42,8 @@ def _room(module: str) -> str:
     if len(parts) == 1:
         return "foundation"
     sub = parts[1]
+    if sub in FOUNDATION_PACKAGES:
+        return "foundation"
     if (PKG / sub).is_dir():
         return sub
     return "cli" if sub == "__main__" else "foundation"
@@ -99,7 +103,8 @@ def _violations(modules):
 
 def test_every_package_has_a_layer():
     rooms = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").is_file()}
-    assert rooms <= set(LAYERS), f"packages without a layer (add them here and to the README): {rooms - set(LAYERS)}"
+    known = set(LAYERS) | FOUNDATION_PACKAGES
+    assert rooms <= known, f"packages without a layer (add them here and to the README): {rooms - known}"
 
 
 def test_no_import_points_up_or_sideways():
@@ -121,6 +126,10 @@ def test_the_check_sees_a_wrong_import():
     bad = _violations([("vicopt.export.tables", False, "import vicopt.sweep.runner\n", "tables.py")])
     assert len(bad) == 1 and "sideways" in bad[0]
     assert not _violations([("vicopt.cli.check", False, "from ..conditions import check\n", "check.py")])
+    # a foundation package is the foundation: it may import a top-level module, not a method
+    assert not _violations([("vicopt.sampled.held", False, "from ..conditions import held_rate\n", "held.py")])
+    bad = _violations([("vicopt.sampled.held", False, "from ..designer import axis\n", "held.py")])
+    assert len(bad) == 1 and "points up" in bad[0]
 
 
 @pytest.mark.parametrize("module, heavy", [

@@ -51,12 +51,12 @@ def test_quadrature_nodes_are_converged():
         k, d, m, dt = np.full(2, rng.uniform(1, kmax)), np.full(2, rng.uniform(0.5, dmax)), 5.0, 0.002
         P = storage_matrices(k, d, m, dt, "v2", 0.05)
         M = period_forms(k, d, m, dt, P)[0]
-        auto = sampled._gauss_nodes
+        auto = sampled.forms._gauss_nodes
         try:
-            sampled._gauss_nodes = lambda r: 12
+            sampled.forms._gauss_nodes = lambda r: 12
             ref = period_forms(k, d, m, dt, P)[0]
         finally:
-            sampled._gauss_nodes = auto
+            sampled.forms._gauss_nodes = auto
         assert np.all(np.abs(M - ref) <= 1e-12 * np.abs(ref) + 1e-300)
 
 

@@ -129,7 +129,7 @@ def test_min_eig_of_degenerate_matrices():
     E = {(i, j): A[:, i, j] for i in range(3) for j in range(i, 3)}
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        got = sampled._min_eig_sym3(E)
+        got = sampled.margins._min_eig_sym3(E)
     want = np.array([np.linalg.eigvalsh(a)[0] for a in A])
     scale = np.array([max(np.max(np.abs(a)), 1e-300) for a in A])
     assert np.all(np.abs(got - want) <= np.maximum(1e-12 * scale, 1e-12)), np.abs(got - want) / scale

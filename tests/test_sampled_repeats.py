@@ -14,7 +14,8 @@ import pytest
 from vicopt.designer import design, resolve
 from vicopt.filters import filter_problem
 from vicopt.profile import AxisProfile, Profile
-from vicopt.sampled import (_run_starts, check_sampled, held_storage, period_margins, storage_matrices)
+from vicopt.sampled import check_sampled, held_storage, period_margins, storage_matrices
+from vicopt.sampled.margins import _run_starts
 
 STORAGES = ("v4", "v2", "v3-held")
 

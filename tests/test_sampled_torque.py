@@ -1,4 +1,4 @@
-"""The held-torque forms of the 1-D loop (vicopt.sampled_torque) against a brute-force simulation,
+"""The held-torque forms of the 1-D loop (vicopt.sampled.torque) against a brute-force simulation,
 their closed-form entries, and the verdicts they give (docs/sampled.md "A held torque")."""
 
 import numpy as np
@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 
 from vicopt.profile import AxisProfile, Profile
 from vicopt.sampled import check_sampled, storage_matrices
-from vicopt.sampled_torque import check_held_torque, held_torque_forms
+from vicopt.sampled.torque import check_held_torque, held_torque_forms
 
 
 def _profile(k, d, m, dt):

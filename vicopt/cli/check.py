@@ -8,7 +8,7 @@ from the profile (:func:`vicopt.sampled.held_storage`); its sample certificate i
 ``v3 --sampled`` is the same held V3 storage with the profile's own b column (what a V3 design
 writes; :func:`vicopt.sampled.held_storage_b`): a profile without one is refused (exit 2).
 ``--hold torque`` (with ``--sampled``) checks the loop of a controller that holds its whole
-command over the period instead of the impedance (:mod:`vicopt.sampled_torque`, docs/sampled.md
+command over the period instead of the impedance (:mod:`vicopt.sampled.torque`, docs/sampled.md
 "A held torque").
 """
 
@@ -99,14 +99,14 @@ def run(args) -> int:
         if args.storage == PROFILE_B_STORAGE:
             print("v3 --sampled: the held V3 storage (23) with the profile's own b column (docs/sampled.md)")
         if args.hold == "torque":
-            from ..sampled_torque import check_held_torque
+            from ..sampled.torque import check_held_torque
             sampled = check_held_torque(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
         else:
             sampled = check_sampled(profile, args.storage, rtol=args.rtol, alpha=alpha, force=args.force)
     print(format_certificate(cert))
     if sampled is not None:
         if args.hold == "torque":
-            print("held torque: the whole command of t_n held over the period (vicopt.sampled_torque)")
+            print("held torque: the whole command of t_n held over the period (vicopt.sampled.torque)")
         print(format_sampled(sampled))
     if args.json:
         doc = {"storage": cert.storage, "holds": cert.holds, "rtol": cert.rtol, "alpha": cert.alpha,

@@ -41,9 +41,10 @@ from typing import Optional
 
 import numpy as np
 
-from .conditions import DEFAULT_RTOL
-from .profile import Profile
-from .sampled import SampledCertificate, check_with, energy_scale
+from ..conditions import DEFAULT_RTOL
+from ..profile import Profile
+from .certificate import SampledCertificate, check_with
+from .forms import energy_scale
 
 
 def held_torque_forms(k: np.ndarray, d: np.ndarray, m: float, dt: float, P: np.ndarray) -> np.ndarray:
