@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vicopt import errors
@@ -114,3 +115,30 @@ def test_sampled_nan_margin_never_passes():
     assert not bad.holds and bad.n_violations == 1
     bad_s = SampledAxis("x", "v4", "f", t, np.ones(3), 1e-9, t, np.array([1.0, np.inf, np.nan]), 1e-9)
     assert not bad_s.holds and bad_s.n_storage_violations == 2
+
+
+@pytest.mark.parametrize("solver_name", ["ipopt", "fatrop"])
+def test_casadi_solver_unwinds_on_a_recorded_signal(solver_name):
+    """A CasADi solver that returned after a signal (CasADi turns the handler's exception into an
+    error status) raises Terminated at once, instead of letting the designer carry on with the
+    next window until the output commit refuses: the CLI then exits promptly."""
+    import casadi as ca
+
+    from vicopt.designer import fatrop, ipopt
+    from vicopt.designer.nlp import from_stage_functions, stage_pair
+
+    n = 20
+    z = ca.SX.sym("z", 3)
+    P = ca.SX.sym("P", 2)
+    stage, deriv = stage_pair(z, P, P[1] * (z[1] - P[0]) ** 2, ca.vertcat(P[1] * z[1] + (1 - P[1])))
+    params = np.vstack([np.r_[0.0, np.linspace(0.1, 1.0, n), 0.0], np.r_[0.0, np.ones(n), 0.0]])
+    nlp = from_stage_functions(stage, deriv, np.zeros(2), np.zeros(2), params, np.zeros(n), np.full(n, 2.0))
+    solve = {"ipopt": ipopt.solve, "fatrop": fatrop.solve}[solver_name]
+    assert solve(nlp, np.full(n, 0.5)).success  # no signal: an ordinary solve
+    errors.note_signal(signal.SIGTERM)
+    try:
+        with pytest.raises(errors.Terminated) as info:
+            solve(nlp, np.full(n, 0.5))
+        assert info.value.signum == signal.SIGTERM
+    finally:
+        errors.clear_signal()

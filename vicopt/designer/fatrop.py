@@ -14,6 +14,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..errors import raise_if_signalled
 from .nlp import SolverResult, StageNLP, nlpsol_termination
 
 
@@ -63,6 +64,9 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 500)
     sol = solver(x0=np.clip(w0, lbw, ubw), lbx=lbw, ubx=ubw, lbg=np.repeat(
         np.concatenate([np.zeros(2 * p), np.zeros(ms)])[None, :], m, 0).ravel(),
         ubg=np.repeat(np.concatenate([np.zeros(2 * p), np.full(ms, np.inf)])[None, :], m, 0).ravel())
+    # CasADi checks for signals between iterations and turns the CLI handler's exception into an
+    # error status: unwind here instead of carrying on with the next window (the signal is recorded)
+    raise_if_signalled()
     st = solver.stats()
     wopt = np.asarray(sol["x"]).ravel()
     blocks = wopt[: m * 3 * p].reshape(m, 3 * p)
