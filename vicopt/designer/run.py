@@ -13,6 +13,7 @@ from dataclasses import replace
 from typing import Callable, Dict, FrozenSet, List, Optional, Tuple
 
 import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
 from threadpoolctl import threadpool_limits
 
 from ..conditions import check, profile_alpha
@@ -22,7 +23,7 @@ from ..metrics import ise
 from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
-from .axis import design_axis, objective_value, v3_b_start, v3_held_plan
+from .axis import _span, design_axis, objective_value, v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
                       never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
@@ -58,6 +59,13 @@ def _filter_inits(problem: Problem, method: str, with_b: bool):
     filt = filter_problem(problem, method)
     return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
 
+
+#: Relative slack of the V4 candidate's objective above :func:`objective_floor` within which V3 keeps
+#: that candidate without the b-free and V2 solves: the V3 result is then at most this fraction
+#: above the best objective any candidate could have. On the random suite the V4 candidate of
+#: continuous profiles that V4 can follow sits 1.5e-6-2.5e-5 above the floor (the interior point's
+#: tolerance), the next 4.8e-3 above (seed 9, problems 0-39); step schedules 1.5e-2 and more.
+V3_FLOOR_RTOL = 1e-4
 
 #: Relative slack of the comparison of V2's objective bound with the best V3 candidate (the bound's
 #: 1-D minimisation is exact to about 1e-12 relative; this keeps rounding on the side of solving).
@@ -155,12 +163,100 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
     return dt * total / (sk * sk)
 
 
+def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
+    """min over x with x_0 = target_0 of sum_{n=1}^{N-1} dt [(target_n - x_n)^2 + rho
+    (central_second(x)_n)^2] [s, for a dimensionless ``target``]: the tracking objective of one
+    series with no condition but its first sample (every design starts at the desired value).
+
+    A strictly convex quadratic in y = x_1 .. x_N (rho > 0, N >= 2: its Hessian 2 H, H = P +
+    (rho / dt^4) D^T D restricted to y, P the identity on samples 1 .. N-1, D the second
+    difference, is positive definite: P y = 0 and D x = 0 with x_0 fixed leave y = 0 only if
+    x_0 = 0, and H does not depend on x_0), solved by one banded Cholesky factorisation; the
+    value is that of the computed point less the Newton decrement g^T H^-1 g / 4 (g its
+    gradient), which is the minimum whatever the solve's rounding in y (exact for a quadratic).
+    0 for rho = 0 or N < 2 (the target itself)."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    c = rho / dt ** 4
+    # H over x_0 .. x_N in upper banded form, then its rows and columns 1 .. N
+    diag = np.zeros(N + 1)
+    diag[0:N - 1] += 1.0
+    diag[1:N] += 4.0
+    diag[2:N + 1] += 1.0
+    off1 = np.zeros(N)
+    off1[0:N - 1] -= 2.0
+    off1[1:N] -= 2.0
+    ab = np.zeros((3, N + 1))
+    ab[2] = c * diag
+    ab[2, 1:N] += 1.0
+    ab[1, 1:] = c * off1
+    ab[0, 2:] = c
+    ab = ab[:, 1:].copy()
+    ab[1, 0] = 0.0  # the coupling with x_0 moves to the right-hand side
+    ab[0, 0:2] = 0.0
+    x0 = float(target[0])
+    rhs = np.zeros(N)
+    rhs[0:N - 1] = target[1:N]
+    rhs[0] += 2.0 * c * x0  # - H[1, 0] x_0, H[1, 0] = -2 c
+    rhs[1] -= c * x0  # - H[2, 0] x_0, H[2, 0] = c
+    factor = cholesky_banded(ab)
+    y = cho_solve_banded((factor, False), rhs)
+    x = np.concatenate(([x0], y))
+    second = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    value = float(np.sum((target[1:N] - x[1:N]) ** 2) + c * np.sum(second * second))
+    # gradient in y: 2 (P y - P target) + 2 c (D^T D x) over 1 .. N
+    dtd = (np.concatenate((second, [0.0, 0.0])) - 2.0 * np.concatenate(([0.0], second, [0.0]))
+           + np.concatenate(([0.0, 0.0], second)))
+    g = 2.0 * c * dtd[1:]
+    g[0:N - 1] += 2.0 * (x[1:N] - target[1:N])
+    decrement = 0.25 * float(g @ cho_solve_banded((factor, False), g))
+    return max(dt * (value - decrement), 0.0)
+
+
+def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile) -> float:
+    """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
+    of axis ``name``: its minimum with no passivity condition, no window and no bound (every
+    sample free, k and d unconstrained), which V4's, V3's and V2's feasible sets are all within.
+
+    The objective of one axis is dt sum_{n=1}^{N-1} [((kbar - k)/S_k)^2 + rho (kddot/S_k)^2]
+    plus, with free damping, w_d times the same in d and S_d; k and d enter separate terms, so
+    the minimum is the sum of :func:`_smoothing_minimum` of kbar / S_k and (free damping) of
+    dbar / S_d times w_d. With coupled damping d follows k and has no term.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid (dt [s]).
+    name : str
+        Axis name.
+    opts : DesignOptions
+        ``regularisation`` rho [s^4], the damping mode and ``damping_weight`` w_d.
+    des : AxisProfile
+        Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+
+    Returns
+    -------
+    float
+        The bound [s].
+    """
+    rho = float(opts.regularisation)
+    total = _smoothing_minimum(des.k / _span(des.k), problem.dt, rho)
+    if opts.damping == "free":
+        total += float(opts.damping_weight) * _smoothing_minimum(des.d / _span(des.d), problem.dt, rho)
+    return total
+
+
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
                    progress: Optional[Callable], desired: Profile, filt: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, FrozenSet[str]]:
     """V3 contains V4 (b = d) and V2 (b = alpha m): per axis, the best of the V4 optimum, the V2
     optimum and the V3 optimum started from the V4 one (b free), among those that hold V3. The
     V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`).
+    Neither the V3 nor the V2 optimum where the best candidate so far holds both certificates and
+    its objective is within V3_FLOOR_RTOL of :func:`objective_floor`, the minimum with no
+    condition (below which no candidate's objective is): the result is then at most that
+    fraction above the best any candidate could give.
 
     Every candidate holds V3's sample certificate (25)-(27). Where the axis plans for the held
     V3 storage (:func:`.certify.held_applies`), those that also hold the held certificate with
@@ -197,19 +293,44 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
         des = desired.axes[n]
         return v3_b_start(a.d, v3_held_plan(des.k, des.d, des.mass, problem.dt))
 
-    start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
-    v3prof, rep3, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4)
-    add(v3prof, rep3, "V3 optimum (b free)", lambda n, a: (a.extra["b"], False))
-
     def best(n):
         return min(cands[n], key=lambda c: (c[0], c[1])) if cands[n] else None
+
+    # the b-free and V2 solves only where they can win: not where the V4 candidate holds both
+    # certificates and its objective is within V3_FLOOR_RTOL of the unconstrained minimum
+    # (objective_floor), below which no candidate's objective can be; the V2 solve not either
+    # where the b-free optimum is at the floor
+    floors: Dict[str, float] = {}
+
+    def at_floor(n):  # the best candidate so far holds the held certificate and is at the floor
+        c = best(n)
+        if c is None or c[0]:
+            return False
+        if n not in floors:
+            floors[n] = objective_floor(problem, n, opts, desired.axes[n])
+        return c[1] <= floors[n] * (1.0 + V3_FLOOR_RTOL)
+
+    floor = frozenset(n for n in problem.axis_names if at_floor(n))
+    for n in floor:
+        held, value, ax, rep, verdict = cands[n][0]
+        cands[n][0] = (held, value, ax, replace(rep, note=f"{rep.note}, within {V3_FLOOR_RTOL:g} of the objective's "
+                                                           "unconstrained minimum (no b-free or V2 solve)"), verdict)
+    start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
+    solve3 = [n for n in problem.axis_names if n not in floor]
+    rep3: Dict[str, AxisReport] = dict(rep4)  # the axes not solved keep the V4 design's report
+    it3, b3, s3 = 0, 0.0, 0.0
+    if solve3:
+        v3prof, reps, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4,
+                                            only=solve3)
+        rep3.update(reps)
+        add(v3prof, reps, "V3 optimum (b free)", lambda n, a: (a.extra["b"], False))
 
     # the V2 candidate only on the axes where it can win: where a lower bound of its objective
     # (v2_objective_bound) is below the best candidate's so far, or no candidate holds the
     # held certificate
-    need = [n for n in problem.axis_names
-            if best(n) is None or best(n)[0] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
-            < best(n)[1] * (1.0 + V2_BOUND_RTOL)]
+    need = [n for n in problem.axis_names if n not in floor and not at_floor(n)
+            and (best(n) is None or best(n)[0] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
+                 < best(n)[1] * (1.0 + V2_BOUND_RTOL))]
     iters, b_s, s_s = 0, 0.0, 0.0
     if need:
         v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
