@@ -6,7 +6,10 @@
   below every design the designer returns (V4, V2, V3, V4 with free damping, and the filters'
   outputs) on random-suite problems, and on a continuous problem that V4 follows (r9-014) that
   V3 then runs no b-free or V2 solve there and returns the V4 design, certified, held with its b
-  and no worse than the filter."""
+  and no worse than the filter.
+- run.v2_objective_bound on continuous profiles with damping by ratio: below the objective of
+  the V2 candidate as V3 runs it, and V3's result the same with the V2 solve skipped where it
+  excludes it as with every candidate solved."""
 
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from vicopt.problem import problem_from_dict
 from vicopt.profile import Profile
 from vicopt.sampled import check_sampled
 from suite_util import by_id
+from vicopt.conditions import profile_alpha
 
 import vicopt.designer.run as run
 
@@ -55,7 +59,8 @@ def test_smoothing_minimum_is_the_least_squares_minimum(N, dt, rho):
 
 @pytest.fixture(scope="module")
 def problems(tmp_path_factory):
-    return by_id(tmp_path_factory.mktemp("floor_csv"), 20, ("r9-002", "r9-011", "r9-014", "r9-018"))
+    return by_id(tmp_path_factory.mktemp("floor_csv"), 175,
+                 ("r9-002", "r9-011", "r9-014", "r9-018", "r9-054", "r9-074", "r9-174"))
 
 
 # an end switch, explicit damping, a continuous profile, switches at the first and last samples
@@ -107,3 +112,40 @@ def test_v3_keeps_the_v4_candidate_at_the_floor_without_its_other_solves(problem
         value = objective_value(problem, Profile(t=t, axes={n: v3.profile.axes[n]}), opts, desired)
         assert value <= run.objective_floor(problem, n, opts, desired.axes[n]) * (1.0 + run.V3_FLOOR_RTOL)
 
+
+# r9-054 (x: damping ratio 0.993), r9-074 (y), r9-174 (x; y has explicit damping, bound 0): the
+# desired stiffness rises faster than V2's u_{n+1} <= (1 + 2 alpha dt) u_n allows
+@pytest.mark.parametrize("pid", ["r9-054", "r9-074", "r9-174"])
+def test_v2_bound_on_a_continuous_profile_is_below_the_v2_candidate(problems, pid):
+    problem = problem_from_dict(problems[pid])
+    opts = resolve(problem, {"storage": "v3"})
+    desired = problem.desired_profile()
+    alpha = profile_alpha(desired)
+    t = problem.times()
+    v2, rep2, *_ = run._run(problem, "v2", opts, alpha, run._filter_inits(problem, "v2", False), None, desired)
+    ratios = []
+    for n in problem.axis_names:
+        bound = run.v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
+        value = objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts, desired)
+        assert 0.0 <= bound <= value, (n, bound, value)
+        if problem.axes[n].damping_ratio is None:
+            assert bound == 0.0
+        ratios.append(bound / value)
+    assert max(ratios) > 0.15  # not a trivial bound (0.20, 0.39, 0.84)
+
+
+def test_skipping_v2_on_a_continuous_profile_keeps_the_v3_result(problems, monkeypatch):
+    """r9-174: the bound (0.62) excludes the V2 candidate (objective 0.74) on axis x, whose best
+    candidate is the b-free optimum; before the bound, V2 was solved on both axes."""
+    problem = problem_from_dict(problems["r9-174"])
+    opts = resolve(problem, {"storage": "v3"})
+    t = problem.times()
+    skipped = design(problem, opts)
+    monkeypatch.setattr(run, "v2_objective_bound", lambda *a: 0.0)  # the V2 candidate solved
+    full = design(problem, opts)
+    for n in problem.axis_names:
+        a = objective_value(problem, Profile(t=t, axes={n: skipped.profile.axes[n]}), opts)
+        b = objective_value(problem, Profile(t=t, axes={n: full.profile.axes[n]}), opts)
+        assert a == pytest.approx(b, rel=1e-12), (n, skipped.axes[n].note, full.axes[n].note)
+    assert skipped.iterations < full.iterations
+    assert check(skipped.profile, "v3", alpha=skipped.alpha).holds

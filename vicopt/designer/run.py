@@ -72,30 +72,80 @@ V3_FLOOR_RTOL = 1e-4
 V2_BOUND_RTOL = 1e-6
 
 
+def _pivot_minimum(parts: Callable, hi: float, points: int = 65, rounds: int = 6) -> float:
+    """A lower bound of min over v in [0, hi] of A(v) + B(v), ``parts(v) -> (A, B)`` for an array v,
+    A non-increasing and B non-decreasing in v (see :func:`v2_objective_bound`): on a grid v_0 <
+    ... < v_M of the interval, A(v) + B(v) >= A(v_{i+1}) + B(v_i) on [v_i, v_{i+1}]; the interval
+    that gives the smallest of these is refined the same way (its sub-interval bounds are no
+    smaller), ``rounds`` times at most, until that bound is within 1e-3 of a value A + B attains
+    or an interval not refined gives less; the bound is the smallest over the intervals."""
+    lo, best, others = 0.0, np.inf, np.inf
+    for _ in range(rounds):
+        v = np.linspace(lo, hi, points)
+        A, B = parts(v)
+        bounds = A[1:] + B[:-1]
+        i = int(np.argmin(bounds))
+        others = min(others, float(np.min(np.delete(bounds, i))))  # intervals not refined
+        best = min(best, float(np.min(A + B)))
+        lo, hi = float(v[i]), float(v[i + 1])
+        if best - bounds[i] <= 1e-3 * best or others <= bounds[i]:
+            break
+    return min(float(bounds[i]), others)
+
+
+def _error_parts(kb_after: np.ndarray, ga: np.ndarray, kb_before: np.ndarray, gb: np.ndarray, k_of: Callable
+                 ) -> Callable:
+    """parts(v) -> (A, B) of :func:`_pivot_minimum`: A(v) = sum (kbar_n - k_of(v ga_n))_+^2 over the
+    samples after the pivot, B(v) = sum (k_of(v gb_n) - kbar_n)_+^2 over those before [(N/m)^2]."""
+
+    def parts(v):
+        v = np.asarray(v, float)[:, None]
+        e1 = np.maximum(kb_after - k_of(v * ga), 0.0)
+        e0 = np.maximum(k_of(v * gb) - kb_before, 0.0)
+        return np.sum(e1 * e1, axis=1), np.sum(e0 * e0, axis=1)
+
+    return parts
+
+
+#: Smallest rise of z = log(k + alpha d) - n log(1 + 2 alpha dt) over an ascent of a continuous
+#: desired profile for which :func:`v2_objective_bound` evaluates a bound (smaller ascents are
+#: left out, which keeps it a lower bound): 1e-3, a relative excess of 0.1 % of the V2 rate.
+V2_ASCENT_MIN = 1e-3
+
+
 def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile) -> float:
     """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
     of axis ``name`` that V3's V2 candidate can return; 0 where none is derived.
 
     The V2 design imposes (13) over every period that touches a free sample, with the held
-    profile's forward differences (``storages.v2``, "(13) period n"): 2 alpha k_n - (k_{n+1} -
-    k_n)/dt - alpha (d_{n+1} - d_n)/dt >= 0. With u = k + alpha d and d >= 0 that is
-    u_{n+1} <= lam u_n, lam = 1 + 2 alpha dt; outside the windows (k, d) is the desired level,
-    constant between the switches of a step schedule, where the same holds. With the
-    damping-ratio rule d = 2 zeta sqrt(m k) at every sample (coupled windows and desired levels
-    alike), so u = phi(k) = k + g sqrt(k), g = 2 alpha zeta sqrt(m), increasing, and
-    k = phi^-1(u). On the samples from a rising switch s (kbar from a to c > a) to the next
-    switch, k_n <= phi^-1(v lam^(n - s + 1)) with v = u_{s-1}; on the samples from the previous
-    switch to s (when that switch is not itself a rise, whose samples after it are counted
-    there), k_n >= phi^-1(v lam^-(s - 1 - n)). The tracking error is at least the distance to
-    those bounds: A(v) + B(v), A the sum over the samples after s (non-increasing in v), B before
-    (non-decreasing; v <= phi(c) at the minimum). On a grid v_0 < ... < v_M of [0, phi(c)],
-    A(v) + B(v) >= A(v_{i+1}) + B(v_i) on [v_i, v_{i+1}]: the smallest of these over the intervals
-    is a lower bound; the interval that gives it is refined the same way (its sub-interval bounds
-    are no smaller) until that bound is within 1e-3 of a value A + B attains or an interval not
-    refined gives less. The curvature term (>= 0) is left out.
+    profile's forward differences (``storages.v2``, "(13) period n", with a margin >= 0): 2 alpha
+    k_n - (k_{n+1} - k_n)/dt - alpha (d_{n+1} - d_n)/dt >= 0. With u = k + alpha d and d >= 0
+    that is u_{n+1} <= lam u_n, lam = 1 + 2 alpha dt. Every switch (a sample where the desired
+    level changes) is a free sample of its window (``windows.initial_windows``: lo <= s <= hi;
+    merging and growing only widen), so every period over which the desired level changes
+    touches a free sample, and over the others (k, d) is constant, where the same holds: u_{n+1}
+    <= lam u_n over every period. With the damping-ratio rule d = 2 zeta sqrt(m k) at every
+    sample (coupled windows and desired levels alike), u = phi(k) = k + g sqrt(k), g = 2 alpha
+    zeta sqrt(m), increasing, and k = phi^-1(u). Around a pivot sample s, with v = u_{s-1}:
+    k_n <= phi^-1(v lam^(n - s + 1)) for n >= s and k_n >= phi^-1(v lam^-(s - 1 - n)) for n < s,
+    so the tracking error over sets of samples after and before s is at least A(v) + B(v), the
+    distances to those bounds (A non-increasing in v, B non-decreasing), minimised over v by
+    :func:`_pivot_minimum`. The sets of different pivots are disjoint, so their bounds add up;
+    the curvature term (>= 0) is left out.
 
-    Only for step schedules with damping by ratio and coupled damping (explicit damping can be
-    made free on a window, where d has no upper bound): 0 otherwise, and the caller solves V2.
+    - Step schedules: a pivot at each rising switch s (kbar from a to c > a), after it the samples
+      to the next switch, before it those from the previous switch (when that switch is not
+      itself a rise, whose samples after it are counted there); v <= phi(c) at the minimum.
+    - Continuous profiles: in z_n = log phi(kbar_n) - n log lam a feasible profile is
+      non-increasing; on each ascent of z (samples p .. q, z rising, by at least V2_ASCENT_MIN) a
+      pivot at the first sample s where z reaches its midpoint, before it p .. s - 1, after it s
+      to the start of the next ascent; v <= v* = max_{n >= s} phi(kbar_n) / lam^(n - s + 1) (A = 0
+      beyond it) and v <= phi(kbar_0) lam^(s - 1) (the chain from the first sample, the desired
+      value). Only the interior samples 1 .. N - 1 count.
+
+    Only with damping by ratio and coupled damping (explicit damping can be made free on a
+    window, where d has no upper bound): 0 otherwise, and the caller solves V2. A solution that a
+    fallback solver returns outside its constraints by its tolerance is not covered.
 
     Parameters
     ----------
@@ -116,12 +166,11 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         The bound [s], in the unit of :func:`.axis.objective_value`; 0 where none is derived.
     """
     spec = problem.axes[name]
-    if opts.damping != "coupled" or spec.damping_ratio is None or not problem.desired_is_steps(name) or alpha <= 0:
+    if opts.damping != "coupled" or spec.damping_ratio is None or alpha <= 0:
         return 0.0
     kbar, dt = des.k, problem.dt
     N = len(kbar) - 1
-    sk = float(np.max(kbar) - np.min(kbar))
-    sk = sk if sk > 0 else max(float(np.max(np.abs(kbar))), 1.0)  # axis._span
+    sk = _span(kbar)
     g = 2.0 * alpha * float(spec.damping_ratio) * np.sqrt(spec.mass)
     lam = 1.0 + 2.0 * alpha * dt
 
@@ -129,6 +178,8 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         r = 0.5 * (np.sqrt(g * g + 4.0 * np.maximum(u, 0.0)) - g)
         return r * r
 
+    if not problem.desired_is_steps(name):
+        return dt * _continuous_v2_bound(kbar, g, lam, k_of) / (sk * sk)
     sw = [int(s) for s in problem.desired_switches(name)]
     edges = [0] + sw + [N + 1]
     total = 0.0
@@ -141,26 +192,40 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         before = np.arange(max(edges[j], 1), s) if not prev_rise else np.arange(0)
         ga = lam ** (after - s + 1.0)
         gb = lam ** -(s - 1.0 - before)
-
-        def parts(v, ga=ga, gb=gb, a=a, c=c):
-            v = np.asarray(v, float)[:, None]
-            e1 = np.maximum(c - k_of(v * ga), 0.0)
-            e0 = np.maximum(k_of(v * gb) - a, 0.0)
-            return np.sum(e1 * e1, axis=1), np.sum(e0 * e0, axis=1)
-
-        lo, hi, best, others = 0.0, c + g * np.sqrt(c), np.inf, np.inf
-        for _ in range(6):
-            v = np.linspace(lo, hi, 65)
-            A, B = parts(v)
-            bounds = A[1:] + B[:-1]
-            i = int(np.argmin(bounds))
-            others = min(others, float(np.min(np.delete(bounds, i))))  # intervals not refined
-            best = min(best, float(np.min(A + B)))
-            lo, hi = float(v[i]), float(v[i + 1])
-            if best - bounds[i] <= 1e-3 * best or others <= bounds[i]:
-                break
-        total += min(float(bounds[i]), others)
+        total += _pivot_minimum(_error_parts(c, ga, a, gb, k_of), c + g * np.sqrt(c))
     return dt * total / (sk * sk)
+
+
+def _continuous_v2_bound(kbar: np.ndarray, g: float, lam: float, k_of: Callable) -> float:
+    """The continuous-profile part of :func:`v2_objective_bound`: a lower bound of sum_{n=1}^{N-1}
+    (kbar_n - k_n)^2 [(N/m)^2] over the profiles with u_{n+1} <= lam u_n, u = phi(k), k_0 = kbar_0."""
+    N = len(kbar) - 1
+    if N < 3:
+        return 0.0
+    n = np.arange(N + 1, dtype=float)
+    ubar = kbar + g * np.sqrt(np.maximum(kbar, 0.0))
+    with np.errstate(divide="ignore"):
+        z = np.log(np.maximum(ubar, 1e-300)) - n * np.log(lam)
+    up = np.diff(z) > 0.0  # period n -> n + 1 rises
+    # ascents: maximal runs of rising periods, samples p .. q
+    starts = np.flatnonzero(up & ~np.concatenate(([False], up[:-1])))
+    ends = np.flatnonzero(up & ~np.concatenate((up[1:], [False]))) + 1
+    keep = z[ends] - z[starts] >= V2_ASCENT_MIN
+    starts, ends = starts[keep], ends[keep]
+    total = 0.0
+    for j, (p, q) in enumerate(zip(starts, ends, strict=True)):
+        mid = 0.5 * (z[p] + z[q])
+        s = int(p + 1 + np.flatnonzero(z[p + 1:q + 1] >= mid)[0])
+        stop = int(starts[j + 1]) if j + 1 < len(starts) else N
+        after = np.arange(s, min(stop, N))  # interior samples s .. next ascent - 1
+        before = np.arange(max(int(p), 1), s)
+        if after.size == 0:
+            continue
+        ga = lam ** (after - s + 1.0)
+        gb = lam ** -(s - 1.0 - before)
+        hi = min(float(np.max(ubar[after] / ga)), float(ubar[0] * lam ** (s - 1.0)))
+        total += _pivot_minimum(_error_parts(kbar[after], ga, kbar[before], gb, k_of), hi, points=33, rounds=5)
+    return total
 
 
 def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
