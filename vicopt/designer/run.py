@@ -18,7 +18,8 @@ from threadpoolctl import threadpool_limits
 
 from ..conditions import check, profile_alpha
 from ..errors import InputError
-from ..filters import filter_problem
+from ..filters import make_stepper
+from ..filters import run as run_filter
 from ..metrics import ise
 from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
@@ -55,9 +56,17 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     return prof, reports, iters, build_s, solve_s, failures
 
 
-def _filter_inits(problem: Problem, method: str, with_b: bool):
-    filt = filter_problem(problem, method)
-    return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
+def _filter_inits(problem: Problem, method: str, with_b: bool, only: Optional[List[str]] = None):
+    """The online filter's output per axis as a design's start (k, d, b or None), on the axes
+    ``only`` (default all): each axis is filtered on its own (``filters.filter_problem``'s
+    steppers), so the axes left out cost nothing."""
+    desired = problem.desired_profile()
+    out = {}
+    for n in problem.axis_names if only is None else only:
+        des = desired.axes[n]
+        k, d = run_filter(make_stepper(problem, n, method), des.k, des.d)
+        out[n] = (k, d, d.copy() if with_b else None)
+    return out
 
 
 #: Relative slack of the V4 candidate's objective above :func:`objective_floor` within which V3 keeps
@@ -398,8 +407,9 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
                  < best(n)[1] * (1.0 + V2_BOUND_RTOL))]
     iters, b_s, s_s = 0, 0.0, 0.0
     if need:
-        v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha, _filter_inits(problem, "v2", False),
-                                              progress, desired, only=need)
+        v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha,
+                                              _filter_inits(problem, "v2", False, only=need), progress, desired,
+                                              only=need)
         add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda n, a: (np.full_like(a.d, alpha * a.mass), False))
     # the smooth filter's output, where no design holds the held certificate
     freps = {n: replace(rep3[n], status=SolveStatus.FILTER,
