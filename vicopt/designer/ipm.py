@@ -21,7 +21,13 @@ tau = 0.995; Armijo backtracking on an l1 merit function while infeasible (with 
 slacks raised onto the constraint values where those are larger while the violation exceeds
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
 and on the pure barrier function once
-c(x) > 0 (then s = c(x) and every later iterate stays feasible); monotone barrier update
+c(x) > 0 (then s = c(x) and every later iterate stays feasible; where the full step leaves the
+region c(x) > 0, up to ``max_soc`` second-order corrections are tried before backtracking,
+IPOPT's: the same factorisation with the constraints' departure from their linearisation along
+the step, c(x + a dx) - s - a J dx, as the primal residual, kept where the corrected point is
+feasible and passes the full step's Armijo test; on a V3 b-free window of r9-108 in the random
+suite 321 -> 193 iterations, where 5-7 halvings per iteration for c(x) > 0 had ended on steps of
+1/128 with a full fraction-to-the-boundary step); monotone barrier update
 mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu (one decrease per
 iteration at most), or (``barrier=
 "adaptive"``) once feasible Mehrotra's predictor-corrector: the affine-scaling step (mu = 0)
@@ -249,7 +255,7 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x):
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
-          bound_push: float = 1e-2, barrier: str = "monotone") -> SolverResult:
+          bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -273,6 +279,9 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         The barrier parameter's update (module docstring): monotone, or adaptive (Mehrotra's
         predictor-corrector) once feasible, back to monotone for good when the KKT error stops
         decreasing.
+    max_soc : int
+        Second-order corrections tried, once feasible, when the full step leaves c(x) > 0
+        (module docstring); 0: plain backtracking.
     """
     if barrier not in ("monotone", "adaptive"):
         raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
@@ -294,10 +303,10 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         return _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress,
-                           barrier == "adaptive")
+                           barrier == "adaptive", max_soc)
 
 
-def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive):
+def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive, max_soc):
     """The iterations from (x, s, z, zl, zu), f_s = sum f(x) and c = c(x) (module docstring).
 
     Every quantity is computed once per iteration (the feasibility test, s z, the residuals,
@@ -517,7 +526,42 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             alpha = a_p
         accepted = False
         slack_r = 1e-13 * max(1.0, abs(phi0))  # rounding of the merit sums
-        for _ in range(40):
+        if feasible and max_soc > 0:
+            # the full step first; where it leaves c > 0 (the linearised constraints held, the
+            # curved ones not), second-order corrections (module docstring) before backtracking
+            arm = phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r
+            xt = x + alpha * dx
+            ft, ct = _merit_parts(nlp, lay, xt)
+            a_c, dx_c, Jdx_c, c_soc = alpha, dx, Jdx, None
+            for k in range(max_soc + 1):
+                if not (np.isfinite(ft) and np.all(np.isfinite(ct))):
+                    break
+                if np.all(ct > 0):
+                    sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
+                    if ft + _barrier(sums_t[2], mu) <= arm:
+                        accepted, st, alpha = True, ct, a_c
+                        if c_soc is not None:  # the corrected step, primal and dual
+                            dx, ds = dx_c, Jdx_c + c_soc
+                            dz = mcs - z - sig * ds
+                            dzl = L(mcl - zl - zl_dl * dx, 0.0)
+                            dzu = U(mcu - zu + zu_du * dx, 0.0)
+                            a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
+                    break  # accepted, or feasible without decrease: backtracking on dx
+                if k == max_soc:
+                    break
+                # IPOPT's c_soc <- a c_soc + r(trial) (r = c - s, the trial slacks s + a ds):
+                # c(trial) - s - a J dx, the constraints' curvature along the step
+                c_soc = ct - s - a_c * Jdx_c
+                rhs_c = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs - sig * c_soc))
+                rhs_c += L(mcl, 0.0) - U(mcu, 0.0)
+                dx_c = _cho_solve(factor, rhs_c)
+                Jdx_c = np.einsum("rai,ai->ri", jac_s, lay.stencils(dx_c, zeros, zeros))
+                a_c = min(_max_step(dl, dx_c, ml), _max_step(du, -dx_c, mu_))
+                xt = x + a_c * dx_c
+                ft, ct = _merit_parts(nlp, lay, xt)
+            if not accepted:
+                alpha *= 0.5  # the full step was tried
+        for _ in range(0 if accepted else 40):
             xt = x + alpha * dx
             ft, ct = _merit_parts(nlp, lay, xt)
             if np.isfinite(ft) and np.all(np.isfinite(ct)):

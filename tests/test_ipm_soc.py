@@ -1,0 +1,52 @@
+"""Second-order corrections of the interior point's feasible line search (ipm module docstring).
+
+Once the iterate is feasible, the line search keeps c(x) > 0; where the full step leaves it
+(the linearised constraints hold at the trial point, the curved ones do not), the step was
+halved until c(x) > 0 again: on the V3 b-free window of random-suite problem r9-108 (a
+1 -> 1e6 N/m step, a wide window) 5-7 halvings per iteration, steps of 1/128 accepted with a
+full fraction-to-the-boundary step, 321 iterations. Checked here on that window: with one
+correction per iteration (the default) the same window needs clearly fewer iterations than with
+plain backtracking (``max_soc=0``), both runs succeed at the same objective, and the design is
+certified and no worse than the smooth filter.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vicopt.conditions import check
+from vicopt.designer import axis as designer_axis
+from vicopt.designer import design, ipm, resolve
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.problem import problem_from_dict
+from suite_util import by_id
+
+
+@pytest.fixture(scope="module")
+def problem(tmp_path_factory):
+    return problem_from_dict(by_id(tmp_path_factory.mktemp("suite_csv"), 120, ("r9-108",), seed=9)["r9-108"])
+
+
+def test_second_order_corrections_cut_the_iterations_of_a_wide_v3_window(problem, monkeypatch):
+    windows = []
+    real = ipm.solve
+
+    def spy(nlp, x0, **kw):
+        res = real(nlp, x0, **kw)
+        if nlp.p == 2:  # the b-free window (k and b per sample)
+            windows.append((nlp, np.array(x0, float), dict(kw), res))
+        return res
+
+    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    assert check(res.profile, "v3").holds
+    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
+    assert windows, "the premise: a V3 window solved with b free"
+    nlp, x0, kw, with_soc = max(windows, key=lambda w: w[3].iterations)
+    kw.pop("progress", None)
+    plain = real(nlp, x0, **{**kw, "max_soc": 0})
+    assert with_soc.success and plain.success, (with_soc.status, plain.status)
+    assert with_soc.iterations <= 0.75 * plain.iterations, (with_soc.iterations, plain.iterations)
+    assert with_soc.f == pytest.approx(plain.f, rel=1e-5, abs=1e-8)
