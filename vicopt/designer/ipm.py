@@ -29,7 +29,8 @@ feasible and passes the full step's Armijo test; on a V3 b-free window of r9-108
 suite 321 -> 193 iterations, where 5-7 halvings per iteration for c(x) > 0 had ended on steps of
 1/128 with a full fraction-to-the-boundary step); monotone barrier update
 mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu (one decrease per
-iteration at most), or (``barrier=
+iteration at most; also, once feasible, when the error sits at or below ROUNDING_KKT without
+halving for FLOOR_STALL iterations: the rounding floor, which 10 mu may not reach), or (``barrier=
 "adaptive"``) once feasible Mehrotra's predictor-corrector: the affine-scaling step (mu = 0)
 from the same factorisation predicts the complementarity mu_aff, mu = (mu_aff / mu_c)^3 mu_c
 (mu_c the average complementarity, ADAPTIVE_DROP bounding the decrease per iteration) and the
@@ -87,6 +88,14 @@ BEST_STALL = 10
 #: within a factor 1.5 for the 15 iterations of the general test (r9-024 of the random suite,
 #: 4 kHz: 30 of its 95 iterations).
 ROUNDING_KKT = 1e-5
+
+#: Iterations at one barrier parameter, feasible, in which a barrier error at or below
+#: ROUNDING_KKT (but above 10 mu) has not halved, after which the monotone update lowers mu
+#: anyway: the error is then the rounding floor of the dual residual, which 10 mu cannot reach
+#: (random suite r9-154, a 12,000-sample V4 window at 4 kHz: an error of 3e-6 at mu = 1.5e-7, a
+#: mu above ACCEPTABLE_MU, for 250 iterations until the iteration limit; with the decrease 300 ->
+#: 54 iterations, 4.5 -> 0.5 s, the same ISE).
+FLOOR_STALL = 5
 
 #: Largest barrier parameter at which the acceptable test applies.
 ACCEPTABLE_MU = 1e-7
@@ -329,6 +338,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     best = None  # (kkt, x, s, z, mu) of the feasible iterate with the smallest KKT error so far
     monotone = False  # adaptive barrier: switched back to the monotone update for good
     mu_next = None  # adaptive barrier: the monotone mu after its switch within an iteration
+    floor_mu, floor_best, floor_stall = None, np.inf, 0  # monotone update: the barrier error at one mu
     kkt_refs: list = []  # adaptive barrier: the KKT errors of its last KKT_REFS iterations
     n_comp = z.size + int(np.sum(hl)) + int(np.sum(hu))
     mu_max = mu
@@ -430,7 +440,16 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                           float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
                           float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
             e_mu = max(e_dual / sd, e_prim, comp_mu / sd)
-            if e_mu <= 10.0 * mu and mu > mu_min:
+            # ... or, once feasible, when the barrier error sits at the rounding floor of the
+            # dual residual above 10 mu (module docstring, FLOOR_STALL)
+            if mu != floor_mu:
+                floor_mu, floor_best, floor_stall = mu, np.inf, 0
+            if e_mu < 0.5 * floor_best:
+                floor_best, floor_stall = e_mu, 0
+            else:
+                floor_stall += 1
+            at_floor = feasible_it and e_mu <= ROUNDING_KKT and floor_stall >= FLOOR_STALL
+            if (e_mu <= 10.0 * mu or at_floor) and mu > mu_min:
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s

@@ -1,0 +1,46 @@
+"""A long V4 window that sat at one point until the interior point's iteration limit (300),
+ended by ipm's tests now; checked on the random-suite problem where it occurred.
+
+- r9-154 (seed 9, a 12,000-sample window at 4 kHz): after the adaptive barrier handed over, the
+  barrier error stayed at 3e-6 at mu = 1.5e-7 (the rounding floor of the dual residual, rho /
+  dt^4 in the Hessian; above 10 mu, so the barrier test never passed, and mu above
+  ACCEPTABLE_MU, so the acceptable test never applied) for 250 iterations. The monotone update
+  now lowers mu there (ipm.FLOOR_STALL).
+
+No window of the design reaches its iteration limit or even 40 % of it, and the
+design is certified and no worse than the smooth filter.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from vicopt.conditions import check
+from vicopt.designer import axis as designer_axis
+from vicopt.designer import design, ipm, resolve
+from vicopt.designer.nlp import Termination
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.problem import problem_from_dict
+from suite_util import by_id
+
+
+@pytest.mark.parametrize("pid, seed, count", [("r9-154", 9, 160)])
+def test_no_long_window_sits_until_the_iteration_limit(pid, seed, count, tmp_path, monkeypatch):
+    problem = problem_from_dict(by_id(tmp_path, count, (pid,), seed=seed)[pid])
+    runs = []
+    real = ipm.solve
+
+    def spy(nlp, x0, **kw):
+        res = real(nlp, x0, **kw)
+        runs.append((nlp.n, kw.get("max_iter"), res))
+        return res
+
+    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    assert runs and max(n for n, _, _ in runs) >= 4_000, "the premise: a long window"
+    for _, max_iter, r in runs:
+        assert r.termination is not Termination.MAX_ITER
+        assert r.iterations < 0.4 * max_iter, (r.iterations, max_iter, r.status)
+    assert check(res.profile, "v4").holds
+    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
