@@ -1,13 +1,17 @@
-"""A long V4 window that sat at one point until the interior point's iteration limit (300),
-ended by ipm's tests now; checked on the random-suite problem where it occurred.
+"""Two ways a long V4 window sat at one point until the interior point's iteration limit (300),
+both ended by ipm's tests now; checked on the random-suite problems where they occurred.
 
 - r9-154 (seed 9, a 12,000-sample window at 4 kHz): after the adaptive barrier handed over, the
   barrier error stayed at 3e-6 at mu = 1.5e-7 (the rounding floor of the dual residual, rho /
   dt^4 in the Hessian; above 10 mu, so the barrier test never passed, and mu above
   ACCEPTABLE_MU, so the acceptable test never applied) for 250 iterations. The monotone update
   now lowers mu there (ipm.FLOOR_STALL).
+- r31-084 (seed 31, a 4,744-sample window): the adaptive barrier reached a KKT error of 1.4e-8
+  at mu_min, then 3e-3 with steps of 2^-15, an error creeping down by 0.01 % an iteration,
+  which the adaptive barrier's progress test passes. The earlier iterate is now returned
+  (ipm.BEST_KKT, BEST_STALL, with either barrier update).
 
-No window of the design reaches its iteration limit or even 40 % of it, and the
+For each: no window of the design reaches its iteration limit or even 40 % of it, and the
 design is certified and no worse than the smooth filter.
 """
 
@@ -25,7 +29,7 @@ from vicopt.problem import problem_from_dict
 from suite_util import by_id
 
 
-@pytest.mark.parametrize("pid, seed, count", [("r9-154", 9, 160)])
+@pytest.mark.parametrize("pid, seed, count", [("r9-154", 9, 160), ("r31-084", 31, 90)])
 def test_no_long_window_sits_until_the_iteration_limit(pid, seed, count, tmp_path, monkeypatch):
     problem = problem_from_dict(by_id(tmp_path, count, (pid,), seed=seed)[pid])
     runs = []

@@ -48,7 +48,8 @@ decreased by 1 % in INFEASIBLE_STALL iterations. When the method fails, or stops
 iterate whose KKT error exceeds ACCEPTABLE_KKT, after a feasible iterate with a KKT error <=
 ACCEPTABLE_KKT, it returns that iterate (the one with the smallest error), as acceptable, with
 its error; likewise when near mu_min the error stays above an earlier BEST_KKT for BEST_STALL
-iterations. An acceptable last iterate otherwise stands (the smallest mu, the least biased).
+iterations (with either barrier update). An acceptable last iterate otherwise stands (the
+smallest mu, the least biased).
 
 Stage values and derivatives come from CasADi functions of one stencil, evaluated for all
 samples at once (:mod:`vicopt.designer.vectorize`; no Python loop over samples).
@@ -78,7 +79,11 @@ INFEASIBLE_THETA = 1e-6
 #: barrier decrease to ~mu_min can stay far from it at kHz rates, e.g. a KKT error of 2e-6 at
 #: mu = 1.8e-6, then 0.1 .. 10 for 40 iterations at mu = 2.5e-9 on a 4 kHz window; r9-154 of the
 #: random suite: 9.9e-6 at mu = 1.8e-6, then 0.05 .. 0.2 for 49 iterations until the STALL_LIMIT
-#: stop returned that iterate anyway). The rounding floor, as ROUNDING_KKT.
+#: stop returned that iterate anyway). The rounding floor, as ROUNDING_KKT. The test applies
+#: while the adaptive barrier runs too: its progress test (KKT_PROGRESS) passes an error that
+#: creeps down by 0.01 % an iteration (r31-084 of the random suite, a 4,744-sample window: a KKT
+#: error of 1.4e-8 at mu_min, then 3e-3 with accepted steps of 2^-15 until the iteration limit,
+#: 300 iterations, 4.1 s; with the test 29 iterations, the same ISE).
 BEST_KKT = 1e-5
 BEST_STALL = 10
 
@@ -389,18 +394,19 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
-        if settling and mu <= 10.0 * mu_min and feasible_it:
+        if mu <= 10.0 * mu_min and feasible_it:
             if kkt0 < 0.5 * best_late:
                 best_late, stall_late = kkt0, 0
             else:
                 stall_late += 1
-            if stall_late >= STALL_LIMIT and kkt0 > STALL_KKT:
+            if settling and stall_late >= STALL_LIMIT and kkt0 > STALL_KKT:
                 status, term = (f"stalled: KKT error {kkt0:.2g} not halved in {STALL_LIMIT} iterations at mu = {mu:.2g}",
                                 Termination.STALLED)
                 break
         # near the final mu the KKT error of an earlier feasible iterate may not be reached again
-        # (rounding of the condensed system at kHz rates): return that iterate
-        if (settling and mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
+        # (rounding of the condensed system at kHz rates): return that iterate; also while the
+        # adaptive barrier runs, whose progress test a creeping error passes (BEST_STALL)
+        if (mu <= 10.0 * mu_min and feasible_it and best is not None and best[0] <= BEST_KKT
                 and stall_late >= BEST_STALL):
             status, term, use_best = "converged (acceptable)", Termination.ACCEPTABLE, True
             break
@@ -569,7 +575,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 if k == max_soc:
                     break
                 # IPOPT's c_soc <- a c_soc + r(trial) (r = c - s, the trial slacks s + a ds):
-                # c(trial) - s - a J dx, the constraints' curvature along the step
+                # c(trial) - s - a J dx, the constraints' departure from their linearisation
                 c_soc = ct - s - a_c * Jdx_c
                 rhs_c = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs - sig * c_soc))
                 rhs_c += L(mcl, 0.0) - U(mcu, 0.0)
