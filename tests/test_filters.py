@@ -333,3 +333,20 @@ def test_smooth_filter_settles_on_the_last_level(data):
         size = abs(des.k[-1] - des.k[steps[-1]]) if steps.size else 1.0
         if abs(ref.axes[name].k[half][-1] - des.k[-1]) <= 1e-3 * size:
             assert abs(prof.axes[name].k[-1] - des.k[-1]) <= 0.01 * size
+
+
+@pytest.mark.parametrize("method", ["v2", "v4-smooth"])
+def test_filter_problem_on_some_axes_is_the_same_filter(method):
+    """``only`` filters just those axes, each as in the full call (the axes are independent)."""
+    from vicopt.problem import load_problem
+
+    from pathlib import Path
+
+    problem = load_problem(Path(__file__).resolve().parents[1] / "problems" / "three_axis.yaml")
+    full = filter_problem(problem, method)
+    names = list(full.axes)
+    some = filter_problem(problem, method, only=names[1:])
+    assert list(some.axes) == names[1:]
+    for n in names[1:]:
+        assert np.array_equal(some.axes[n].k, full.axes[n].k)
+        assert np.array_equal(some.axes[n].d, full.axes[n].d)

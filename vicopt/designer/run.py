@@ -18,8 +18,7 @@ from threadpoolctl import threadpool_limits
 
 from ..conditions import check, profile_alpha
 from ..errors import InputError
-from ..filters import make_stepper
-from ..filters import run as run_filter
+from ..filters import filter_problem
 from ..metrics import ise
 from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
@@ -58,15 +57,9 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
 
 def _filter_inits(problem: Problem, method: str, with_b: bool, only: Optional[List[str]] = None):
     """The online filter's output per axis as a design's start (k, d, b or None), on the axes
-    ``only`` (default all): each axis is filtered on its own (``filters.filter_problem``'s
-    steppers), so the axes left out cost nothing."""
-    desired = problem.desired_profile()
-    out = {}
-    for n in problem.axis_names if only is None else only:
-        des = desired.axes[n]
-        k, d = run_filter(make_stepper(problem, n, method), des.k, des.d)
-        out[n] = (k, d, d.copy() if with_b else None)
-    return out
+    ``only`` (default all; :func:`vicopt.filters.filter_problem`)."""
+    filt = filter_problem(problem, method, only)
+    return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
 
 
 #: Relative slack of the V4 candidate's objective above :func:`objective_floor` within which V3 keeps

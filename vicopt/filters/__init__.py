@@ -7,7 +7,7 @@ one axis, as a 500 Hz controller would run it.
 
 from __future__ import annotations
 
-from typing import Dict
+from typing import Dict, Iterable, Optional
 
 import numpy as np
 
@@ -61,11 +61,27 @@ def make_stepper(problem: Problem, axis: str, method: str):
     return MultiLevelFilter(method, des.mass, problem.beta, problem.dt, k0, d0, alpha=alpha)
 
 
-def filter_problem(problem: Problem, method: str) -> Profile:
-    """Filter the problem's desired profile with ``method`` on every axis (batch form)."""
+def filter_problem(problem: Problem, method: str, only: Optional[Iterable[str]] = None) -> Profile:
+    """Filter the problem's desired profile with ``method`` (batch form).
+
+    Parameters
+    ----------
+    problem : Problem
+    method : {"v2", "v4", "v4-smooth"}
+        The filter (:func:`make_stepper`).
+    only : iterable of str, optional
+        Filter just these axes (default every axis): each axis is filtered on its own, so the
+        axes left out cost nothing.
+
+    Returns
+    -------
+    Profile
+        The filter's output on the problem grid, the axes in the order filtered.
+    """
     desired = problem.desired_profile()
     axes = {}
-    for name, des in desired.axes.items():
+    for name in desired.axes if only is None else only:
+        des = desired.axes[name]
         stepper = make_stepper(problem, name, method)
         k, d = run(stepper, des.k, des.d)
         axes[name] = AxisProfile(k=k, d=d, mass=des.mass)
