@@ -146,14 +146,15 @@ class _Layout:
             out[a:a + m:p] += v[a]
         return out[2 * p:2 * p + self.n * p]
 
-    def scatter_band(self, H: np.ndarray) -> np.ndarray:
+    def scatter_band(self, H) -> np.ndarray:
         """Lower band (LAPACK storage, band[k, j] = A[j + k, j]) of the sum of the stage
-        matrices H (3p, 3p, n + 2)."""
+        matrices H (3p, 3p, n + 2), read as H[a][b] for b <= a only (an array, or the rows
+        H[a][:a + 1] of the lower triangle)."""
         p, m, size = self.p, self._m, self.n * self.p
         full = np.zeros((self.bw + 1, (self.n + 4) * p))
         for a in range(self.w):
             for b in range(a + 1):
-                full[a - b, b:b + m:p] += H[a, b]
+                full[a - b, b:b + m:p] += H[a][b]
         band = full[:, 2 * p:2 * p + size].copy()
         for k in range(1, self.bw + 1):  # A[j + k, j] beyond the last variable: a fixed sample
             band[k, max(0, size - k):] = 0.0
@@ -215,10 +216,30 @@ def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None, 
     return min(1.0, tau / worst)
 
 
+def _extent(c: np.ndarray) -> tuple:
+    """(min, max) of c, NaN where c holds a NaN ((inf, -inf) when empty): the tests on the
+    constraint values, c > 0 everywhere (min > 0) and c finite (-inf < min, max < inf), from two
+    reductions, computed once per evaluated point (the test np.all(c > 0) was taken up to three
+    times of the same values, and np.all(np.isfinite(c)) once more: 5 passes over ms (n + 2)
+    entries, 21 us each on paper_1d's first window)."""
+    return float(np.minimum.reduce(c, axis=None, initial=np.inf)), float(np.maximum.reduce(c, axis=None, initial=-np.inf))
+
+
+def _finite(f: float, ext: tuple) -> bool:
+    """f and every c finite, from c's :func:`_extent` ``ext``."""
+    return bool(np.isfinite(f)) and -np.inf < ext[0] and ext[1] < np.inf
+
+
 def _avg_comp(s, z, dl, zl, du, zu, L, U, count: int) -> float:
     """Average complementarity (s z and the bounds' (x - lb) zl, (ub - x) zu) over ``count`` pairs;
     L, U the bounds' selectors (:func:`_selector`)."""
-    tot = float(np.sum(s * z)) + float(np.sum(L(dl * zl, 0.0))) + float(np.sum(U(du * zu, 0.0)))
+    return _mean_comp(s * z, L(dl * zl, 0.0), U(du * zu, 0.0), count)
+
+
+def _mean_comp(sz, dlzl, duzu, count: int) -> float:
+    """:func:`_avg_comp` from the products s z, (x - lb) zl, (ub - x) zu (zero where a bound is
+    infinite)."""
+    tot = float(np.sum(sz)) + float(np.sum(dlzl)) + float(np.sum(duzu))
     return tot / max(1, count)
 
 
@@ -349,6 +370,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     mu_max = mu
     sums = None  # (x, s, _log_sums(x, s)) of the last accepted trial point
     zeros = np.zeros(2 * nlp.p)  # the fixed samples of a step's stencils
+    c_ext = _extent(c)  # of c, the constraint values at x, throughout
+    no_resid = np.zeros_like(c)  # r_prim where s is c itself (feasible: s = c(x))
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -359,21 +382,25 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         du = U(ub - x, 1.0)
         # ---------------------------------------------------------- convergence test
         r_dual = grad - jtz - zl + zu
-        r_prim = c - s
+        # once feasible s is c itself (the slack reset): c - s is 0 exactly
+        r_prim = no_resid if s is c else c - s
         sz, dlzl, duzu = s * z, L(dl * zl, 0.0), U(du * zu, 0.0)
-        comp = max(np.max(np.abs(sz)) if s.size else 0.0,
-                   float(np.max(np.abs(dlzl))) if x.size else 0.0,
-                   float(np.max(np.abs(duzu))) if x.size else 0.0)
-        sd = max(1.0, (np.sum(np.abs(z)) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
+        # s, z, zl, zu, x - lb, ub - x are >= 0 at every iterate (the start's z = mu / s, s >= 0.01,
+        # then the fraction to the boundary and the multipliers' clipping onto [mu / (ks s),
+        # ks mu / s] with s > 0): |s z| = s z etc., so no absolute values are taken
+        comp = max(np.max(sz) if s.size else 0.0,
+                   float(np.max(dlzl)) if x.size else 0.0,
+                   float(np.max(duzu)) if x.size else 0.0)
+        sd = max(1.0, (np.sum(z) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
         e_dual = float(np.max(np.abs(r_dual)))
-        e_prim = float(np.max(np.abs(r_prim), initial=0.0))
+        e_prim = 0.0 if s is c else float(np.max(np.abs(r_prim), initial=0.0))
         kkt0 = max(e_dual / sd, e_prim, comp / sd)
         kkt_prev, kkt = kkt, kkt0
         if progress is not None:
             progress(it, mu, kkt0)
-        feasible_it = bool(np.all(c > 0))  # c is that of x for the whole iteration
+        feasible_it = bool(c_ext[0] > 0)  # c > 0; c is that of x for the whole iteration
         if feasible_it and (best is None or kkt0 < best[0]):
-            best = (kkt0, x.copy(), s.copy(), z.copy(), mu)
+            best = (kkt0, x, s, z, mu)  # no copies: the loop never writes an iterate's arrays
         # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
         # solution to the tolerance whatever the barrier parameter it was computed for
         if kkt0 <= tol and e_prim <= tol:
@@ -412,7 +439,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             break
         # infeasibility: the constraint violation no longer decreases (the l1 merit has found a
         # point that is stationary for the violation, not a feasible one)
-        theta = float(max(0.0, -np.min(c, initial=0.0)))
+        theta = float(max(0.0, -min(c_ext[0], 0.0)))  # max(0, -min c)
         if theta > 0.0:
             if theta < 0.99 * best_theta:
                 best_theta, stall_inf = theta, 0
@@ -430,7 +457,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if kkt_refs and not any(kkt0 <= KKT_PROGRESS * r for r in kkt_refs):
                 monotone = True  # for the rest of the run, from the current complementarity
                 free_mode = False
-                mu = max(mu_min, MONOTONE_RESTART * _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp))
+                mu = max(mu_min, MONOTONE_RESTART * _mean_comp(sz, dlzl, duzu, n_comp))
             else:
                 kkt_refs.append(kkt0)
                 if len(kkt_refs) > KKT_REFS:
@@ -459,8 +486,10 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
-        JSJ = np.einsum("ri,rai,rbi->abi", sig, jac_s, jac_s)
-        band = lay.scatter_band(hess_s + JSJ)
+        # the lower triangle (b <= a) of hess + J^T diag(sig) J, the only entries the band reads
+        # (the same einsum per row, 6 of the 9 entries: 283 -> 191 us on 9,677 samples)
+        band = lay.scatter_band([hess_s[a, :a + 1] + np.einsum("ri,ri,rbi->bi", sig, jac_s[:, a], jac_s[:, :a + 1])
+                                 for a in range(lay.w)])
         zl_dl, zu_du = zl / dl, zu / du
         diag_b = L(zl_dl, 0.0) + U(zu_du, 0.0)
         band[0] += diag_b
@@ -484,7 +513,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         cs, cl, cu = 0.0, 0.0, 0.0  # Mehrotra's second-order correction of s z, (x - lb) zl, (ub - x) zu
         if free_mode:
             # Mehrotra's predictor: the affine-scaling step (mu = 0), with the same factor
-            rhs_a = -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * r_prim))
+            # (where s is c, r_prim = 0: the term is 0)
+            rhs_a = -grad if s is c else -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * r_prim))
             dx_a = _cho_solve(factor, rhs_a)
             Zd = lay.stencils(dx_a, zeros, zeros)
             ds_a = np.einsum("rai,ai->ri", jac_s, Zd) + c - s
@@ -493,7 +523,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             dzu_a = U(-zu + zu_du * dx_a, 0.0)
             ap = min(_max_step(s, ds_a, tau=1.0), _max_step(dl, dx_a, ml, tau=1.0), _max_step(du, -dx_a, mu_, tau=1.0))
             ad = min(_max_step(z, dz_a, tau=1.0), _max_step(zl, dzl_a, ml, tau=1.0), _max_step(zu, dzu_a, mu_, tau=1.0))
-            mu_c = _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp)
+            mu_c = _mean_comp(sz, dlzl, duzu, n_comp)
             mu_a = _avg_comp(s + ap * ds_a, z + ad * dz_a, dl + ap * dx_a, zl + ad * dzl_a, du - ap * dx_a,
                              zu + ad * dzu_a, L, U, n_comp)
             # centring sigma = (mu_aff / mu)^3 (Mehrotra's rule)
@@ -503,7 +533,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             cl = L(ap * ad * dx_a * dzl_a, 0.0)
             cu = U(-ap * ad * dx_a * dzu_a, 0.0)
         mcs = (mu - cs) / s
-        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs - sig * r_prim))
+        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs if s is c else mcs - sig * r_prim))
         mcl, mcu = (mu - cl) / dl, (mu - cu) / du
         rhs += L(mcl, 0.0) - U(mcu, 0.0)
         dx = _cho_solve(factor, rhs)
@@ -533,7 +563,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 # the adaptive barrier reached mu_min before the solution: monotone from the
                 # current complementarity from the next iteration on
                 monotone = True
-                mu_next = max(mu_min, MONOTONE_RESTART * _avg_comp(s, z, dl, zl, du, zu, L, U, n_comp))
+                mu_next = max(mu_min, MONOTONE_RESTART * _mean_comp(sz, dlzl, duzu, n_comp))
             elif (mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0))
                   and not (adaptive and kkt0 < 0.5 * kkt_prev)):  # adaptive: while the error halves
                 # no progress left to make: the predicted decrease is below rounding; acceptable
@@ -557,11 +587,12 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             arm = phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r
             xt = x + alpha * dx
             ft, ct = _merit_parts(nlp, lay, xt)
+            ct_ext = _extent(ct)
             a_c, dx_c, Jdx_c, c_soc = alpha, dx, Jdx, None
             for k in range(max_soc + 1):
-                if not (np.isfinite(ft) and np.all(np.isfinite(ct))):
+                if not _finite(ft, ct_ext):
                     break
-                if np.all(ct > 0):
+                if ct_ext[0] > 0:
                     sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
                     if ft + _barrier(sums_t[2], mu) <= arm:
                         accepted, st, alpha = True, ct, a_c
@@ -584,14 +615,16 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 a_c = min(_max_step(dl, dx_c, ml), _max_step(du, -dx_c, mu_))
                 xt = x + a_c * dx_c
                 ft, ct = _merit_parts(nlp, lay, xt)
+                ct_ext = _extent(ct)
             if not accepted:
                 alpha *= 0.5  # the full step was tried
         for _ in range(0 if accepted else 40):
             xt = x + alpha * dx
             ft, ct = _merit_parts(nlp, lay, xt)
-            if np.isfinite(ft) and np.all(np.isfinite(ct)):
+            ct_ext = _extent(ct)
+            if _finite(ft, ct_ext):
                 if feasible:
-                    if np.all(ct > 0):
+                    if ct_ext[0] > 0:
                         sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
                         if ft + _barrier(sums_t[2], mu) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
                             st = ct
@@ -627,14 +660,15 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 break
             alpha = 0.0
             xt, st, ct, ft = x, s, c, float(np.sum(f_s))
+            ct_ext = c_ext
             sums_t = None
         else:
             n_fail = 0
-        if np.all(ct > 0):
+        if ct_ext[0] > 0:
             st = ct  # slack reset onto the constraint values once feasible
         sums = sums_t  # for (xt, st) only if it is that pair (tested by identity)
         x, s = xt, st
-        f_s, c = ft, ct
+        f_s, c, c_ext = ft, ct, ct_ext
         if mu_next is not None:
             mu, mu_next = mu_next, None
         ad = min(a_d, 1.0) if accepted else 0.0

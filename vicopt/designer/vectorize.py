@@ -157,6 +157,28 @@ _CACHE: Dict[str, object] = {}
 _CACHE_MAX = 256
 
 
+def _direct_outputs(prog: list) -> Dict[int, int]:
+    """{instruction: its "out" instruction} for the output rows an instruction can compute in
+    place: the value a slot holds when it is output was written by a ufunc (or copy) of the
+    program, and this is the first output of that value (a value output twice, e.g. a symmetric
+    Hessian's entry, is copied from the first output row). The replay then writes that row
+    instead of the work row and reads it where the slot is read until the slot is overwritten:
+    the same values without the output copy (27 row copies of the stage derivatives)."""
+    last: Dict[int, int] = {}  # slot -> the instruction that wrote its current value
+    direct: Dict[int, int] = {}
+    for k, ins in enumerate(prog):
+        kind = ins[0]
+        if kind == "out":
+            src = ins[1]
+            if type(src) is not float and src in last and last[src] not in direct:
+                direct[last[src]] = k
+        elif kind == "in":
+            last.pop(ins[1], None)  # an input row: read in place, not written by the program
+        else:
+            last[ins[1] if kind == "copy" else ins[2]] = k
+    return direct
+
+
 def _compile(prog: list, name: str):
     """The program as one straight-line Python function ``replay(R, A, Y)`` (R the work rows, A
     the inputs, Y the outputs; the rows and the constants bound to locals ``r<slot>``, ``k<j>``): one ufunc call per instruction with its operands bound, no
@@ -164,17 +186,19 @@ def _compile(prog: list, name: str):
     An input row is read where it is, not copied into the work array, until its slot is
     overwritten."""
     ufuncs: Dict[str, np.ufunc] = {}
-    names: Dict[int, str] = {}  # work slot -> the input row it holds (until overwritten)
+    names: Dict[int, str] = {}  # work slot -> the input or output row it holds (until overwritten)
     consts: list = []
     rows: set = set()  # the work slots the program uses
     lines = []
+    direct = _direct_outputs(prog)
+    direct_outs = set(direct.values())
 
     def fn(f) -> str:
         key = f"u_{f.__name__}"
         ufuncs[key] = f
         return key
 
-    for ins in prog:
+    for k, ins in enumerate(prog):
         kind = ins[0]
         if kind == "in":
             dest, i, j = ins[1], ins[2], ins[3]
@@ -182,22 +206,23 @@ def _compile(prog: list, name: str):
             lines.append(f"    {alias} = A[{i}][{j}]")
             names[dest] = alias
         elif kind == "out":
-            lines.append(f"    Y[{ins[2]}][{ins[3]}] = {_operand(ins[1], names, consts, rows)}")
-        elif kind == "copy":
-            src = _operand(ins[2], names, consts, rows)
-            names.pop(ins[1], None)
-            rows.add(ins[1])
-            lines.append(f"    copyto(r{ins[1]}, {src})")
-        elif kind == "bin":
-            a, b = _operand(ins[3], names, consts, rows), _operand(ins[4], names, consts, rows)
-            names.pop(ins[2], None)
-            rows.add(ins[2])
-            lines.append(f"    {fn(ins[1])}({a}, {b}, r{ins[2]})")
-        else:  # un
-            a = _operand(ins[3], names, consts, rows)
-            names.pop(ins[2], None)
-            rows.add(ins[2])
-            lines.append(f"    {fn(ins[1])}({a}, r{ins[2]})")
+            if k not in direct_outs:  # (else written where it was computed)
+                lines.append(f"    Y[{ins[2]}][{ins[3]}] = {_operand(ins[1], names, consts, rows)}")
+        else:
+            dest = ins[1] if kind == "copy" else ins[2]
+            src = [ins[2]] if kind == "copy" else ([ins[3], ins[4]] if kind == "bin" else [ins[3]])
+            ops = ", ".join(_operand(a, names, consts, rows) for a in src)
+            target = direct.get(k)
+            if target is None:
+                names.pop(dest, None)
+                rows.add(dest)
+                out = f"r{dest}"
+            else:  # the output row itself, which later reads of the slot read
+                out = f"Y[{prog[target][2]}][{prog[target][3]}]"
+                names[dest] = f"y{prog[target][2]}_{prog[target][3]}"
+                lines.append(f"    {names[dest]} = {out}")
+                out = names[dest]
+            lines.append(f"    copyto({out}, {ops})" if kind == "copy" else f"    {fn(ins[1])}({ops}, {out})")
     # the work rows and the constants bound to local names once per call (a list or tuple
     # subscript per operand cost ~30 ns of the ~1 us of an instruction on 1,286 samples)
     head = [f"    r{i} = R[{i}]" for i in sorted(rows)]
