@@ -371,6 +371,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     sums = None  # (x, s, _log_sums(x, s)) of the last accepted trial point
     zeros = np.zeros(2 * nlp.p)  # the fixed samples of a step's stencils
     c_ext = _extent(c)  # of c, the constraint values at x, throughout
+    dl, du = L(x - lb, 1.0), U(ub - x, 1.0)  # the bound distances of x, throughout
     no_resid = np.zeros_like(c)  # r_prim where s is c itself (feasible: s = c(x))
     it = 0
     for it in range(1, max_iter + 1):
@@ -378,8 +379,6 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         grad_s, jac_s, hess_s = nlp.derivatives(Z, nlp.params, z)
         grad = lay.scatter_vec(grad_s)
         jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z))
-        dl = L(x - lb, 1.0)
-        du = U(ub - x, 1.0)
         # ---------------------------------------------------------- convergence test
         r_dual = grad - jtz - zl + zu
         # once feasible s is c itself (the slack reset): c - s is 0 exactly
