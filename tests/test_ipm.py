@@ -9,6 +9,7 @@ import pytest
 
 from vicopt.designer import ipm, ipopt
 from vicopt.designer.nlp import Termination, from_stage_functions, nlpsol_termination, stage_pair
+from vicopt.designer import vectorize as ipm_vectorize
 from vicopt.designer.vectorize import VectorFunction
 
 
@@ -226,6 +227,30 @@ def test_vectorize_reads_inputs_in_place_and_never_writes_them():
     assert not np.array_equal(outs[0], outs[1])
 
 
+def test_vectorize_writes_outputs_in_place_where_their_values_are_computed():
+    # an instruction whose value is output writes the output row itself: outputs read again by
+    # later instructions (before and after their slot is reused), a value output twice (the
+    # symmetric Hessian's pattern), an input and a constant output, and the designer's stage
+    # derivatives; the same values as CasADi and no copy of a computed value into its output
+    x = ca.SX.sym("x", 3)
+    a = x[0] * x[1] + 1.0
+    b = ca.sin(a) * x[2]
+    fun = ca.Function("f", [x], [ca.vertcat(a, b, a * b - x[0], b, x[1], ca.SX(2.5)), ca.vertcat(b * b, a / b)])
+    X = np.random.default_rng(9).normal(size=(3, 19))
+    got = VectorFunction(fun)(X)
+    for g, w in zip(got, _casadi_columns(fun, X), strict=True):
+        np.testing.assert_allclose(g, w, rtol=1e-14, atol=1e-15)
+    # the designer's stage derivatives (their values against CasADi: the test above): of the 27
+    # outputs only the repeated ones (the Hessian's upper triangle), inputs and constants are copied
+    _, deriv, _ = _held_model().stage_functions()
+    prog = VectorFunction(deriv).prog
+    direct = set(ipm_vectorize._direct_outputs(prog).values())
+    copied = [ins for k, ins in enumerate(prog) if ins[0] == "out" and k not in direct]
+    # (hess_l is output 2, its entry k at (k % 3, k // 3): the upper triangle k = 3, 6, 7)
+    assert all(type(ins[1]) is float or (ins[2] == 2 and ins[3] in (3, 6, 7)) for ins in copied), copied
+    assert len(direct) >= 20
+
+
 def _held_model():
     from vicopt.designer.transcription import DampingRule, WindowModel
 
@@ -400,8 +425,22 @@ def test_layout_scatter_matches_the_dense_assembly(n, p):
                     if 0 <= c < n * p:
                         A[r, c] += H[a, b, i]
     band = lay.scatter_band(H)
+    # the lower triangle's rows alone (what the interior point passes) assemble the same band
+    np.testing.assert_array_equal(lay.scatter_band([H[a, :a + 1] for a in range(w)]), band)
     ref = np.zeros_like(band)
     for k in range(band.shape[0]):
         ref[k, :max(0, n * p - k)] = np.diagonal(A, -k)
     assert np.allclose(lay.scatter_vec(v), vec, rtol=1e-13, atol=1e-13)
     assert np.allclose(band, ref, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("vals", [[1.0, 2.0], [1.0, 0.0], [-1.0, 3.0], [np.nan, 1.0], [1.0, np.inf], [-np.inf, 1.0],
+                                  [np.inf, np.nan], []])
+def test_extent_gives_the_positivity_and_finiteness_tests_of_the_constraint_values(vals):
+    # the interior point tests c > 0 and c finite from min and max once per point: the same
+    # answers as np.all(c > 0) and np.all(np.isfinite(c)) with NaN, infinities and no entries
+    c = np.array(vals, float).reshape(1, -1) * np.ones((2, 1))
+    ext = ipm._extent(c)
+    assert (ext[0] > 0) == bool(np.all(c > 0))
+    for f in (1.0, np.nan, np.inf):
+        assert ipm._finite(f, ext) == bool(np.isfinite(f) and np.all(np.isfinite(c)))

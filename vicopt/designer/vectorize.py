@@ -6,7 +6,8 @@ function's instruction list (``Function.instruction_*``), one numpy ufunc per in
 arrays of length n (all samples), writing into a preallocated work array: no conversion, no
 Python loop over samples. The instructions are compiled once into a straight-line Python
 function (:func:`_compile`: no dispatch per instruction; the stage derivatives of a
-1,284-sample window 0.46 -> 0.28 ms a call). The replay follows CasADi's semantics: fmin/fmax ignore a NaN operand
+1,284-sample window 0.46 -> 0.28 ms a call); an output's value is computed into its output row
+(:func:`_direct_outputs`, no copy). The replay follows CasADi's semantics: fmin/fmax ignore a NaN operand
 (``np.fmin``/``np.fmax``, not ``np.minimum``/``np.maximum``, which propagate it).
 """
 
