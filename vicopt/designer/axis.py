@@ -757,7 +757,8 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     N = len(kbar) - 1
     spans = (_span(kbar), _span(dbar))
     if windows is None:
-        windows = _no_pre_rise(initial_windows(kbar, dbar, init[0], problem.rate_hz, opts.causal), kbar, opts)
+        windows = _no_pre_rise(initial_windows(kbar, dbar, init[0], problem.rate_hz, opts.causal,
+                                               d_filter=init[1]), kbar, opts)
     cache: Dict[Tuple[int, int], _WindowSolution] = {}
     build_s = solve_s = 0.0
     iters = 0

@@ -5,7 +5,8 @@ best profile there (zero tracking cost, every condition strictly satisfied). The
 therefore optimises only windows of samples around each desired switch, the samples just
 outside each window being held at the desired levels. A window spans the switch's settling
 time in the online smooth V4 (or V2) filter, before the switch (non-causal design) and after it
-(x 1.5 plus 0.2 s); windows that overlap are merged. After the solve, a window whose solution
+(x 1.5 plus 0.2 s); at a damping-only switch the settling time of the filter's damping, at least a
+quarter of the samples to the next switch; windows that overlap are merged. After the solve, a window whose solution
 has not settled onto the fixed level near an edge is grown (by its length) and solved again
 from its previous solution (:func:`grow`; warm, ``axis.GROWN_MU0``), so the window never binds.
 
@@ -19,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List
+from typing import List, Optional
 
 import numpy as np
 
@@ -47,13 +48,20 @@ def switch_samples(kbar: np.ndarray, dbar: np.ndarray) -> np.ndarray:
     return np.flatnonzero((np.diff(kbar) != 0) | (np.diff(dbar) != 0)) + 1
 
 
-def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np.ndarray:
+def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray,
+                   d_filter: Optional[np.ndarray] = None, dbar: Optional[np.ndarray] = None) -> np.ndarray:
     """Per switch s (of the sorted ``sw``): samples from s until the initial profile first comes within MOVE_TOL of
     the step of kbar.
 
     Before the next switch (the filters approach their level monotonically); all of them if it
-    does not; a quarter for a damping-only switch. Vectorised over the switches (continuous
-    profiles switch at every sample).
+    does not. At a damping-only switch (no step of kbar) the samples until the initial damping
+    ``d_filter`` comes within MOVE_TOL of the step of ``dbar``, at least a quarter of the samples to
+    the next switch (a quarter alone without ``d_filter``). At constant stiffness k the damping
+    can rise by at most k per second ((29): k - d-dot >= 0), so a damping change at a low
+    stiffness takes long: the quarter had given the random suite's explicit-damping problems
+    windows that were grown over several rounds (r31-166: axis x's damping-only window of 1,866
+    samples, then 4,996 samples solved to the iteration limit, then the whole axis). Vectorised
+    over the switches (continuous profiles switch at every sample).
 
     Parameters
     ----------
@@ -63,6 +71,8 @@ def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np
         Desired stiffness [N/m].
     sw : ndarray of int
         Sorted switch samples (:func:`switch_samples`).
+    d_filter, dbar : ndarray, shape (N + 1,), optional
+        Initial damping [N s/m] (the filter's output) and desired damping [N s/m].
 
     Returns
     -------
@@ -70,18 +80,30 @@ def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray) -> np
     """
     N = len(kbar) - 1
     stops = np.r_[sw[1:], N + 1]
-    steps = np.abs(kbar[sw] - kbar[sw - 1])
+    steps, T = _settle(k_filter, kbar, sw, stops)
+    quarter = np.maximum(1, (stops - sw) // 4)
+    if d_filter is not None and dbar is not None:
+        d_steps, Td = _settle(d_filter, dbar, sw, stops)
+        quarter = np.where(d_steps > 0.0, np.maximum(quarter, Td), quarter)
+    return np.where(steps == 0.0, quarter, T)
+
+
+def _settle(x_filter: np.ndarray, xbar: np.ndarray, sw: np.ndarray, stops: np.ndarray) -> tuple:
+    """The steps |xbar[s] - xbar[s - 1]| of the switches s and, per switch, the samples from s until
+    x_filter first comes within MOVE_TOL of that step of xbar before the next switch (``stops``),
+    all of them if it does not."""
+    N = len(xbar) - 1
+    steps = np.abs(xbar[sw] - xbar[sw - 1])
     n = np.arange(sw[0], N + 1)
     tol = np.repeat(MOVE_TOL * steps, stops - sw)
-    ok = np.abs(k_filter[sw[0]:] - kbar[sw[0]:]) <= tol
+    ok = np.abs(x_filter[sw[0]:] - xbar[sw[0]:]) <= tol
     big = N + 10
     first = np.minimum.reduceat(np.where(ok, n, big), sw - sw[0])
-    T = np.where(first < big, first - sw + 1, stops - sw)
-    return np.where(steps == 0.0, np.maximum(1, (stops - sw) // 4), T)
+    return steps, np.where(first < big, first - sw + 1, stops - sw)
 
 
 def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, rate_hz: float,
-                    causal: bool) -> List[Window]:
+                    causal: bool, d_filter: Optional[np.ndarray] = None) -> List[Window]:
     """Windows around every switch (see module docstring), merged where they overlap.
 
     Parameters
@@ -94,6 +116,9 @@ def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, ra
         Controller rate [Hz] (0.2 s of padding on each side).
     causal : bool
         A window may not start before its switch.
+    d_filter : ndarray, shape (N + 1,), optional
+        Initial damping [N s/m] (the filter's output): the settling time of a damping-only switch
+        (:func:`settle_samples`).
 
     Returns
     -------
@@ -103,7 +128,7 @@ def initial_windows(kbar: np.ndarray, dbar: np.ndarray, k_filter: np.ndarray, ra
     sw = switch_samples(kbar, dbar)
     if sw.size == 0:
         return []
-    T = settle_samples(k_filter, kbar, sw)
+    T = settle_samples(k_filter, kbar, sw, d_filter, dbar)
     pad = int(math.ceil(0.2 * rate_hz))
     lo = sw if causal else sw - T - pad
     hi = sw + np.ceil(1.5 * T).astype(int) + pad
