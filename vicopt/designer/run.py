@@ -230,21 +230,11 @@ def _continuous_v2_bound(kbar: np.ndarray, g: float, lam: float, k_of: Callable)
     return total
 
 
-def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
-    """min over x with x_0 = target_0 of sum_{n=1}^{N-1} dt [(target_n - x_n)^2 + rho
-    (central_second(x)_n)^2] [s, for a dimensionless ``target``]: the tracking objective of one
-    series with no condition but its first sample (every design starts at the desired value).
-
-    A strictly convex quadratic in y = x_1 .. x_N (rho > 0, N >= 2: its Hessian 2 H, H = P +
-    (rho / dt^4) D^T D restricted to y, P the identity on samples 1 .. N-1, D the second
-    difference, is positive definite: P y = 0 and D x = 0 with x_0 fixed leave y = 0 only if
-    x_0 = 0, and H does not depend on x_0), solved by one banded Cholesky factorisation; the
-    value is that of the computed point less the Newton decrement g^T H^-1 g / 4 (g its
-    gradient), which is the minimum whatever the solve's rounding in y (exact for a quadratic).
-    0 for rho = 0 or N < 2 (the target itself)."""
+def _smoothing_system(target: np.ndarray, dt: float, rho: float) -> Tuple[np.ndarray, np.ndarray, float]:
+    """The quadratic of :func:`_smoothing_minimum` in y = x_1 .. x_N (x_0 = target_0): its
+    Hessian's half H (f(y) = y^T H y - 2 r^T y + const) in upper banded form (rows 0-2), r, and
+    c = rho / dt^4 [-] (rho [s^4], dt [s])."""
     N = len(target) - 1
-    if rho <= 0 or N < 2:
-        return 0.0
     c = rho / dt ** 4
     # H over x_0 .. x_N in upper banded form, then its rows and columns 1 .. N
     diag = np.zeros(N + 1)
@@ -267,9 +257,14 @@ def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
     rhs[0:N - 1] = target[1:N]
     rhs[0] += 2.0 * c * x0  # - H[1, 0] x_0, H[1, 0] = -2 c
     rhs[1] -= c * x0  # - H[2, 0] x_0, H[2, 0] = c
-    factor = cholesky_banded(ab)
-    y = cho_solve_banded((factor, False), rhs)
-    x = np.concatenate(([x0], y))
+    return ab, rhs, c
+
+
+def _smoothing_value(target: np.ndarray, c: float, y: np.ndarray) -> Tuple[float, np.ndarray]:
+    """f(y) = sum_{n=1}^{N-1} [(target_n - x_n)^2 + c (x_{n+1} - 2 x_n + x_{n-1})^2], x = (target_0,
+    y), and its gradient in y (evaluated directly, not from H)."""
+    N = len(target) - 1
+    x = np.concatenate(([float(target[0])], y))
     second = x[2:] - 2.0 * x[1:-1] + x[:-2]
     value = float(np.sum((target[1:N] - x[1:N]) ** 2) + c * np.sum(second * second))
     # gradient in y: 2 (P y - P target) + 2 c (D^T D x) over 1 .. N
@@ -277,19 +272,153 @@ def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
            + np.concatenate(([0.0, 0.0], second)))
     g = 2.0 * c * dtd[1:]
     g[0:N - 1] += 2.0 * (x[1:N] - target[1:N])
-    decrement = 0.25 * float(g @ cho_solve_banded((factor, False), g))
-    return max(dt * (value - decrement), 0.0)
+    return value, g
 
 
-def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile) -> float:
+def _dual_value(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, zl: np.ndarray, zu: np.ndarray,
+                lo: float, hi: float) -> float:
+    """The Lagrangian dual function of min f(y) over lo <= y <= hi (f of :func:`_smoothing_value`)
+    at multipliers zl, zu >= 0 of y >= lo and y <= hi: min over every y of f(y) - zl^T (y - lo) -
+    zu^T (hi - y), at most the box minimum for any such multipliers (weak duality). The
+    minimiser solves 2 H y = 2 r + zl - zu (``factor``: H's banded Cholesky factor); the value
+    is that at the computed y less the Newton decrement G^T H^-1 G / 4 (G the gradient of the
+    Lagrangian there), the minimum whatever the solve's rounding in y (a quadratic)."""
+    w = zl - zu
+    y = cho_solve_banded((factor, False), rhs + 0.5 * w)
+    value, g = _smoothing_value(target, c, y)
+    G = g - w
+    return (value - float(w @ y) + lo * float(np.sum(zl)) - hi * float(np.sum(zu))
+            - 0.25 * float(G @ cho_solve_banded((factor, False), G)))
+
+
+def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
+    """min over x with x_0 = target_0 of sum_{n=1}^{N-1} dt [(target_n - x_n)^2 + rho
+    (central_second(x)_n)^2] [s, for a dimensionless ``target``]: the tracking objective of one
+    series with no condition but its first sample (every design starts at the desired value).
+
+    A strictly convex quadratic in y = x_1 .. x_N (rho > 0, N >= 2: its Hessian 2 H, H = P +
+    (rho / dt^4) D^T D restricted to y, P the identity on samples 1 .. N-1, D the second
+    difference, is positive definite: P y = 0 and D x = 0 with x_0 fixed leave y = 0 only if
+    x_0 = 0, and H does not depend on x_0), solved by one banded Cholesky factorisation; the
+    value is that of the computed point less the Newton decrement g^T H^-1 g / 4 (g its
+    gradient), which is the minimum whatever the solve's rounding in y (exact for a quadratic).
+    0 for rho = 0 or N < 2 (the target itself)."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    zero = np.zeros(N)
+    return max(dt * _dual_value(target, c, cholesky_banded(ab), rhs, zero, zero, 0.0, 0.0), 0.0)
+
+
+#: Relative duality gap at which :func:`_box_smoothing_minimum` stops, and its iteration limit (it
+#: returns the best dual value reached either way, a lower bound whatever the gap).
+BOX_GAP_RTOL = 1e-10
+BOX_MAX_ITER = 60
+
+
+def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
+                           enough: float = np.inf) -> float:
+    """A lower bound, within BOX_GAP_RTOL of it where the iterations converge, of the minimum of
+    :func:`_smoothing_minimum`'s objective [s] over lo <= x_n <= hi (n = 1 .. N; lo <= target_0
+    <= hi), by a primal-dual interior point on the box-constrained quadratic (Mehrotra's
+    predictor-corrector, one banded Cholesky factorisation of 2 H + diag(z / s) an iteration,
+    O(N)). The value returned is not the interior point's objective but the largest Lagrangian
+    dual value (:func:`_dual_value`) at its multipliers, which are >= 0 at every iterate: each is
+    a proven lower bound (weak duality), so the bound is valid whether or not the iterations
+    converge. At least :func:`_smoothing_minimum` (multipliers 0). Where hi - lo <= 0, that.
+
+    ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at the
+    iterate clipped into the box (a feasible point: at least the box minimum) is below it, where
+    no bound can reach it (the caller's question, whether the minimum is at least ``enough``, is
+    answered either way)."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    factor = cholesky_banded(ab)
+    zero = np.zeros(N)
+    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
+    width = hi - lo
+    if not width > 0:
+        return max(dt * best, 0.0)
+    y = cho_solve_banded((factor, False), rhs)
+    if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
+        return max(dt * best, 0.0)
+    y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
+    _, g = _smoothing_value(target, c, y)
+    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
+    sl, su = y - lo, hi - y
+    zl, zu = mu / sl, mu / su
+
+    def longest(x, dx):  # the largest step in [0, 1] that keeps x + a dx >= 0
+        neg = dx < 0
+        return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
+
+    for _ in range(BOX_MAX_ITER):
+        value, g = _smoothing_value(target, c, y)
+        gap = float(zl @ sl + zu @ su)
+        if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value) or dt * best >= enough:
+            break
+        if np.isfinite(enough) and dt * _smoothing_value(target, c, np.clip(y, lo, hi))[0] < enough:
+            break
+        rd = g - zl + zu
+        M = 2.0 * ab
+        M[2] += zl / sl + zu / su
+        try:
+            F = cholesky_banded(M)
+        except (np.linalg.LinAlgError, ValueError):  # rounding: stop with the bound reached
+            break
+
+        def newton(rcl, rcu, F=F, rd=rd, sl=sl, su=su, zl=zl, zu=zu):
+            # (2 H + Z_l / S_l + Z_u / S_u) dy = -rd + rcl / s_l - rcu / s_u, rc the complementarity
+            # residuals; the multipliers' steps from the linearised z s = target
+            dy = cho_solve_banded((F, False), -rd + rcl / sl - rcu / su)
+            return dy, (rcl - zl * dy) / sl, (rcu + zu * dy) / su
+
+        dya, dzla, dzua = newton(-zl * sl, -zu * su)  # predictor (affine scaling)
+        ap = min(longest(sl, dya), longest(su, -dya))
+        ad = min(longest(zl, dzla), longest(zu, dzua))
+        gap_a = float((zl + ad * dzla) @ (sl + ap * dya) + (zu + ad * dzua) @ (su - ap * dya))
+        target_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / (2 * N)
+        dy, dzl, dzu = newton(target_mu - zl * sl - dya * dzla, target_mu - zu * su + dya * dzua)
+        ap = 0.995 * min(longest(sl, dy), longest(su, -dy))
+        ad = 0.995 * min(longest(zl, dzl), longest(zu, dzu))
+        # the slacks are variables of their own (y - lo rounds to 0 near a bound that is a level)
+        y_new, sl_new, su_new = y + ap * dy, sl + ap * dy, su - ap * dy
+        zl_new, zu_new = zl + ad * dzl, zu + ad * dzu
+        if not (np.all(np.isfinite(y_new)) and np.all(sl_new > 0) and np.all(su_new > 0)
+                and np.all(zl_new > 0) and np.all(zu_new > 0)):
+            break
+        y, sl, su, zl, zu = y_new, sl_new, su_new, zl_new, zu_new
+        if float(zl @ sl + zu @ su) <= 1e-6 * abs(value):  # near the end: the dual value (a solve)
+            q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi)
+            if np.isfinite(q):
+                best = max(best, q)
+    return max(dt * best, 0.0)
+
+
+#: Relative widening of the stiffness box [min kbar, max kbar] of :func:`objective_floor` (IPOPT,
+#: the fallback, relaxes its bounds by 1e-8 of the normalised variable's range [0, 1], a window's
+#: k_hi - k_lo <= max kbar - min kbar).
+FLOOR_BOX_WIDEN = 1e-7
+
+
+def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile,
+                    enough: float = np.inf) -> float:
     """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
-    of axis ``name``: its minimum with no passivity condition, no window and no bound (every
-    sample free, k and d unconstrained), which V4's, V3's and V2's feasible sets are all within.
+    of axis ``name``: its minimum with no passivity condition and no window, every sample free
+    but k within [min kbar, max kbar] (widened by FLOOR_BOX_WIDEN of that range), which V4's,
+    V3's and V2's feasible sets are all within: outside its windows a design keeps k = kbar, and
+    each window bounds its k by the smallest and largest kbar on the window and its two
+    neighbours each side (``axis._solve_window``: k_lo, k_hi; a coupled or free d, b and the
+    passivity conditions only restrict further).
 
     The objective of one axis is dt sum_{n=1}^{N-1} [((kbar - k)/S_k)^2 + rho (kddot/S_k)^2]
     plus, with free damping, w_d times the same in d and S_d; k and d enter separate terms, so
-    the minimum is the sum of :func:`_smoothing_minimum` of kbar / S_k and (free damping) of
-    dbar / S_d times w_d. With coupled damping d follows k and has no term.
+    the minimum is the sum of :func:`_box_smoothing_minimum` of kbar / S_k over that box and (free
+    damping) :func:`_smoothing_minimum` of dbar / S_d times w_d (d unbounded). With coupled
+    damping d follows k and has no term.
 
     Parameters
     ----------
@@ -301,6 +430,10 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         ``regularisation`` rho [s^4], the damping mode and ``damping_weight`` w_d.
     des : AxisProfile
         Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+    enough : float, optional
+        [s] Where the bound is only compared with this value: the box minimum's iterations stop
+        once the answer (bound >= enough or not) is known (:func:`_box_smoothing_minimum`), so
+        the bound returned is tight only near ``enough``; default inf (as tight as they get).
 
     Returns
     -------
@@ -308,10 +441,15 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         The bound [s].
     """
     rho = float(opts.regularisation)
-    total = _smoothing_minimum(des.k / _span(des.k), problem.dt, rho)
+    sk = _span(des.k)
+    target = des.k / sk
+    lo, hi = float(np.min(target)), float(np.max(target))
+    # a window whose kbar is constant bounds k within 1e-12 max(k_hi, 1 N/m) of k_lo (axis.py)
+    widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
+    total = 0.0
     if opts.damping == "free":
-        total += float(opts.damping_weight) * _smoothing_minimum(des.d / _span(des.d), problem.dt, rho)
-    return total
+        total = float(opts.damping_weight) * _smoothing_minimum(des.d / _span(des.d), problem.dt, rho)
+    return total + _box_smoothing_minimum(target, problem.dt, rho, lo - widen, hi + widen, enough - total)
 
 
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
@@ -364,24 +502,22 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
         return min(cands[n], key=lambda c: (c[0], c[1])) if cands[n] else None
 
     # the b-free and V2 solves only where they can win: not where the V4 candidate holds both
-    # certificates and its objective is within V3_FLOOR_RTOL of the unconstrained minimum
+    # certificates and its objective is within V3_FLOOR_RTOL of the minimum with no condition
     # (objective_floor), below which no candidate's objective can be; the V2 solve not either
     # where the b-free optimum is at the floor
-    floors: Dict[str, float] = {}
-
     def at_floor(n):  # the best candidate so far holds the held certificate and is at the floor
         c = best(n)
         if c is None or c[0]:
             return False
-        if n not in floors:
-            floors[n] = objective_floor(problem, n, opts, desired.axes[n])
-        return c[1] <= floors[n] * (1.0 + V3_FLOOR_RTOL)
+        enough = c[1] / (1.0 + V3_FLOOR_RTOL)
+        return objective_floor(problem, n, opts, desired.axes[n], enough) >= enough
 
     floor = frozenset(n for n in problem.axis_names if at_floor(n))
     for n in floor:
         held, value, ax, rep, verdict = cands[n][0]
         cands[n][0] = (held, value, ax, replace(rep, note=f"{rep.note}, within {V3_FLOOR_RTOL:g} of the objective's "
-                                                           "unconstrained minimum (no b-free or V2 solve)"), verdict)
+                                                           "minimum with no condition but the stiffness box "
+                                                           "(no b-free or V2 solve)"), verdict)
     start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
     solve3 = [n for n in problem.axis_names if n not in floor]
     rep3: Dict[str, AxisReport] = dict(rep4)  # the axes not solved keep the V4 design's report
