@@ -66,7 +66,8 @@ def _filter_inits(problem: Problem, method: str, with_b: bool, only: Optional[Li
 #: that candidate without the b-free and V2 solves: the V3 result is then at most this fraction
 #: above the best objective any candidate could have. On the random suite the V4 candidate of
 #: continuous profiles that V4 can follow sits 1.5e-6-2.5e-5 above the floor (the interior point's
-#: tolerance), the next 4.8e-3 above (seed 9, problems 0-39); step schedules 1.5e-2 and more.
+#: tolerance), the next 4.8e-3 above (seed 9, problems 0-39); step schedules 1.5e-2 and more
+#: above the floor without the stiffness box, single steps (V4 = V3 = V2) within 1e-4 with it.
 V3_FLOOR_RTOL = 1e-4
 
 #: Relative slack of the comparison of V2's objective bound with the best V3 candidate (the bound's
@@ -459,8 +460,9 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     optimum and the V3 optimum started from the V4 one (b free), among those that hold V3. The
     V2 optimum is computed only on the axes where it can be the best (:func:`v2_objective_bound`).
     Neither the V3 nor the V2 optimum where the best candidate so far holds both certificates and
-    its objective is within V3_FLOOR_RTOL of :func:`objective_floor`, the minimum with no
-    condition (below which no candidate's objective is): the result is then at most that
+    its objective is within V3_FLOOR_RTOL of :func:`objective_floor`, a lower bound of the
+    minimum with no condition but the stiffness box [min kbar, max kbar] (below which no
+    candidate's objective is): the result is then at most that
     fraction above the best any candidate could give.
 
     Every candidate holds V3's sample certificate (25)-(27). Where the axis plans for the held
