@@ -1,7 +1,7 @@
 """The solves V3 leaves out (vicopt/designer/run.py).
 
 - V3 keeps its V4 candidate without the b-free and V2 solves where that candidate's objective is
-  within run.V3_FLOOR_RTOL of run.objective_floor, the objective's minimum with no condition but
+  within run.V3_FLOOR_RTOL of bounds.objective_floor, the objective's minimum with no condition but
   the stiffness box [min kbar, max kbar]. Checked here: the floor without and with the box
   against independent dense (bounded) least-squares solutions, the floor
   below every design the designer returns (V4, V2, V3, V4 with free damping, and the filters'
@@ -9,7 +9,7 @@
   V3 then runs no b-free or V2 solve there and returns the V4 design, certified, held with its b
   and no worse than the filter; the same on a single step (r9-075), where only the box floor is
   close enough.
-- run.v2_objective_bound on continuous profiles with damping by ratio: below the objective of
+- bounds.v2_objective_bound on continuous profiles with damping by ratio: below the objective of
   the V2 candidate as V3 runs it, and V3's result the same with the V2 solve skipped where it
   excludes it as with every candidate solved."""
 
@@ -30,11 +30,12 @@ from vicopt.sampled import check_sampled
 from suite_util import by_id
 from vicopt.conditions import profile_alpha
 
+import vicopt.designer.bounds as bounds
 import vicopt.designer.run as run
 
 
 def _dense_minimum(target, dt, rho, box=None):
-    """The same minimum as run._smoothing_minimum, by a dense least-squares solve (x_0 fixed);
+    """The same minimum as bounds._smoothing_minimum, by a dense least-squares solve (x_0 fixed);
     with ``box`` = (lo, hi) over lo <= x_n <= hi, n >= 1 (scipy's bounded-variable least squares)."""
     N = len(target) - 1
     s = np.sqrt(rho) / dt ** 2
@@ -57,9 +58,9 @@ def _dense_minimum(target, dt, rho, box=None):
 def test_smoothing_minimum_is_the_least_squares_minimum(N, dt, rho):
     rng = np.random.default_rng(N)
     for target in (rng.normal(size=N + 1), np.where(np.arange(N + 1) > N // 2, 1.0, 0.2)):
-        got = run._smoothing_minimum(target, dt, rho)
+        got = bounds._smoothing_minimum(target, dt, rho)
         assert got == pytest.approx(_dense_minimum(target, dt, rho), rel=1e-9, abs=1e-15)
-    assert run._smoothing_minimum(target, dt, 0.0) == 0.0
+    assert bounds._smoothing_minimum(target, dt, 0.0) == 0.0
 
 
 def _box_targets(N, seed):
@@ -77,7 +78,7 @@ def _box_targets(N, seed):
 
 @pytest.mark.parametrize("N, dt, rho", [(8, 0.1, 1e-3), (40, 1e-2, 1e-6), (60, 5e-3, 1e-6), (60, 1e-2, 1e-5)])
 def test_box_minimum_is_a_tight_lower_bound_of_the_dense_box_minimum(N, dt, rho):
-    """run._box_smoothing_minimum against scipy's bounded least squares over [min, max] of the
+    """bounds._box_smoothing_minimum against scipy's bounded least squares over [min, max] of the
     target and a box narrower than that (the first sample inside): never above it, within 1e-8 of
     it; on the steps the unconstrained minimum (the floor before the box) is 0.5-8 % lower."""
     above = 0
@@ -88,14 +89,14 @@ def test_box_minimum_is_a_tight_lower_bound_of_the_dense_box_minimum(N, dt, rho)
             boxes.append((min(lo + 0.2 * (hi - lo), target[0]), max(hi - 0.2 * (hi - lo), target[0])))
             for box in boxes:
                 exact = _dense_minimum(target, dt, rho, box)
-                got = run._box_smoothing_minimum(target, dt, rho, *box)
+                got = bounds._box_smoothing_minimum(target, dt, rho, *box)
                 assert got <= exact * (1.0 + 1e-12) + 1e-15, (box, got, exact)
                 assert got >= exact * (1.0 - 1e-8) - 1e-15, (box, got, exact)
-                free = run._smoothing_minimum(target, dt, rho)
+                free = bounds._smoothing_minimum(target, dt, rho)
                 assert free <= got * (1.0 + 1e-12) + 1e-15
                 above += free < exact * (1.0 - 1e-3)
     assert above >= 8, above
-    assert run._box_smoothing_minimum(np.ones(N + 1), dt, rho, 1.0, 1.0) == pytest.approx(0.0, abs=1e-15)
+    assert bounds._box_smoothing_minimum(np.ones(N + 1), dt, rho, 1.0, 1.0) == pytest.approx(0.0, abs=1e-15)
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +116,7 @@ def test_objective_floor_is_below_every_design(problems, pid):
         opts = resolve(problem, extra)
         res = design(problem, opts)
         for n in problem.axis_names:
-            floor = run.objective_floor(problem, n, opts, desired.axes[n])
+            floor = bounds.objective_floor(problem, n, opts, desired.axes[n])
             assert floor > 0
             for prof in (res.profile, filter_problem(problem, "v4-smooth"), filter_problem(problem, "v2")):
                 value = objective_value(problem, Profile(t=t, axes={n: prof.axes[n]}), opts, desired)
@@ -156,7 +157,7 @@ def test_v3_keeps_the_v4_candidate_at_the_floor_without_its_other_solves(problem
         np.testing.assert_array_equal(v3.profile.axes[n].k, v4.profile.axes[n].k)
         np.testing.assert_array_equal(v3.profile.axes[n].d, v4.profile.axes[n].d)
         value = objective_value(problem, Profile(t=t, axes={n: v3.profile.axes[n]}), opts, desired)
-        assert value <= run.objective_floor(problem, n, opts, desired.axes[n]) * (1.0 + run.V3_FLOOR_RTOL)
+        assert value <= bounds.objective_floor(problem, n, opts, desired.axes[n]) * (1.0 + run.V3_FLOOR_RTOL)
         best = objective_value(problem, Profile(t=t, axes={n: full.profile.axes[n]}), opts, desired)
         assert value <= best * (1.0 + run.V3_FLOOR_RTOL)
 
@@ -171,8 +172,8 @@ def test_v3_keeps_the_v4_candidate_of_a_single_step_at_the_box_floor(problems, m
     opts = resolve(problem, {"storage": "v3"})
     desired = problem.desired_profile()
     (n,) = problem.axis_names
-    floor = run.objective_floor(problem, n, opts, desired.axes[n])
-    free = run._smoothing_minimum(desired.axes[n].k / (np.max(desired.axes[n].k) - np.min(desired.axes[n].k)),
+    floor = bounds.objective_floor(problem, n, opts, desired.axes[n])
+    free = bounds._smoothing_minimum(desired.axes[n].k / (np.max(desired.axes[n].k) - np.min(desired.axes[n].k)),
                                   problem.dt, opts.regularisation)
     assert floor > free * 1.01
     runs = []
@@ -214,7 +215,7 @@ def test_v2_bound_on_a_continuous_profile_is_below_the_v2_candidate(problems, pi
     v2, rep2, *_ = run._run(problem, "v2", opts, alpha, run._filter_inits(problem, "v2", False), None, desired)
     ratios = []
     for n in problem.axis_names:
-        bound = run.v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
+        bound = bounds.v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
         value = objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts, desired)
         assert 0.0 <= bound <= value, (n, bound, value)
         if problem.axes[n].damping_ratio is None:

@@ -221,7 +221,9 @@ class _AxisOutcome:
     failures: List[str]
 
 
-def _span(x: np.ndarray) -> float:
+def objective_span(x: np.ndarray) -> float:
+    """The scale S [unit of x] that normalises a series in the objective (:func:`objective_value`):
+    its range, or where it is constant its largest magnitude, at least 1."""
     s = float(np.max(x) - np.min(x))
     return s if s > 0 else max(float(np.max(np.abs(x))), 1.0)
 
@@ -755,7 +757,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     des = problem.desired_axis(axis) if desired is None else desired
     kbar, dbar = des.k, des.d
     N = len(kbar) - 1
-    spans = (_span(kbar), _span(dbar))
+    spans = (objective_span(kbar), objective_span(dbar))
     if windows is None:
         windows = _no_pre_rise(initial_windows(kbar, dbar, init[0], problem.rate_hz, opts.causal,
                                                d_filter=init[1]), kbar, opts)
@@ -874,11 +876,11 @@ def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, des
     total = 0.0
     for name, ax in profile.axes.items():
         des = problem.desired_axis(name) if desired is None else desired.axes[name]
-        sk = _span(des.k)
+        sk = objective_span(des.k)
         total += dt * float(np.sum(((des.k[1:-1] - ax.k[1:-1]) / sk) ** 2))
         total += dt * opts.regularisation * float(np.sum((central_second(ax.k, dt) / sk) ** 2))
         if opts.damping == "free":
-            sd = _span(des.d)
+            sd = objective_span(des.d)
             total += dt * opts.damping_weight * float(np.sum(((des.d[1:-1] - ax.d[1:-1]) / sd) ** 2))
             total += dt * opts.damping_weight * opts.regularisation * float(
                 np.sum((central_second(ax.d, dt) / sd) ** 2))

@@ -1,0 +1,405 @@
+"""Lower bounds of the tracking objective [s] (:func:`.axis.objective_value`) of one axis, by which
+V3 skips a candidate's solve where it cannot win (:mod:`.run`, ``docs/designer.md`` "V3: candidates
+per axis").
+
+- :func:`objective_floor`: the objective's minimum with no passivity condition and no window, k
+  within the stiffness box [min kbar, max kbar] that every window imposes; a lower bound for the
+  V4, V3 and V2 designs alike. Unbounded, the minimum is one banded least-squares solve
+  (:func:`_smoothing_minimum`); in the box it is bounded from below by the Lagrangian dual value
+  at the multipliers of a small banded interior point (:func:`_box_smoothing_minimum`).
+- :func:`v2_objective_bound`: a lower bound of the V2 candidate's objective from (13), which caps
+  how fast k + alpha d can rise.
+
+Own code rather than a library's: the box minimum must be a proven lower bound (weak duality at
+multipliers >= 0, whatever the iterations reach) in O(N) over up to 1e5 samples with a
+pentadiagonal Hessian; scipy's bounded least squares is dense (0.4-15 s at N = 120-150) and it is
+the test's reference (``tests/test_designer_v3_skips.py``).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Tuple
+
+import numpy as np
+from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from ..problem import DesignOptions, Problem
+from ..profile import AxisProfile
+from .axis import objective_span
+
+def _pivot_minimum(parts: Callable, hi: float, points: int = 65, rounds: int = 6) -> float:
+    """A lower bound of min over v in [0, hi] of A(v) + B(v), ``parts(v) -> (A, B)`` for an array v,
+    A non-increasing and B non-decreasing in v (see :func:`v2_objective_bound`): on a grid v_0 <
+    ... < v_M of the interval, A(v) + B(v) >= A(v_{i+1}) + B(v_i) on [v_i, v_{i+1}]; the interval
+    that gives the smallest of these is refined the same way (its sub-interval bounds are no
+    smaller), ``rounds`` times at most, until that bound is within 1e-3 of a value A + B attains
+    or an interval not refined gives less; the bound is the smallest over the intervals."""
+    lo, best, others = 0.0, np.inf, np.inf
+    for _ in range(rounds):
+        v = np.linspace(lo, hi, points)
+        A, B = parts(v)
+        bounds = A[1:] + B[:-1]
+        i = int(np.argmin(bounds))
+        others = min(others, float(np.min(np.delete(bounds, i))))  # intervals not refined
+        best = min(best, float(np.min(A + B)))
+        lo, hi = float(v[i]), float(v[i + 1])
+        if best - bounds[i] <= 1e-3 * best or others <= bounds[i]:
+            break
+    return min(float(bounds[i]), others)
+
+
+def _error_parts(kb_after: np.ndarray, ga: np.ndarray, kb_before: np.ndarray, gb: np.ndarray, k_of: Callable
+                 ) -> Callable:
+    """parts(v) -> (A, B) of :func:`_pivot_minimum`: A(v) = sum (kbar_n - k_of(v ga_n))_+^2 over the
+    samples after the pivot, B(v) = sum (k_of(v gb_n) - kbar_n)_+^2 over those before [(N/m)^2]."""
+
+    def parts(v):
+        v = np.asarray(v, float)[:, None]
+        e1 = np.maximum(kb_after - k_of(v * ga), 0.0)
+        e0 = np.maximum(k_of(v * gb) - kb_before, 0.0)
+        return np.sum(e1 * e1, axis=1), np.sum(e0 * e0, axis=1)
+
+    return parts
+
+
+#: Smallest rise of z = log(k + alpha d) - n log(1 + 2 alpha dt) over an ascent of a continuous
+#: desired profile for which :func:`v2_objective_bound` evaluates a bound (smaller ascents are
+#: left out, which keeps it a lower bound): 1e-3, a relative excess of 0.1 % of the V2 rate.
+V2_ASCENT_MIN = 1e-3
+
+
+def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile) -> float:
+    """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
+    of axis ``name`` that V3's V2 candidate can return; 0 where none is derived.
+
+    The V2 design imposes (13) over every period that touches a free sample, with the held
+    profile's forward differences (``storages.v2``, "(13) period n", with a margin >= 0): 2 alpha
+    k_n - (k_{n+1} - k_n)/dt - alpha (d_{n+1} - d_n)/dt >= 0. With u = k + alpha d and d >= 0
+    that is u_{n+1} <= lam u_n, lam = 1 + 2 alpha dt. Every switch (a sample where the desired
+    level changes) is a free sample of its window (``windows.initial_windows``: lo <= s <= hi;
+    merging and growing only widen), so every period over which the desired level changes
+    touches a free sample, and over the others (k, d) is constant, where the same holds: u_{n+1}
+    <= lam u_n over every period. With the damping-ratio rule d = 2 zeta sqrt(m k) at every
+    sample (coupled windows and desired levels alike), u = phi(k) = k + g sqrt(k), g = 2 alpha
+    zeta sqrt(m), increasing, and k = phi^-1(u). Around a pivot sample s, with v = u_{s-1}:
+    k_n <= phi^-1(v lam^(n - s + 1)) for n >= s and k_n >= phi^-1(v lam^-(s - 1 - n)) for n < s,
+    so the tracking error over sets of samples after and before s is at least A(v) + B(v), the
+    distances to those bounds (A non-increasing in v, B non-decreasing), minimised over v by
+    :func:`_pivot_minimum`. The sets of different pivots are disjoint, so their bounds add up;
+    the curvature term (>= 0) is left out.
+
+    - Step schedules: a pivot at each rising switch s (kbar from a to c > a), after it the samples
+      to the next switch, before it those from the previous switch (when that switch is not
+      itself a rise, whose samples after it are counted there); v <= phi(c) at the minimum.
+    - Continuous profiles: in z_n = log phi(kbar_n) - n log lam a feasible profile is
+      non-increasing; on each ascent of z (samples p .. q, z rising, by at least V2_ASCENT_MIN) a
+      pivot at the first sample s where z reaches its midpoint, before it p .. s - 1, after it s
+      to the start of the next ascent; v <= v* = max_{n >= s} phi(kbar_n) / lam^(n - s + 1) (A = 0
+      beyond it) and v <= phi(kbar_0) lam^(s - 1) (the chain from the first sample, the desired
+      value). Only the interior samples 1 .. N - 1 count.
+
+    Only with damping by ratio and coupled damping (explicit damping can be made free on a
+    window, where d has no upper bound): 0 otherwise, and the caller solves V2. A solution that a
+    fallback solver returns outside its constraints by its tolerance is not covered.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid (dt [s]) and the axis's mass [kg] and damping ratio.
+    name : str
+        Axis name.
+    opts : DesignOptions
+        Design options (the damping mode).
+    alpha : float
+        alpha of V2 [1/s], as V3's V2 candidate runs with it.
+    des : AxisProfile
+        Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+
+    Returns
+    -------
+    float
+        The bound [s], in the unit of :func:`.axis.objective_value`; 0 where none is derived.
+    """
+    spec = problem.axes[name]
+    if opts.damping != "coupled" or spec.damping_ratio is None or alpha <= 0:
+        return 0.0
+    kbar, dt = des.k, problem.dt
+    N = len(kbar) - 1
+    sk = objective_span(kbar)
+    g = 2.0 * alpha * float(spec.damping_ratio) * np.sqrt(spec.mass)
+    lam = 1.0 + 2.0 * alpha * dt
+
+    def k_of(u):  # phi^-1
+        r = 0.5 * (np.sqrt(g * g + 4.0 * np.maximum(u, 0.0)) - g)
+        return r * r
+
+    if not problem.desired_is_steps(name):
+        return dt * _continuous_v2_bound(kbar, g, lam, k_of) / (sk * sk)
+    sw = [int(s) for s in problem.desired_switches(name)]
+    edges = [0] + sw + [N + 1]
+    total = 0.0
+    for j, s in enumerate(sw):
+        a, c = float(kbar[s - 1]), float(kbar[s])
+        if c <= a:
+            continue
+        prev_rise = j > 0 and kbar[sw[j - 1]] > kbar[sw[j - 1] - 1]
+        after = np.arange(max(s, 1), min(edges[j + 2], N))  # interior samples s .. next switch - 1
+        before = np.arange(max(edges[j], 1), s) if not prev_rise else np.arange(0)
+        ga = lam ** (after - s + 1.0)
+        gb = lam ** -(s - 1.0 - before)
+        total += _pivot_minimum(_error_parts(c, ga, a, gb, k_of), c + g * np.sqrt(c))
+    return dt * total / (sk * sk)
+
+
+def _continuous_v2_bound(kbar: np.ndarray, g: float, lam: float, k_of: Callable) -> float:
+    """The continuous-profile part of :func:`v2_objective_bound`: a lower bound of sum_{n=1}^{N-1}
+    (kbar_n - k_n)^2 [(N/m)^2] over the profiles with u_{n+1} <= lam u_n, u = phi(k), k_0 = kbar_0."""
+    N = len(kbar) - 1
+    if N < 3:
+        return 0.0
+    n = np.arange(N + 1, dtype=float)
+    ubar = kbar + g * np.sqrt(np.maximum(kbar, 0.0))
+    with np.errstate(divide="ignore"):
+        z = np.log(np.maximum(ubar, 1e-300)) - n * np.log(lam)
+    up = np.diff(z) > 0.0  # period n -> n + 1 rises
+    # ascents: maximal runs of rising periods, samples p .. q
+    starts = np.flatnonzero(up & ~np.concatenate(([False], up[:-1])))
+    ends = np.flatnonzero(up & ~np.concatenate((up[1:], [False]))) + 1
+    keep = z[ends] - z[starts] >= V2_ASCENT_MIN
+    starts, ends = starts[keep], ends[keep]
+    total = 0.0
+    for j, (p, q) in enumerate(zip(starts, ends, strict=True)):
+        mid = 0.5 * (z[p] + z[q])
+        s = int(p + 1 + np.flatnonzero(z[p + 1:q + 1] >= mid)[0])
+        stop = int(starts[j + 1]) if j + 1 < len(starts) else N
+        after = np.arange(s, min(stop, N))  # interior samples s .. next ascent - 1
+        before = np.arange(max(int(p), 1), s)
+        if after.size == 0:
+            continue
+        ga = lam ** (after - s + 1.0)
+        gb = lam ** -(s - 1.0 - before)
+        hi = min(float(np.max(ubar[after] / ga)), float(ubar[0] * lam ** (s - 1.0)))
+        total += _pivot_minimum(_error_parts(kbar[after], ga, kbar[before], gb, k_of), hi, points=33, rounds=5)
+    return total
+
+
+def _smoothing_system(target: np.ndarray, dt: float, rho: float) -> Tuple[np.ndarray, np.ndarray, float]:
+    """The quadratic of :func:`_smoothing_minimum` in y = x_1 .. x_N (x_0 = target_0): its
+    Hessian's half H (f(y) = y^T H y - 2 r^T y + const) in upper banded form (rows 0-2), r, and
+    c = rho / dt^4 [-] (rho [s^4], dt [s])."""
+    N = len(target) - 1
+    c = rho / dt ** 4
+    # H over x_0 .. x_N in upper banded form, then its rows and columns 1 .. N
+    diag = np.zeros(N + 1)
+    diag[0:N - 1] += 1.0
+    diag[1:N] += 4.0
+    diag[2:N + 1] += 1.0
+    off1 = np.zeros(N)
+    off1[0:N - 1] -= 2.0
+    off1[1:N] -= 2.0
+    ab = np.zeros((3, N + 1))
+    ab[2] = c * diag
+    ab[2, 1:N] += 1.0
+    ab[1, 1:] = c * off1
+    ab[0, 2:] = c
+    ab = ab[:, 1:].copy()
+    ab[1, 0] = 0.0  # the coupling with x_0 moves to the right-hand side
+    ab[0, 0:2] = 0.0
+    x0 = float(target[0])
+    rhs = np.zeros(N)
+    rhs[0:N - 1] = target[1:N]
+    rhs[0] += 2.0 * c * x0  # - H[1, 0] x_0, H[1, 0] = -2 c
+    rhs[1] -= c * x0  # - H[2, 0] x_0, H[2, 0] = c
+    return ab, rhs, c
+
+
+def _smoothing_value(target: np.ndarray, c: float, y: np.ndarray) -> Tuple[float, np.ndarray]:
+    """f(y) = sum_{n=1}^{N-1} [(target_n - x_n)^2 + c (x_{n+1} - 2 x_n + x_{n-1})^2], x = (target_0,
+    y), and its gradient in y (evaluated directly, not from H)."""
+    N = len(target) - 1
+    x = np.concatenate(([float(target[0])], y))
+    second = x[2:] - 2.0 * x[1:-1] + x[:-2]
+    value = float(np.sum((target[1:N] - x[1:N]) ** 2) + c * np.sum(second * second))
+    # gradient in y: 2 (P y - P target) + 2 c (D^T D x) over 1 .. N
+    dtd = (np.concatenate((second, [0.0, 0.0])) - 2.0 * np.concatenate(([0.0], second, [0.0]))
+           + np.concatenate(([0.0, 0.0], second)))
+    g = 2.0 * c * dtd[1:]
+    g[0:N - 1] += 2.0 * (x[1:N] - target[1:N])
+    return value, g
+
+
+def _dual_value(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, zl: np.ndarray, zu: np.ndarray,
+                lo: float, hi: float) -> float:
+    """The Lagrangian dual function of min f(y) over lo <= y <= hi (f of :func:`_smoothing_value`)
+    at multipliers zl, zu >= 0 of y >= lo and y <= hi: min over every y of f(y) - zl^T (y - lo) -
+    zu^T (hi - y), at most the box minimum for any such multipliers (weak duality). The
+    minimiser solves 2 H y = 2 r + zl - zu (``factor``: H's banded Cholesky factor); the value
+    is that at the computed y less the Newton decrement G^T H^-1 G / 4 (G the gradient of the
+    Lagrangian there), the minimum whatever the solve's rounding in y (a quadratic)."""
+    w = zl - zu
+    y = cho_solve_banded((factor, False), rhs + 0.5 * w)
+    value, g = _smoothing_value(target, c, y)
+    G = g - w
+    return (value - float(w @ y) + lo * float(np.sum(zl)) - hi * float(np.sum(zu))
+            - 0.25 * float(G @ cho_solve_banded((factor, False), G)))
+
+
+def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
+    """min over x with x_0 = target_0 of sum_{n=1}^{N-1} dt [(target_n - x_n)^2 + rho
+    (central_second(x)_n)^2] [s, for a dimensionless ``target``]: the tracking objective of one
+    series with no condition but its first sample (every design starts at the desired value).
+
+    A strictly convex quadratic in y = x_1 .. x_N (rho > 0, N >= 2: its Hessian 2 H, H = P +
+    (rho / dt^4) D^T D restricted to y, P the identity on samples 1 .. N-1, D the second
+    difference, is positive definite: P y = 0 and D x = 0 with x_0 fixed leave y = 0 only if
+    x_0 = 0, and H does not depend on x_0), solved by one banded Cholesky factorisation; the
+    value is that of the computed point less the Newton decrement g^T H^-1 g / 4 (g its
+    gradient), which is the minimum whatever the solve's rounding in y (exact for a quadratic).
+    0 for rho = 0 or N < 2 (the target itself)."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    zero = np.zeros(N)
+    return max(dt * _dual_value(target, c, cholesky_banded(ab), rhs, zero, zero, 0.0, 0.0), 0.0)
+
+
+#: Relative duality gap at which :func:`_box_smoothing_minimum` stops, and its iteration limit (it
+#: returns the best dual value reached either way, a lower bound whatever the gap).
+BOX_GAP_RTOL = 1e-10
+BOX_MAX_ITER = 60
+
+
+def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
+                           enough: float = np.inf) -> float:
+    """A lower bound, within BOX_GAP_RTOL of it where the iterations converge, of the minimum of
+    :func:`_smoothing_minimum`'s objective [s] over lo <= x_n <= hi (n = 1 .. N; lo <= target_0
+    <= hi), by a primal-dual interior point on the box-constrained quadratic (Mehrotra's
+    predictor-corrector, one banded Cholesky factorisation of 2 H + diag(z / s) an iteration,
+    O(N)). The value returned is not the interior point's objective but the largest Lagrangian
+    dual value (:func:`_dual_value`) at its multipliers, which are >= 0 at every iterate: each is
+    a proven lower bound (weak duality), so the bound is valid whether or not the iterations
+    converge. At least :func:`_smoothing_minimum` (multipliers 0). Where hi - lo <= 0, that.
+
+    ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at the
+    iterate clipped into the box (a feasible point: at least the box minimum) is below it, where
+    no bound can reach it (the caller's question, whether the minimum is at least ``enough``, is
+    answered either way)."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    factor = cholesky_banded(ab)
+    zero = np.zeros(N)
+    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
+    width = hi - lo
+    if not width > 0:
+        return max(dt * best, 0.0)
+    y = cho_solve_banded((factor, False), rhs)
+    if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
+        return max(dt * best, 0.0)
+    y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
+    _, g = _smoothing_value(target, c, y)
+    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
+    sl, su = y - lo, hi - y
+    zl, zu = mu / sl, mu / su
+
+    def longest(x, dx):  # the largest step in [0, 1] that keeps x + a dx >= 0
+        neg = dx < 0
+        return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
+
+    for _ in range(BOX_MAX_ITER):
+        value, g = _smoothing_value(target, c, y)
+        gap = float(zl @ sl + zu @ su)
+        if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value) or dt * best >= enough:
+            break
+        if np.isfinite(enough) and dt * _smoothing_value(target, c, np.clip(y, lo, hi))[0] < enough:
+            break
+        rd = g - zl + zu
+        M = 2.0 * ab
+        M[2] += zl / sl + zu / su
+        try:
+            F = cholesky_banded(M)
+        except (np.linalg.LinAlgError, ValueError):  # rounding: stop with the bound reached
+            break
+
+        def newton(rcl, rcu, F=F, rd=rd, sl=sl, su=su, zl=zl, zu=zu):
+            # (2 H + Z_l / S_l + Z_u / S_u) dy = -rd + rcl / s_l - rcu / s_u, rc the complementarity
+            # residuals; the multipliers' steps from the linearised z s = target
+            dy = cho_solve_banded((F, False), -rd + rcl / sl - rcu / su)
+            return dy, (rcl - zl * dy) / sl, (rcu + zu * dy) / su
+
+        dya, dzla, dzua = newton(-zl * sl, -zu * su)  # predictor (affine scaling)
+        ap = min(longest(sl, dya), longest(su, -dya))
+        ad = min(longest(zl, dzla), longest(zu, dzua))
+        gap_a = float((zl + ad * dzla) @ (sl + ap * dya) + (zu + ad * dzua) @ (su - ap * dya))
+        target_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / (2 * N)
+        dy, dzl, dzu = newton(target_mu - zl * sl - dya * dzla, target_mu - zu * su + dya * dzua)
+        ap = 0.995 * min(longest(sl, dy), longest(su, -dy))
+        ad = 0.995 * min(longest(zl, dzl), longest(zu, dzu))
+        # the slacks are variables of their own (y - lo rounds to 0 near a bound that is a level)
+        y_new, sl_new, su_new = y + ap * dy, sl + ap * dy, su - ap * dy
+        zl_new, zu_new = zl + ad * dzl, zu + ad * dzu
+        if not (np.all(np.isfinite(y_new)) and np.all(sl_new > 0) and np.all(su_new > 0)
+                and np.all(zl_new > 0) and np.all(zu_new > 0)):
+            break
+        y, sl, su, zl, zu = y_new, sl_new, su_new, zl_new, zu_new
+        if float(zl @ sl + zu @ su) <= 1e-6 * abs(value):  # near the end: the dual value (a solve)
+            q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi)
+            if np.isfinite(q):
+                best = max(best, q)
+    return max(dt * best, 0.0)
+
+
+#: Relative widening of the stiffness box [min kbar, max kbar] of :func:`objective_floor` (IPOPT,
+#: the fallback, relaxes its bounds by 1e-8 of the normalised variable's range [0, 1], a window's
+#: k_hi - k_lo <= max kbar - min kbar).
+FLOOR_BOX_WIDEN = 1e-7
+
+
+def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile,
+                    enough: float = np.inf) -> float:
+    """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
+    of axis ``name``: its minimum with no passivity condition and no window, every sample free
+    but k within [min kbar, max kbar] (widened by FLOOR_BOX_WIDEN of that range), which V4's,
+    V3's and V2's feasible sets are all within: outside its windows a design keeps k = kbar, and
+    each window bounds its k by the smallest and largest kbar on the window and its two
+    neighbours each side (``axis._solve_window``: k_lo, k_hi; a coupled or free d, b and the
+    passivity conditions only restrict further).
+
+    The objective of one axis is dt sum_{n=1}^{N-1} [((kbar - k)/S_k)^2 + rho (kddot/S_k)^2]
+    plus, with free damping, w_d times the same in d and S_d; k and d enter separate terms, so
+    the minimum is the sum of :func:`_box_smoothing_minimum` of kbar / S_k over that box and (free
+    damping) :func:`_smoothing_minimum` of dbar / S_d times w_d (d unbounded). With coupled
+    damping d follows k and has no term.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid (dt [s]).
+    name : str
+        Axis name.
+    opts : DesignOptions
+        ``regularisation`` rho [s^4], the damping mode and ``damping_weight`` w_d.
+    des : AxisProfile
+        Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+    enough : float, optional
+        [s] Where the bound is only compared with this value: the box minimum's iterations stop
+        once the answer (bound >= enough or not) is known (:func:`_box_smoothing_minimum`), so
+        the bound returned is tight only near ``enough``; default inf (as tight as they get).
+
+    Returns
+    -------
+    float
+        The bound [s].
+    """
+    rho = float(opts.regularisation)
+    sk = objective_span(des.k)
+    target = des.k / sk
+    lo, hi = float(np.min(target)), float(np.max(target))
+    # a window whose kbar is constant bounds k within 1e-12 max(k_hi, 1 N/m) of k_lo (axis.py)
+    widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
+    total = 0.0
+    if opts.damping == "free":
+        total = float(opts.damping_weight) * _smoothing_minimum(des.d / objective_span(des.d), problem.dt, rho)
+    return total + _box_smoothing_minimum(target, problem.dt, rho, lo - widen, hi + widen, enough - total)
