@@ -133,9 +133,13 @@ def v4(st: Stencil) -> List[Condition]:
     c = st.held_eps / (1.0 - st.held_eps)
     kdot = (k1 - k0) / st.dt
     delta = HELD_SMOOTH * s
-    q = ca.fmin(ca.fmax(kdot, -delta), delta)
-    # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside; finite at delta = 0
-    h = (q + delta) ** 2 / (4.0 * delta + 1e-300) + ca.fmax(kdot - delta, 0.0)
+    # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside, written as
+    # max(kdot, 0) + max(delta - |kdot|, 0)^2 / (4 delta) (the same function: inside, for either
+    # sign of kdot, max(kdot, 0) + (delta - |kdot|)^2 / (4 delta) = (kdot + delta)^2 / (4 delta)),
+    # whose derivatives replay in fewer instructions (paper_1d's stage derivatives 452 -> 422)
+    # than those of the clipped form (q + delta)^2 / (4 delta) + max(kdot - delta, 0),
+    # q = min(max(kdot, -delta), delta); finite at delta = 0 (h = max(kdot, 0))
+    h = ca.fmax(kdot, 0.0) + ca.fmax(delta - ca.fabs(kdot), 0.0) ** 2 / (4.0 * delta + 1e-300)
     # the last period of the grid: the storage ends at p_N = b_N^2/m (formulas.v3_held_end);
     # its scale is the same 2 b_bar k_n/m, so the same smoothed max(kdot, 0) serves
     two_x_end, _ = formulas.v3_held_end(k0, d0, d1, st.mass, st.dt, 1.0)
