@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
+from typing import Callable, Dict, FrozenSet, List, NamedTuple, Optional, Tuple
 
 import casadi as ca
 
@@ -92,6 +92,8 @@ class Stencil:
     #: V3 only: relative margin of the held conditions d_n - b_n, d_n - b_{n+1} >= it * d_n
     #: (:func:`v3`); None: no held conditions
     held_b_margin: Optional[float] = None
+    #: V4's conditions left out because the others imply them on this window (:func:`rise_implies`)
+    omit: FrozenSet[str] = frozenset()
 
     def first(self, x: Triple) -> ca.SX:
         """Central first difference at the centre sample."""
@@ -150,7 +152,64 @@ def v4(st: Stencil) -> List[Condition]:
         out.append(Condition("held rise", *rise, 2 * st.d_max, end=rise))
     store = (k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt, k0)
     out.append(Condition("held storage", *store, st.k_max, end=store))
-    return out
+    return [cd for cd in out if cd.name not in st.omit] if st.omit else out
+
+
+#: Relative slack by which :func:`rise_implies` asks its bounds to hold (rounding of the bounds
+#: themselves and a solver residual of the rise condition, ~1e-8, are far below it).
+IMPLIED_SLACK = 1e-3
+
+
+def rise_implies(cap: float, dt: float, mass: float, margin: float, d_hi: float, d_over_k: float) -> FrozenSet[str]:
+    """V4's conditions that "held rise" implies on a window: "held storage" and "(29)".
+
+    "held rise" of period n-1 -> n (the stage centred at n) is d_n - d_{n-1} <= cap (d_{n-1} + d_n),
+    i.e. d_n (1 - cap) <= d_{n-1} (1 + cap) (any sign of d; 0 <= cap < 1). Then
+
+    - d_n - d_{n-1} <= 2 cap d_{n-1} / (1 - cap), so "held storage" of the same stage,
+      k_{n-1} (1 - dt d_{n-1}/m)(1 - 2 HELD_MARGIN) - (d_n - d_{n-1})/dt >= margin k_{n-1}, holds
+      wherever (1 - 2 HELD_MARGIN)(1 - dt d_hi/m) - margin >= 2 cap/((1 - cap) dt) d_{n-1}/k_{n-1};
+    - with "held rise" of period n -> n+1 too, d_{n+1} <= d_n (1 + cap)/(1 - cap) and
+      d_{n-1} >= d_n (1 - cap)/(1 + cap), so ddot_n = (d_{n+1} - d_{n-1})/(2 dt) <=
+      2 cap d_n / ((1 - cap^2) dt), and (29), k_n - ddot_n >= margin k_n, holds wherever
+      1 - margin >= 2 cap / ((1 - cap^2) dt) d_n/k_n.
+
+    Both are asked with a relative IMPLIED_SLACK more, for every sample of the window, from
+    upper bounds of d and of d/k over the window's variable bounds and fixed samples (k > 0).
+    The caller checks that every stage centred on a sample with (29) has "held rise" on both of
+    its periods (on the window's last stage the second period is that of its two fixed samples).
+    The feasible set is then the same with and without the implied rows: the design, the
+    checker's (29) and the held storage are unchanged, with fewer rows to solve with.
+
+    Parameters
+    ----------
+    cap : float
+        Rise cap of the held V3 storage [-] (:attr:`Stencil.held_cap`).
+    dt : float
+        Period [s].
+    mass : float
+        Mass [kg].
+    margin : float
+        The designer's relative safety margin of both conditions [-].
+    d_hi : float
+        Upper bound of the damping on the window [N s/m].
+    d_over_k : float
+        Upper bound of d / k on the window [s].
+
+    Returns
+    -------
+    frozenset of str
+        The implied conditions' names (empty where cap is not in [0, 1) or a bound is not finite).
+    """
+    if not (0.0 <= cap < 1.0 and math.isfinite(d_hi) and math.isfinite(d_over_k) and dt > 0.0):
+        return frozenset()
+    out = set()
+    need = (1.0 + IMPLIED_SLACK) * d_over_k
+    if (1.0 - 2.0 * HELD_MARGIN) * (1.0 - dt * d_hi / mass) - margin >= need * 2.0 * cap / ((1.0 - cap) * dt):
+        out.add("held storage")
+    if 1.0 - margin >= need * 2.0 * cap / ((1.0 - cap * cap) * dt):
+        out.add("(29)")
+    return frozenset(out)
 
 
 def v2(st: Stencil) -> List[Condition]:

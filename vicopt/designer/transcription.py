@@ -46,13 +46,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import List, Optional, Tuple
+from typing import FrozenSet, List, Optional, Tuple
 
 import casadi as ca
 import numpy as np
 
 from .nlp import StageNLP, from_stage_functions, stage_pair
-from .storages import STRATEGIES, Stencil
+from .storages import STRATEGIES, Stencil, rise_implies
 
 #: Relative safety margin of every designed condition: expr >= DESIGN_MARGIN * scale, with the
 #: checker's scale. The checker accepts expr >= -1e-6 * scale, so the designed profile passes
@@ -198,8 +198,58 @@ class WindowModel:
             cols.append((d if b is None else b) / self.b_ref)
         return np.column_stack(cols)
 
+    def implied(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> FrozenSet[str]:
+        """V4's conditions implied by "held rise" on a window (:func:`~.storages.rise_implies`), from
+        upper bounds of d [N s/m] and d/k [s] over its variable bounds and fixed samples.
+
+        Parameters
+        ----------
+        left, right : ndarray, shape (2 p,)
+            The fixed samples on each side (normalised).
+        lb, ub : ndarray, shape (n p,)
+            The variables' bounds.
+
+        Returns
+        -------
+        frozenset of str
+            Empty outside V4 with a finite rise cap, where a bound is infinite or k can reach 0,
+            and without "(29)" where a pair of fixed samples breaks the rise cap itself (the
+            window's last stage relies on its right pair; the first on its left pair).
+        """
+        if self.storage != "v4" or self.held_eps is None or not np.isfinite(self.held_cap):
+            return frozenset()
+        p = self.p
+        fixed = np.concatenate([np.asarray(left, float), np.asarray(right, float)]).reshape(-1, p)
+        lo = np.minimum(np.min(np.asarray(lb, float).reshape(-1, p), axis=0, initial=np.inf), fixed.min(axis=0))
+        hi = np.maximum(np.max(np.asarray(ub, float).reshape(-1, p), axis=0, initial=-np.inf), fixed.max(axis=0))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            return frozenset()
+        if self.root and (self._roots()[0] + self._roots()[1] * lo[0]) * (self._roots()[0] + self._roots()[1] * hi[0]) <= 0:
+            return frozenset()  # r = sqrt(k) reaches 0 on the range
+        k_ends = np.asarray(self.k_of(np.array([lo[0], hi[0]])), float)  # k is monotone in gamma
+        k_min, k_max = float(np.min(k_ends)), float(np.max(k_ends))
+        if not k_min > 0.0:
+            return frozenset()
+        if self.damping.free:
+            d_ends = self.d_lo + self.dd * np.array([lo[1], hi[1]])
+            d_hi = float(np.max(d_ends))
+            d_over_k = max(d_hi / k_min, d_hi / k_max)
+        else:  # d = a + s k + c sqrt(k): each term bounded at an end of [k_min, k_max]
+            a, sl, c = self.damping.a, self.damping.s, self.damping.c
+            rt = np.sqrt([k_min, k_max])
+            d_hi = a + max(sl * k_min, sl * k_max) + float(np.max(c * rt))
+            d_over_k = max(a / k_min, a / k_max) + sl + float(np.max(c / rt))
+        out = rise_implies(self.held_cap, self.dt, self.mass, self.margin, d_hi, d_over_k)
+        if "(29)" in out:
+            for pair in (np.asarray(left, float), np.asarray(right, float)):
+                _, d, _ = self.physical(pair.reshape(2, p))
+                if not d[1] - d[0] <= self.held_cap * (d[0] + d[1]):
+                    return out - {"(29)"}
+        return out
+
     # ------------------------------------------------------------ stage functions
-    def stage_functions(self, end: bool = True) -> Tuple[ca.Function, ca.Function, List[str]]:
+    def stage_functions(self, end: bool = True,
+                        omit: FrozenSet[str] = frozenset()) -> Tuple[ca.Function, ca.Function, List[str]]:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
         ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``, and the condition names.
 
@@ -210,7 +260,8 @@ class WindowModel:
         conditions of the grid's last period N-1 -> N hold (``Condition.end``: V4's held
         conditions, which the sampled check has for every period). ``end=False`` leaves those
         out (a window without the stage centred at N, where ``end`` is 0 on every stage): the
-        same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives).
+        same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives). ``omit``:
+        V4 conditions the others imply on the window (:meth:`implied`), left out.
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
@@ -230,7 +281,7 @@ class WindowModel:
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
                      d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
-                     held_eps=self.held_eps, held_b_margin=self.held_b_margin)
+                     held_eps=self.held_eps, held_b_margin=self.held_b_margin, omit=omit)
         conds = STRATEGIES[self.storage](st)
         on, at_end = P[4], (P[5] if end else 0.0)
 
@@ -280,7 +331,9 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     StageNLP
     """
     # the last period's conditions only where a stage of the window is centred at N
-    stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)))
+    # and without the V4 conditions that "held rise" implies on the window (the same feasible set)
+    stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)),
+                                           model.implied(left, right, lb, ub))
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)
 
 
@@ -289,12 +342,13 @@ STAGE_CACHE_SIZE = 32
 
 
 @lru_cache(maxsize=STAGE_CACHE_SIZE)
-def _cached_stage_functions(model: WindowModel, end: bool) -> Tuple[ca.Function, ca.Function]:
-    """``model.stage_functions(end)`` without the names, built once per process for each
-    (model, end): the functions depend on nothing else (the model is a frozen dataclass of every
+def _cached_stage_functions(model: WindowModel, end: bool,
+                            omit: FrozenSet[str] = frozenset()) -> Tuple[ca.Function, ca.Function]:
+    """``model.stage_functions(end, omit)`` without the names, built once per process for each
+    (model, end, omit): the functions depend on nothing else (the model is a frozen dataclass of every
     constant that enters them; the sample data are their parameters), and CasADi functions are
     immutable. The windows of an axis share their model (paper_1d's two windows, a window and
     the grown window that replaces it), so each pair is built once per axis and storage instead
     of once per window (about 12 ms each for V4 with the held conditions)."""
-    stage, deriv, _ = model.stage_functions(end=end)
+    stage, deriv, _ = model.stage_functions(end=end, omit=omit)
     return stage, deriv
