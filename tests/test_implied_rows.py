@@ -108,3 +108,41 @@ def test_paper_1d_design_leaves_the_rows_out_and_is_certified():
         mp.undo()
     assert res.certificate.holds and res.success
     assert len(seen) == 2 and all(s == frozenset({"(29)", "held storage"}) for s in seen)
+
+
+def test_the_constant_smoothing_width_admits_what_the_per_stage_width_admits():
+    """paper_1d's window: the held (27) row with the window's constant width (storages.held_delta,
+    HELD_SMOOTH times a lower bound of its scale) is >= the row with the per-stage width on random
+    stencils within the bounds, and the width is the bound's (a looser bound would fail this)."""
+    from vicopt.designer.vectorize import VectorFunction
+
+    model = _model()
+    left, right, lb, ub = _window()
+    delta = model.held_delta(left, right, lb, ub)
+    s_lo = 2 * model.damping.of(model.k_lo) * model.k_lo / model.mass
+    assert delta == pytest.approx(storages.HELD_SMOOTH * s_lo, rel=1e-12)
+    rng = np.random.default_rng(11)
+    m = 100_000
+    g0 = rng.uniform(0, 1, m)
+    step = rng.normal(0, 1, (2, m)) * 10.0 ** rng.uniform(-7, -2, (2, m))  # kdot from ~1e-3 to 1e2 N/(m s)
+    g1 = np.clip(g0 + step[0], 0, 1)
+    Z = np.vstack([g0, g1, np.clip(g1 + step[1], 0, 1)])
+    P = np.vstack([np.zeros(m), np.ones(m), np.zeros(m), np.zeros(m), np.ones(m), np.zeros(m)])
+    rows = {}
+    for width in (None, delta):
+        stage, _, names = model.stage_functions(end=False, delta=width)
+        rows[width] = VectorFunction(stage)(Z, P)[1][names.index("(27) held")]
+    assert np.all(rows[delta] >= rows[None] - 1e-12 * np.abs(rows[None]))
+    assert np.mean(rows[delta] > rows[None]) > 0.1  # a larger feasible set, not the same rows
+    # a width above the bound's would not be admitted everywhere (the bound is what holds it)
+    width = storages.HELD_SMOOTH * 2 * model.damping.of(model.k_lo) * model.k_lo / model.mass * 50
+    stage, _, names = model.stage_functions(end=False, delta=width)
+    assert np.any(VectorFunction(stage)(Z, P)[1][names.index("(27) held")] < rows[None] - 1e-9)
+
+
+def test_no_constant_width_where_the_scale_spans_too_much():
+    left, right, lb, ub = _window()
+    assert _model(k_lo=0.0).held_delta(left, right, lb, ub) is None
+    assert _model(k_lo=0.01, dk=100.0).held_delta(left, right, lb, ub) is None  # s spans 1e5
+    assert storages.held_delta(1.0, 99.0) == pytest.approx(storages.HELD_SMOOTH)
+    assert storages.held_delta(1.0, 101.0) is None

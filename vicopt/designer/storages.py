@@ -94,6 +94,9 @@ class Stencil:
     held_b_margin: Optional[float] = None
     #: V4's conditions left out because the others imply them on this window (:func:`rise_implies`)
     omit: FrozenSet[str] = frozenset()
+    #: V4: the held (27)'s smoothing width [N/(m s)], a constant of the window (:func:`held_delta`);
+    #: None: HELD_SMOOTH times the condition's scale, per stage
+    held_delta: Optional[float] = None
 
     def first(self, x: Triple) -> ca.SX:
         """Central first difference at the centre sample."""
@@ -117,7 +120,10 @@ def v4(st: Stencil) -> List[Condition]:
       (1 - eps) s, so both ends hold iff Y = 2 X(1) - HELD_MARGIN s >= c max(kdot, 0),
       c = held_eps / (1 - held_eps). It is imposed as one condition, Y >= c h(kdot), with h
       the C1 upper bound of max(kdot, 0) that is quadratic on |kdot| <= delta = HELD_SMOOTH s
-      (h(0) = delta/4: a relative margin c HELD_SMOOTH / 4 more at kdot = 0). Two conditions,
+      (h(0) = delta/4: a relative margin c HELD_SMOOTH / 4 more at kdot = 0), or on
+      |kdot| <= ``held_delta``, HELD_SMOOTH times a lower bound of s over the window, where that
+      is set (:func:`held_delta`: h is nondecreasing in delta, so the feasible set contains that
+      of delta = HELD_SMOOTH s, and h >= max(kdot, 0) still; fewer instructions). Two conditions,
       one per end, are the same up to a relative 1e-2 wherever kdot is small: where both were
       active the KKT matrix was nearly singular and IPOPT's MUMPS factorisation filled in
       (minutes per iteration on a 1,000-sample min-time probe).
@@ -134,7 +140,7 @@ def v4(st: Stencil) -> List[Condition]:
     two_x, s = formulas.v3_held(k0, k1, d0, d1, d2, st.mass, st.dt, 1.0)
     c = st.held_eps / (1.0 - st.held_eps)
     kdot = (k1 - k0) / st.dt
-    delta = HELD_SMOOTH * s
+    delta = HELD_SMOOTH * s if st.held_delta is None else st.held_delta
     # h = max(kdot, 0) for |kdot| >= delta, (kdot + delta)^2 / (4 delta) inside, written as
     # max(kdot, 0) + max(delta - |kdot|, 0)^2 / (4 delta) (the same function: inside, for either
     # sign of kdot, max(kdot, 0) + (delta - |kdot|)^2 / (4 delta) = (kdot + delta)^2 / (4 delta)),
@@ -153,6 +159,39 @@ def v4(st: Stencil) -> List[Condition]:
     store = (k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt, k0)
     out.append(Condition("held storage", *store, st.k_max, end=store))
     return [cd for cd in out if cd.name not in st.omit] if st.omit else out
+
+
+#: :func:`held_delta` gives a constant smoothing width only where the window's lower bound of the
+#: held (27)'s scale is at least this fraction of its upper bound (the smoothing at most this
+#: much narrower, relative to the scale, than HELD_SMOOTH s anywhere on the window).
+HELD_DELTA_RANGE = 1e-2
+
+
+def held_delta(s_lo: float, s_hi: float) -> Optional[float]:
+    """A constant smoothing width of the held (27) for a window [N/(m s)], or None.
+
+    h(kdot; delta) = max(kdot, 0) + max(delta - |kdot|, 0)^2 / (4 delta) is nondecreasing in delta
+    (d/d delta of (delta - a)^2 / (4 delta) is (delta - a)(delta + a) / (4 delta^2) >= 0 for
+    delta >= a = |kdot|), so with delta = HELD_SMOOTH s_lo <= HELD_SMOOTH s at every stage the
+    condition Y >= c h admits every point the per-stage width admits, and h >= max(kdot, 0) keeps
+    it sufficient for the held storage (:func:`v4`). A constant width has derivatives in kdot
+    alone (paper_1d's stage derivatives 379 -> 323 instructions).
+
+    Parameters
+    ----------
+    s_lo, s_hi : float
+        Lower and upper bounds over the window of the scale s = (d_{n-1} + d_n) k_{n-1} / m of the
+        held (27) [N/(m s)].
+
+    Returns
+    -------
+    float or None
+        HELD_SMOOTH s_lo, or None (the per-stage width) where s_lo <= 0, a bound is not finite, or
+        s_lo < HELD_DELTA_RANGE s_hi.
+    """
+    if not (math.isfinite(s_lo) and math.isfinite(s_hi) and s_lo > 0.0 and s_lo >= HELD_DELTA_RANGE * s_hi):
+        return None
+    return HELD_SMOOTH * s_lo
 
 
 #: Relative slack by which :func:`rise_implies` asks its bounds to hold (rounding of the bounds

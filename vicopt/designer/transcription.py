@@ -52,7 +52,7 @@ import casadi as ca
 import numpy as np
 
 from .nlp import StageNLP, from_stage_functions, stage_pair
-from .storages import STRATEGIES, Stencil, rise_implies
+from .storages import STRATEGIES, Stencil, held_delta, rise_implies
 
 #: Relative safety margin of every designed condition: expr >= DESIGN_MARGIN * scale, with the
 #: checker's scale. The checker accepts expr >= -1e-6 * scale, so the designed profile passes
@@ -198,6 +198,37 @@ class WindowModel:
             cols.append((d if b is None else b) / self.b_ref)
         return np.column_stack(cols)
 
+    def _ranges(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray,
+                ub: np.ndarray) -> Optional[Tuple[float, float, float, float, float]]:
+        """Bounds over a window's variable bounds and fixed samples (normalised): (k_min, k_max)
+        [N/m], (d_min, d_max) [N s/m] and an upper bound of d/k [s]; None where a bound is not
+        finite or k can reach 0."""
+        p = self.p
+        fixed = np.concatenate([np.asarray(left, float), np.asarray(right, float)]).reshape(-1, p)
+        lo = np.minimum(np.min(np.asarray(lb, float).reshape(-1, p), axis=0, initial=np.inf), fixed.min(axis=0))
+        hi = np.maximum(np.max(np.asarray(ub, float).reshape(-1, p), axis=0, initial=-np.inf), fixed.max(axis=0))
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            return None
+        if self.root:
+            r_lo, dr = self._roots()
+            if (r_lo + dr * lo[0]) * (r_lo + dr * hi[0]) <= 0:
+                return None  # r = sqrt(k) reaches 0 on the range
+        k_ends = np.asarray(self.k_of(np.array([lo[0], hi[0]])), float)  # k is monotone in gamma
+        k_min, k_max = float(np.min(k_ends)), float(np.max(k_ends))
+        if not k_min > 0.0:
+            return None
+        if self.damping.free:
+            d_ends = self.d_lo + self.dd * np.array([lo[1], hi[1]])
+            d_min, d_max = float(np.min(d_ends)), float(np.max(d_ends))
+            d_over_k = max(d_max / k_min, d_max / k_max)
+        else:  # d = a + s k + c sqrt(k): each term bounded at an end of [k_min, k_max]
+            a, sl, c = self.damping.a, self.damping.s, self.damping.c
+            rt = np.sqrt([k_min, k_max])
+            d_min = a + min(sl * k_min, sl * k_max) + float(np.min(c * rt))
+            d_max = a + max(sl * k_min, sl * k_max) + float(np.max(c * rt))
+            d_over_k = max(a / k_min, a / k_max) + sl + float(np.max(c / rt))
+        return k_min, k_max, d_min, d_max, d_over_k
+
     def implied(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> FrozenSet[str]:
         """V4's conditions implied by "held rise" on a window (:func:`~.storages.rise_implies`), from
         upper bounds of d [N s/m] and d/k [s] over its variable bounds and fixed samples.
@@ -218,38 +249,32 @@ class WindowModel:
         """
         if self.storage != "v4" or self.held_eps is None or not np.isfinite(self.held_cap):
             return frozenset()
-        p = self.p
-        fixed = np.concatenate([np.asarray(left, float), np.asarray(right, float)]).reshape(-1, p)
-        lo = np.minimum(np.min(np.asarray(lb, float).reshape(-1, p), axis=0, initial=np.inf), fixed.min(axis=0))
-        hi = np.maximum(np.max(np.asarray(ub, float).reshape(-1, p), axis=0, initial=-np.inf), fixed.max(axis=0))
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        ranges = self._ranges(left, right, lb, ub)
+        if ranges is None:
             return frozenset()
-        if self.root and (self._roots()[0] + self._roots()[1] * lo[0]) * (self._roots()[0] + self._roots()[1] * hi[0]) <= 0:
-            return frozenset()  # r = sqrt(k) reaches 0 on the range
-        k_ends = np.asarray(self.k_of(np.array([lo[0], hi[0]])), float)  # k is monotone in gamma
-        k_min, k_max = float(np.min(k_ends)), float(np.max(k_ends))
-        if not k_min > 0.0:
-            return frozenset()
-        if self.damping.free:
-            d_ends = self.d_lo + self.dd * np.array([lo[1], hi[1]])
-            d_hi = float(np.max(d_ends))
-            d_over_k = max(d_hi / k_min, d_hi / k_max)
-        else:  # d = a + s k + c sqrt(k): each term bounded at an end of [k_min, k_max]
-            a, sl, c = self.damping.a, self.damping.s, self.damping.c
-            rt = np.sqrt([k_min, k_max])
-            d_hi = a + max(sl * k_min, sl * k_max) + float(np.max(c * rt))
-            d_over_k = max(a / k_min, a / k_max) + sl + float(np.max(c / rt))
-        out = rise_implies(self.held_cap, self.dt, self.mass, self.margin, d_hi, d_over_k)
+        out = rise_implies(self.held_cap, self.dt, self.mass, self.margin, ranges[3], ranges[4])
         if "(29)" in out:
             for pair in (np.asarray(left, float), np.asarray(right, float)):
-                _, d, _ = self.physical(pair.reshape(2, p))
+                _, d, _ = self.physical(pair.reshape(2, self.p))
                 if not d[1] - d[0] <= self.held_cap * (d[0] + d[1]):
                     return out - {"(29)"}
         return out
 
+    def held_delta(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Optional[float]:
+        """The held (27)'s constant smoothing width on a window (:func:`~.storages.held_delta`,
+        from the bounds 2 d_min k_min / m <= s <= 2 d_max k_max / m) [N/(m s)], or None (V4 only;
+        arguments as :meth:`implied`)."""
+        if self.storage != "v4" or self.held_eps is None:
+            return None
+        ranges = self._ranges(left, right, lb, ub)
+        if ranges is None:
+            return None
+        k_min, k_max, d_min, d_max, _ = ranges
+        return held_delta(2.0 * d_min * k_min / self.mass, 2.0 * d_max * k_max / self.mass)
+
     # ------------------------------------------------------------ stage functions
-    def stage_functions(self, end: bool = True,
-                        omit: FrozenSet[str] = frozenset()) -> Tuple[ca.Function, ca.Function, List[str]]:
+    def stage_functions(self, end: bool = True, omit: FrozenSet[str] = frozenset(),
+                        delta: Optional[float] = None) -> Tuple[ca.Function, ca.Function, List[str]]:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
         ``stage_derivatives(z, P, lam) -> (grad_f, jac_c, hess_l)``, and the condition names.
 
@@ -261,7 +286,8 @@ class WindowModel:
         conditions, which the sampled check has for every period). ``end=False`` leaves those
         out (a window without the stage centred at N, where ``end`` is 0 on every stage): the
         same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives). ``omit``:
-        V4 conditions the others imply on the window (:meth:`implied`), left out.
+        V4 conditions the others imply on the window (:meth:`implied`), left out; ``delta``: the
+        held (27)'s constant smoothing width (:meth:`held_delta`; None: per stage).
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
@@ -281,7 +307,8 @@ class WindowModel:
         b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
         st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
                      d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
-                     held_eps=self.held_eps, held_b_margin=self.held_b_margin, omit=omit)
+                     held_eps=self.held_eps, held_b_margin=self.held_b_margin, omit=omit,
+                     held_delta=delta)
         conds = STRATEGIES[self.storage](st)
         on, at_end = P[4], (P[5] if end else 0.0)
 
@@ -332,8 +359,9 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     """
     # the last period's conditions only where a stage of the window is centred at N
     # and without the V4 conditions that "held rise" implies on the window (the same feasible set)
+    # (the same feasible set), with the held (27)'s smoothing width a constant of the window
     stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)),
-                                           model.implied(left, right, lb, ub))
+                                           model.implied(left, right, lb, ub), model.held_delta(left, right, lb, ub))
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)
 
 
@@ -342,13 +370,13 @@ STAGE_CACHE_SIZE = 32
 
 
 @lru_cache(maxsize=STAGE_CACHE_SIZE)
-def _cached_stage_functions(model: WindowModel, end: bool,
-                            omit: FrozenSet[str] = frozenset()) -> Tuple[ca.Function, ca.Function]:
-    """``model.stage_functions(end, omit)`` without the names, built once per process for each
-    (model, end, omit): the functions depend on nothing else (the model is a frozen dataclass of every
+def _cached_stage_functions(model: WindowModel, end: bool, omit: FrozenSet[str] = frozenset(),
+                            delta: Optional[float] = None) -> Tuple[ca.Function, ca.Function]:
+    """``model.stage_functions(end, omit, delta)`` without the names, built once per process for
+    each (model, end, omit, delta): the functions depend on nothing else (the model is a frozen dataclass of every
     constant that enters them; the sample data are their parameters), and CasADi functions are
     immutable. The windows of an axis share their model (paper_1d's two windows, a window and
     the grown window that replaces it), so each pair is built once per axis and storage instead
     of once per window (about 12 ms each for V4 with the held conditions)."""
-    stage, deriv, _ = model.stage_functions(end=end, omit=omit)
+    stage, deriv, _ = model.stage_functions(end=end, omit=omit, delta=delta)
     return stage, deriv
