@@ -4,10 +4,15 @@ The designer uses ipm.solve's adaptive barrier (Mehrotra predictor-corrector onc
 V4 windows with coupled damping. On random-suite problem r9-162-end (seed 9), axis x's first
 window ended "no further decrease at KKT error 0.017" with it, and the IPOPT fallback took
 10 s; the monotone update converges there to the acceptable tolerance (0.4 s). The design must
-end without IPOPT, certified, and track no worse than the smooth filter.
+end without IPOPT, certified, and track no worse than the smooth filter. Since V4 windows leave
+out the rows that "held rise" implies (storages.rise_implies), the adaptive run converges on that
+window itself; the test then makes its first adaptive run end as it did ("no further decrease"),
+so that the retry is still what it exercises.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import pytest
 
@@ -15,6 +20,7 @@ from vicopt.conditions import check
 from vicopt.designer import design, resolve
 from vicopt.designer import axis as designer_axis
 from vicopt.designer import ipm
+from vicopt.designer.nlp import Termination
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
@@ -34,7 +40,12 @@ def test_adaptive_failure_is_solved_by_the_monotone_update_not_ipopt(problem, mo
 
     def spy(nlp, x0, **kw):
         res = real(nlp, x0, **kw)
-        barriers.append((kw.get("barrier", "monotone"), res.success))
+        barrier = kw.get("barrier", "monotone")
+        if barrier == "adaptive" and not any(b == "adaptive" for b, _ in barriers) and res.success:
+            # the failure of the adaptive run on this window before the implied rows were left out
+            res = replace(res, termination=Termination.NO_DECREASE, status="no further decrease at KKT error 0.017",
+                          kkt_error=0.017)
+        barriers.append((barrier, res.success))
         return res
 
     monkeypatch.setattr(designer_axis.ipm, "solve", spy)
