@@ -262,8 +262,21 @@ class WindowModel:
 
     def held_delta(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> Optional[float]:
         """The held (27)'s constant smoothing width on a window (:func:`~.storages.held_delta`,
-        from the bounds 2 d_min k_min / m <= s <= 2 d_max k_max / m) [N/(m s)], or None (V4 only;
-        arguments as :meth:`implied`)."""
+        from the bounds 2 d_min k_min / m <= s <= 2 d_max k_max / m).
+
+        Parameters
+        ----------
+        left, right : ndarray, shape (2 p,)
+            The fixed samples on each side (normalised).
+        lb, ub : ndarray, shape (n p,)
+            The variables' bounds.
+
+        Returns
+        -------
+        float or None
+            The width [N/(m s)]; None outside V4 with the held conditions, where a bound is
+            infinite or k can reach 0, and where the scale's bounds are too far apart.
+        """
         if self.storage != "v4" or self.held_eps is None:
             return None
         ranges = self._ranges(left, right, lb, ub)
@@ -285,9 +298,23 @@ class WindowModel:
         conditions of the grid's last period N-1 -> N hold (``Condition.end``: V4's held
         conditions, which the sampled check has for every period). ``end=False`` leaves those
         out (a window without the stage centred at N, where ``end`` is 0 on every stage): the
-        same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives). ``omit``:
-        V4 conditions the others imply on the window (:meth:`implied`), left out; ``delta``: the
-        held (27)'s constant smoothing width (:meth:`held_delta`; None: per stage).
+        same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives).
+
+        Parameters
+        ----------
+        end : bool
+            Build the last period's conditions (a window with the stage centred at N).
+        omit : frozenset of str
+            V4 conditions the others imply on the window (:meth:`implied`), left out.
+        delta : float, optional
+            The held (27)'s constant smoothing width [N/(m s)] (:meth:`held_delta`); None: per
+            stage, HELD_SMOOTH times the condition's scale.
+
+        Returns
+        -------
+        stage, stage_derivatives : casadi.Function
+        names : list of str
+            The condition names, one per constraint row.
         """
         p = self.p
         z = ca.SX.sym("z", 3 * p)
