@@ -143,6 +143,7 @@ def test_v3_keeps_the_v4_candidate_at_the_floor_without_its_other_solves(problem
     v3 = design(problem, opts)
     assert runs == [("v4", ("x", "y"))]
     monkeypatch.setattr(run, "objective_floor", lambda *a: 0.0)
+    monkeypatch.setattr(run, "window_floor", lambda *a: 0.0)  # every window solved b-free too
     full = design(problem, opts)
     assert runs[1:] == [("v4", ("x", "y")), ("v3", ("x", "y")), ("v2", ("x", "y"))]
     monkeypatch.undo()
@@ -196,6 +197,7 @@ def test_v3_keeps_the_v4_candidate_of_a_single_step_at_the_box_floor(problems, m
     assert value <= floor * (1.0 + run.V3_FLOOR_RTOL)
     runs.clear()
     monkeypatch.setattr(run, "objective_floor", lambda *a: 0.0)
+    monkeypatch.setattr(run, "window_floor", lambda *a: 0.0)  # every window solved b-free too
     full = design(problem, opts)
     assert [r[:2] for r in runs] == [("v4", ("x",)), ("v3", ("x",)), ("v2", ("x",))]
     for _, _, prof in runs:

@@ -848,8 +848,8 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     return _AxisOutcome(k, d, b, rep, iters, build_s, solve_s, failures)
 
 
-def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, desired: Optional[Profile] = None
-                    ) -> float:
+def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, desired: Optional[Profile] = None,
+                    window: Optional[Tuple[int, int]] = None) -> float:
     """The documented ``track`` objective of a profile on the whole grid [s].
 
     sum over axes of sum_{n=1}^{N-1} dt [((kbar - k)/S_k)^2 + rho (kddot / S_k)^2], plus with free
@@ -866,6 +866,9 @@ def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, des
         Its ``regularisation`` rho [s^4], ``damping`` mode and damping weight w_d.
     desired : Profile, optional
         The desired profile; default the problem's.
+    window : (int, int), optional
+        (lo, hi): only the terms centred at samples lo - 1 .. hi + 1 (within 1 .. N - 1), those
+        that the samples lo .. hi of a window enter (:func:`.bounds.window_floor`); default all.
 
     Returns
     -------
@@ -876,14 +879,17 @@ def objective_value(problem: Problem, profile: Profile, opts: DesignOptions, des
     total = 0.0
     for name, ax in profile.axes.items():
         des = problem.desired_axis(name) if desired is None else desired.axes[name]
+        N = len(des.k) - 1
+        # the centres 1 .. N - 1 as positions in the arrays of interior samples (central_second's)
+        c = slice(0, N - 1) if window is None else slice(max(window[0] - 2, 0), min(window[1] + 1, N - 1))
         sk = objective_span(des.k)
-        total += dt * float(np.sum(((des.k[1:-1] - ax.k[1:-1]) / sk) ** 2))
-        total += dt * opts.regularisation * float(np.sum((central_second(ax.k, dt) / sk) ** 2))
+        total += dt * float(np.sum(((des.k[1:-1][c] - ax.k[1:-1][c]) / sk) ** 2))
+        total += dt * opts.regularisation * float(np.sum((central_second(ax.k, dt)[c] / sk) ** 2))
         if opts.damping == "free":
             sd = objective_span(des.d)
-            total += dt * opts.damping_weight * float(np.sum(((des.d[1:-1] - ax.d[1:-1]) / sd) ** 2))
+            total += dt * opts.damping_weight * float(np.sum(((des.d[1:-1][c] - ax.d[1:-1][c]) / sd) ** 2))
             total += dt * opts.damping_weight * opts.regularisation * float(
-                np.sum((central_second(ax.d, dt) / sd) ** 2))
+                np.sum((central_second(ax.d, dt)[c] / sd) ** 2))
     return total
 
 

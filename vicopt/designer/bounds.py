@@ -7,6 +7,9 @@ per axis").
   V4, V3 and V2 designs alike. Unbounded, the minimum is one banded least-squares solve
   (:func:`_smoothing_minimum`); in the box it is bounded from below by the Lagrangian dual value
   at the multipliers of a small banded interior point (:func:`_box_smoothing_minimum`).
+- :func:`window_floor`: the same minimum over one window's samples, the rest at the desired
+  values, k within that window's box: a lower bound of the window's part of the objective, by
+  which V3 keeps the V4 optimum on a window instead of solving it again with b free.
 - :func:`v2_objective_bound`: a lower bound of the V2 candidate's objective from (13), which caps
   how fast k + alpha d can rise.
 
@@ -183,53 +186,62 @@ def _continuous_v2_bound(kbar: np.ndarray, g: float, lam: float, k_of: Callable)
     return total
 
 
-def _smoothing_system(target: np.ndarray, dt: float, rho: float) -> Tuple[np.ndarray, np.ndarray, float]:
-    """The quadratic of :func:`_smoothing_minimum` in y = x_1 .. x_N (x_0 = target_0): its
-    Hessian's half H (f(y) = y^T H y - 2 r^T y + const) in upper banded form (rows 0-2), r, and
-    c = rho / dt^4 [-] (rho [s^4], dt [s])."""
-    N = len(target) - 1
+def _smoothing_system(target: np.ndarray, dt: float, rho: float, nl: int = 1, nr: int = 0
+                      ) -> Tuple[np.ndarray, np.ndarray, float]:
+    """The quadratic of :func:`_smoothing_minimum` in y = x_nl .. x_(M - nr), the first ``nl`` and
+    last ``nr`` samples fixed at the target (M = len(target) - 1): its Hessian's half H (f(y) =
+    y^T H y - 2 r^T y + const) in upper banded form (rows 0-2), r, and c = rho / dt^4 [-] (rho
+    [s^4], dt [s])."""
+    M = len(target) - 1
     c = rho / dt ** 4
-    # H over x_0 .. x_N in upper banded form, then its rows and columns 1 .. N
-    diag = np.zeros(N + 1)
-    diag[0:N - 1] += 1.0
-    diag[1:N] += 4.0
-    diag[2:N + 1] += 1.0
-    off1 = np.zeros(N)
-    off1[0:N - 1] -= 2.0
-    off1[1:N] -= 2.0
-    ab = np.zeros((3, N + 1))
-    ab[2] = c * diag
-    ab[2, 1:N] += 1.0
+    # H over x_0 .. x_M in upper banded form (tracking at 1 .. M - 1, curvature centred there)
+    diag = np.zeros(M + 1)
+    diag[0:M - 1] += 1.0
+    diag[1:M] += 4.0
+    diag[2:M + 1] += 1.0
+    off1 = np.zeros(M)
+    off1[0:M - 1] -= 2.0
+    off1[1:M] -= 2.0
+    track = np.zeros(M + 1)
+    track[1:M] = 1.0
+    ab = np.zeros((3, M + 1))
+    ab[2] = c * diag + track
     ab[1, 1:] = c * off1
     ab[0, 2:] = c
-    ab = ab[:, 1:].copy()
-    ab[1, 0] = 0.0  # the coupling with x_0 moves to the right-hand side
+    # the fixed samples' couplings move to the right-hand side: r = (P target - H x_fixed)[free]
+    xf = np.asarray(target, float).copy()
+    xf[nl:M + 1 - nr] = 0.0
+    hx = ab[2] * xf
+    hx[:-1] += ab[1, 1:] * xf[1:]
+    hx[1:] += ab[1, 1:] * xf[:-1]
+    hx[:-2] += ab[0, 2:] * xf[2:]
+    hx[2:] += ab[0, 2:] * xf[:-2]
+    rhs = (track * target - hx)[nl:M + 1 - nr].copy()
+    ab = ab[:, nl:M + 1 - nr].copy()
+    ab[1, 0] = 0.0  # couplings of the first free samples with the fixed ones before them
     ab[0, 0:2] = 0.0
-    x0 = float(target[0])
-    rhs = np.zeros(N)
-    rhs[0:N - 1] = target[1:N]
-    rhs[0] += 2.0 * c * x0  # - H[1, 0] x_0, H[1, 0] = -2 c
-    rhs[1] -= c * x0  # - H[2, 0] x_0, H[2, 0] = c
     return ab, rhs, c
 
 
-def _smoothing_value(target: np.ndarray, c: float, y: np.ndarray) -> Tuple[float, np.ndarray]:
-    """f(y) = sum_{n=1}^{N-1} [(target_n - x_n)^2 + c (x_{n+1} - 2 x_n + x_{n-1})^2], x = (target_0,
-    y), and its gradient in y (evaluated directly, not from H)."""
-    N = len(target) - 1
-    x = np.concatenate(([float(target[0])], y))
+def _smoothing_value(target: np.ndarray, c: float, y: np.ndarray, nl: int = 1, nr: int = 0
+                     ) -> Tuple[float, np.ndarray]:
+    """f(y) = sum_{n=1}^{M-1} [(target_n - x_n)^2 + c (x_{n+1} - 2 x_n + x_{n-1})^2], x = (target_0
+    .. target_(nl-1), y, the last nr targets), and its gradient in y (evaluated directly, not
+    from H)."""
+    M = len(target) - 1
+    x = np.concatenate((target[:nl], y, target[M + 1 - nr:]))
     second = x[2:] - 2.0 * x[1:-1] + x[:-2]
-    value = float(np.sum((target[1:N] - x[1:N]) ** 2) + c * np.sum(second * second))
-    # gradient in y: 2 (P y - P target) + 2 c (D^T D x) over 1 .. N
+    value = float(np.sum((target[1:M] - x[1:M]) ** 2) + c * np.sum(second * second))
+    # gradient in x: 2 P (x - target) + 2 c (D^T D x), then its free entries
     dtd = (np.concatenate((second, [0.0, 0.0])) - 2.0 * np.concatenate(([0.0], second, [0.0]))
            + np.concatenate(([0.0, 0.0], second)))
-    g = 2.0 * c * dtd[1:]
-    g[0:N - 1] += 2.0 * (x[1:N] - target[1:N])
-    return value, g
+    g = 2.0 * c * dtd
+    g[1:M] += 2.0 * (x[1:M] - target[1:M])
+    return value, g[nl:M + 1 - nr]
 
 
 def _dual_value(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, zl: np.ndarray, zu: np.ndarray,
-                lo: float, hi: float) -> float:
+                lo: float, hi: float, nl: int = 1, nr: int = 0) -> float:
     """The Lagrangian dual function of min f(y) over lo <= y <= hi (f of :func:`_smoothing_value`)
     at multipliers zl, zu >= 0 of y >= lo and y <= hi: min over every y of f(y) - zl^T (y - lo) -
     zu^T (hi - y), at most the box minimum for any such multipliers (weak duality). The
@@ -238,30 +250,32 @@ def _dual_value(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarra
     Lagrangian there), the minimum whatever the solve's rounding in y (a quadratic)."""
     w = zl - zu
     y = cho_solve_banded((factor, False), rhs + 0.5 * w)
-    value, g = _smoothing_value(target, c, y)
+    value, g = _smoothing_value(target, c, y, nl, nr)
     G = g - w
     return (value - float(w @ y) + lo * float(np.sum(zl)) - hi * float(np.sum(zu))
             - 0.25 * float(G @ cho_solve_banded((factor, False), G)))
 
 
-def _smoothing_minimum(target: np.ndarray, dt: float, rho: float) -> float:
+def _smoothing_minimum(target: np.ndarray, dt: float, rho: float, nl: int = 1, nr: int = 0) -> float:
     """min over x with x_0 = target_0 of sum_{n=1}^{N-1} dt [(target_n - x_n)^2 + rho
     (central_second(x)_n)^2] [s, for a dimensionless ``target``]: the tracking objective of one
-    series with no condition but its first sample (every design starts at the desired value).
+    series with no condition but its first sample (every design starts at the desired value);
+    with ``nl``, ``nr``: the first nl and the last nr samples fixed at the target (a window
+    between fixed samples, :func:`window_floor`).
 
     A strictly convex quadratic in y = x_1 .. x_N (rho > 0, N >= 2: its Hessian 2 H, H = P +
     (rho / dt^4) D^T D restricted to y, P the identity on samples 1 .. N-1, D the second
     difference, is positive definite: P y = 0 and D x = 0 with x_0 fixed leave y = 0 only if
-    x_0 = 0, and H does not depend on x_0), solved by one banded Cholesky factorisation; the
-    value is that of the computed point less the Newton decrement g^T H^-1 g / 4 (g its
-    gradient), which is the minimum whatever the solve's rounding in y (exact for a quadratic).
-    0 for rho = 0 or N < 2 (the target itself)."""
+    x_0 = 0, and H does not depend on x_0; more fixed samples restrict y further), solved by one
+    banded Cholesky factorisation; the value is that of the computed point less the Newton
+    decrement g^T H^-1 g / 4 (g its gradient), which is the minimum whatever the solve's
+    rounding in y (exact for a quadratic). 0 for rho = 0 or N < 2 (the target itself)."""
     N = len(target) - 1
     if rho <= 0 or N < 2:
         return 0.0
-    ab, rhs, c = _smoothing_system(target, dt, rho)
-    zero = np.zeros(N)
-    return max(dt * _dual_value(target, c, cholesky_banded(ab), rhs, zero, zero, 0.0, 0.0), 0.0)
+    ab, rhs, c = _smoothing_system(target, dt, rho, nl, nr)
+    zero = np.zeros(len(rhs))
+    return max(dt * _dual_value(target, c, cholesky_banded(ab), rhs, zero, zero, 0.0, 0.0, nl, nr), 0.0)
 
 
 #: Relative duality gap at which :func:`_box_smoothing_minimum` stops, and its iteration limit (it
@@ -271,7 +285,7 @@ BOX_MAX_ITER = 60
 
 
 def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
-                           enough: float = np.inf) -> float:
+                           enough: float = np.inf, nl: int = 1, nr: int = 0) -> float:
     """A lower bound, within BOX_GAP_RTOL of it where the iterations converge, of the minimum of
     :func:`_smoothing_minimum`'s objective [s] over lo <= x_n <= hi (n = 1 .. N; lo <= target_0
     <= hi), by a primal-dual interior point on the box-constrained quadratic (Mehrotra's
@@ -284,14 +298,16 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
     ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at the
     iterate clipped into the box (a feasible point: at least the box minimum) is below it, where
     no bound can reach it (the caller's question, whether the minimum is at least ``enough``, is
-    answered either way)."""
+    answered either way). ``nl``, ``nr``: as :func:`_smoothing_minimum` (the box on the free
+    samples only)."""
     N = len(target) - 1
     if rho <= 0 or N < 2:
         return 0.0
-    ab, rhs, c = _smoothing_system(target, dt, rho)
+    ab, rhs, c = _smoothing_system(target, dt, rho, nl, nr)
     factor = cholesky_banded(ab)
-    zero = np.zeros(N)
-    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
+    nfree = len(rhs)  # free samples
+    zero = np.zeros(nfree)
+    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0, nl, nr)
     width = hi - lo
     if not width > 0:
         return max(dt * best, 0.0)
@@ -299,7 +315,7 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
     if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
         return max(dt * best, 0.0)
     y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
-    _, g = _smoothing_value(target, c, y)
+    _, g = _smoothing_value(target, c, y, nl, nr)
     mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
     sl, su = y - lo, hi - y
     zl, zu = mu / sl, mu / su
@@ -309,11 +325,11 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
         return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
 
     for _ in range(BOX_MAX_ITER):
-        value, g = _smoothing_value(target, c, y)
+        value, g = _smoothing_value(target, c, y, nl, nr)
         gap = float(zl @ sl + zu @ su)
         if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value) or dt * best >= enough:
             break
-        if np.isfinite(enough) and dt * _smoothing_value(target, c, np.clip(y, lo, hi))[0] < enough:
+        if np.isfinite(enough) and dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0] < enough:
             break
         rd = g - zl + zu
         M = 2.0 * ab
@@ -333,7 +349,7 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
         ap = min(longest(sl, dya), longest(su, -dya))
         ad = min(longest(zl, dzla), longest(zu, dzua))
         gap_a = float((zl + ad * dzla) @ (sl + ap * dya) + (zu + ad * dzua) @ (su - ap * dya))
-        target_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / (2 * N)
+        target_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / (2 * nfree)
         dy, dzl, dzu = newton(target_mu - zl * sl - dya * dzla, target_mu - zu * su + dya * dzua)
         ap = 0.995 * min(longest(sl, dy), longest(su, -dy))
         ad = 0.995 * min(longest(zl, dzl), longest(zu, dzu))
@@ -345,7 +361,7 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
             break
         y, sl, su, zl, zu = y_new, sl_new, su_new, zl_new, zu_new
         if float(zl @ sl + zu @ su) <= 1e-6 * abs(value):  # near the end: the dual value (a solve)
-            q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi)
+            q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi, nl, nr)
             if np.isfinite(q):
                 best = max(best, q)
     return max(dt * best, 0.0)
@@ -393,13 +409,66 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
     float
         The bound [s].
     """
+    return _floor_of(des.k, des.d, des.k, problem.dt, opts, objective_span(des.k), objective_span(des.d), enough)
+
+
+def _floor_of(kbar: np.ndarray, dbar: np.ndarray, kbox: np.ndarray, dt: float, opts: DesignOptions, sk: float,
+              sd: float, enough: float, nl: int = 1, nr: int = 0) -> float:
+    """The floor of :func:`objective_floor` and :func:`window_floor` [s]: the box minimum of the
+    series kbar [N/m] (its first sample fixed) within [min kbox, max kbox] widened by
+    FLOOR_BOX_WIDEN, plus with free damping w_d times the unbounded minimum of dbar [N s/m]; S_k =
+    ``sk``, S_d = ``sd`` the spans of the whole axis's desired series; ``nl``, ``nr``: as
+    :func:`_smoothing_minimum`."""
     rho = float(opts.regularisation)
-    sk = objective_span(des.k)
-    target = des.k / sk
-    lo, hi = float(np.min(target)), float(np.max(target))
+    target = kbar / sk
+    lo, hi = float(np.min(kbox)) / sk, float(np.max(kbox)) / sk
     # a window whose kbar is constant bounds k within 1e-12 max(k_hi, 1 N/m) of k_lo (axis.py)
     widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
     total = 0.0
     if opts.damping == "free":
-        total = float(opts.damping_weight) * _smoothing_minimum(des.d / objective_span(des.d), problem.dt, rho)
-    return total + _box_smoothing_minimum(target, problem.dt, rho, lo - widen, hi + widen, enough - total)
+        total = float(opts.damping_weight) * _smoothing_minimum(dbar / sd, dt, rho, nl, nr)
+    return total + _box_smoothing_minimum(target, dt, rho, lo - widen, hi + widen, enough - total, nl, nr)
+
+
+def window_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile, lo: int, hi: int,
+                 enough: float = np.inf) -> float:
+    """A lower bound [s] of the part of the ``track`` objective (:func:`.axis.objective_value`
+    with ``window=(lo, hi)``: the terms centred at samples lo - 1 .. hi + 1) of any profile of
+    axis ``name`` that keeps k = kbar (and d = dbar) outside the window lo .. hi and k within
+    the window's box inside it: [min kbar, max kbar] over samples lo - 2 .. hi + 2 (clamped into
+    the grid), the bounds every window solve imposes (``axis._solve_window``: k_lo, k_hi), widened
+    as in :func:`objective_floor`. The passivity conditions, b and a coupled d only restrict
+    further, so V3's b-free solve of that window (from whatever start) returns no less.
+
+    That minimum, of the series k_{lo-2} .. k_{hi+2} (clamped into the grid) with the samples
+    outside the window fixed at kbar and its terms centred at lo - 1 .. hi + 1 (those in 1 .. N -
+    1; the tracking terms of the fixed samples are 0): :func:`_box_smoothing_minimum` with
+    ``nl``, ``nr`` fixed samples, and with free damping w_d times :func:`_smoothing_minimum` of
+    dbar over the same samples (d unbounded, a relaxation). The spans S_k, S_d are the whole
+    axis's, as in the objective.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid (dt [s]).
+    name : str
+        Axis name.
+    opts : DesignOptions
+        ``regularisation`` rho [s^4], the damping mode and ``damping_weight`` w_d.
+    des : AxisProfile
+        Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+    lo, hi : int
+        The window's first and last free sample (1 <= lo <= hi <= N).
+    enough : float, optional
+        [s] As in :func:`objective_floor`.
+
+    Returns
+    -------
+    float
+        The bound [s]; 0 for a window too short for a term.
+    """
+    N = len(des.k) - 1
+    a, b = max(lo - 2, 0), min(hi + 2, N)  # the series x_0 .. x_M = samples a .. b
+    box = des.k[np.clip(np.arange(lo - 2, hi + 3), 0, N)]
+    return _floor_of(des.k[a:b + 1], des.d[a:b + 1], box, problem.dt, opts, objective_span(des.k),
+                     objective_span(des.d), enough, lo - a, b - hi)

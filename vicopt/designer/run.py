@@ -24,7 +24,7 @@ from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .axis import design_axis, objective_value, v3_b_start, v3_held_plan
 from .mintime import design_min_time
-from .bounds import objective_floor, v2_objective_bound
+from .bounds import objective_floor, v2_objective_bound, window_floor
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
                       never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
@@ -85,7 +85,10 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     its objective is within V3_FLOOR_RTOL of :func:`objective_floor`, a lower bound of the
     minimum with no condition but the stiffness box [min kbar, max kbar] (below which no
     candidate's objective is): the result is then at most that
-    fraction above the best any candidate could give.
+    fraction above the best any candidate could give. On the other axes the b-free solve keeps
+    the V4 optimum, its start, on the windows where that is within V3_FLOOR_RTOL of
+    :func:`.bounds.window_floor` (:func:`_windows_at_floor`), and solves the others; where the
+    candidate so formed fails V3's sample certificate, the kept windows are solved too.
 
     Every candidate holds V3's sample certificate (25)-(27). Where the axis plans for the held
     V3 storage (:func:`.certify.held_applies`), those that also hold the held certificate with
@@ -103,7 +106,9 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
 
     def add(prof, reps, label, b_of, only=None):
         # b_of(n, a) -> (b, checked): checked when V3's sample certificate and the held one with
-        # that b are already known to hold (v3_held_b_checked found them choosing b)
+        # that b are already known to hold (v3_held_b_checked found them choosing b); returns
+        # the axes whose candidate holds V3's sample certificate
+        added = set()
         for n, a in prof.axes.items():
             if reps[n].status is SolveStatus.FAILED or (only is not None and n not in only):
                 continue
@@ -114,6 +119,8 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
             held = "" if checked else held_verdict(t, n, ax, "v3", desired.axes[n])
             value = objective_value(problem, single(t, n, ax), opts, desired)
             cands[n].append((bool(held), value, ax, replace(reps[n], note=f"V3 result: {label}"), held))
+            added.add(n)
+        return added
 
     add(v4, rep4, "V4 optimum (b = (1 - eps) d where that holds, else d)",
         lambda n, a: v3_held_b_checked(t, n, a, desired.axes[n], alpha))
@@ -146,11 +153,57 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     solve3 = [n for n in problem.axis_names if n not in floor]
     rep3: Dict[str, AxisReport] = dict(rep4)  # the axes not solved keep the V4 design's report
     it3, b3, s3 = 0, 0.0, 0.0
+    # the b-free solve keeps the V4 optimum (its start) on the windows where that is within
+    # V3_FLOOR_RTOL of window_floor, a lower bound of what the solve can reach there
+    kept = {n: _windows_at_floor(problem, opts, v4, rep4[n], desired, n) for n in solve3}
+
+    def b_free(only, keep):  # the b-free solve on the axes ``only``, ``keep``: the windows not solved
+        wins = {n: replace(rep4[n], windows=[w for w in rep4[n].windows if (w.lo, w.hi) not in keep[n]])
+                for n in only}
+        solved = [n for n in only if wins[n].windows]
+        prof, reps, it, bs, ss = None, {}, 0, 0.0, 0.0
+        if solved:
+            prof, reps, it, bs, ss, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=wins,
+                                             only=solved)
+            reps = dict(reps)
+        axes = {}
+        for n in only:
+            a4 = v4.axes[n]
+            if n not in reps:  # every window kept: the start itself
+                axes[n], reps[n] = replace(a4, extra={"b": start[n][2].copy()}), rep4[n]
+                continue
+            a = prof.axes[n]
+            k, d, b = a.k.copy(), a.d.copy(), a.extra["b"].copy()
+            for lo, hi in keep[n]:
+                k[lo:hi + 1], d[lo:hi + 1], b[lo:hi + 1] = a4.k[lo:hi + 1], a4.d[lo:hi + 1], start[n][2][lo:hi + 1]
+            axes[n] = replace(a, k=k, d=d, extra={"b": b})
+            if keep[n]:
+                reps[n] = replace(reps[n], windows=sorted(reps[n].windows + [w for w in rep4[n].windows
+                                                                           if (w.lo, w.hi) in keep[n]],
+                                                          key=lambda w: w.lo))
+        return Profile(t=t, axes=axes), reps, it, bs, ss
+
+    def label(n, keep):
+        if not keep[n]:
+            return "V3 optimum (b free)"
+        return (f"V3 optimum (b free; the V4 optimum kept on {len(keep[n])} of {len(rep4[n].windows)} windows, "
+                f"within {V3_FLOOR_RTOL:g} of their objective's minimum with no condition but the window's "
+                "stiffness box)")
+
     if solve3:
-        v3prof, reps, it3, b3, s3, _ = _run(problem, "v3", opts, alpha, start, progress, desired, windows=rep4,
-                                            only=solve3)
+        v3prof, reps, it3, b3, s3 = b_free(solve3, kept)
         rep3.update(reps)
-        add(v3prof, reps, "V3 optimum (b free)", lambda n, a: (a.extra["b"], False))
+        got = set()
+        for n in solve3:
+            got |= add(v3prof, reps, label(n, kept), lambda n, a: (a.extra["b"], False), only=[n])
+        # where the candidate with V4's windows kept fails V3's sample certificate, those windows
+        # are solved too: the b-free optimum as without the skip (windows are solved independently)
+        again = [n for n in solve3 if kept[n] and n not in got and reps[n].status is not SolveStatus.FAILED]
+        if again:
+            v3prof, reps, it, bs, ss = b_free(again, {n: () for n in again})
+            it3, b3, s3 = it3 + it, b3 + bs, s3 + ss
+            rep3.update(reps)
+            add(v3prof, reps, "V3 optimum (b free)", lambda n, a: (a.extra["b"], False))
 
     # the V2 candidate only on the axes where it can win: where a lower bound of its objective
     # (v2_objective_bound) is below the best candidate's so far, or no candidate holds the
@@ -185,6 +238,33 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     prof = Profile(t=t, axes=axes, meta={**v4.meta, "method": "offline-v3"})
     certified = frozenset(n for n in problem.axis_names if best(n) is not None)
     return prof, reps, iters + it3, b_s + b3, s_s + s3, certified
+
+
+def _windows_at_floor(problem: Problem, opts: DesignOptions, v4: Profile, rep: AxisReport, desired: Profile,
+                      n: str) -> Tuple[Tuple[int, int], ...]:
+    """The windows (lo, hi) of axis ``n``'s V4 design (``rep``) on which V3's b-free solve keeps
+    the V4 optimum, its start: where the V4 optimum's part of the objective (the terms centred at
+    lo - 1 .. hi + 1, :func:`.axis.objective_value` with ``window``) is within V3_FLOOR_RTOL of
+    :func:`.bounds.window_floor`, below which the b-free solve cannot bring that part (it keeps
+    the samples outside the window and the window's stiffness box). The windows are solved
+    independently (each between fixed desired samples), so the b-free candidate with these
+    windows kept is at most V3_FLOOR_RTOL above the one with every window solved, in objective
+    (only windows whose neighbours are 3 samples away or more, as windows.merge leaves them: no
+    term of one window's part then has a sample of another). None where the V4 design failed on
+    the axis."""
+    if rep.status is SolveStatus.FAILED:
+        return ()
+    one = single(problem.times(), n, v4.axes[n])
+    out = []
+    wins = sorted(rep.windows, key=lambda w: w.lo)
+    for i, w in enumerate(wins):
+        if (i > 0 and w.lo - wins[i - 1].hi < 3) or (i + 1 < len(wins) and wins[i + 1].lo - w.hi < 3):
+            continue
+        part = objective_value(problem, one, opts, desired, window=(w.lo, w.hi))
+        enough = part / (1.0 + V3_FLOOR_RTOL)
+        if part > 0 and window_floor(problem, n, opts, desired.axes[n], w.lo, w.hi, enough) >= enough:
+            out.append((w.lo, w.hi))
+    return tuple(out)
 
 
 #: Weight of the damping tracking term in the V2 free-damping candidate of a coupled design
