@@ -189,6 +189,21 @@ GROWN_MU0 = 1.5e-4
 GROWN_WARM_MAX_ITER = 150
 
 
+#: Width of the box 0 <= g <= K_FIXED_BOX that holds the normalised stiffness g = (k - k_lo) / dk,
+#: dk = max(k, 1 N/m), at its level on a window where the desired stiffness is constant (a
+#: damping-only window: explicit damping that changes at a constant stiffness, whose damping is
+#: free). The box was 1e-12: the barrier's curvature of a variable in a box of width W is about
+#: 8 mu / W^2, 1e21 at mu = 1.5e-4, and the Newton matrix with those entries (every stiffness
+#: sample) did not factorise without the inertia correction's smallest shift, 1e-12 of the largest
+#: diagonal entry (1.2e9), which turned the damping's steps into gradient steps of 1e-6: the KKT
+#: error fell by 1 % per iteration (random suite r53-046, axis x: a 6,871-sample window 300
+#: iterations to the iteration limit, 3.1 s). With 1e-6 (8 mu / W^2 = 1.2e9 at mu = 1.5e-4, below
+#: the regularisation's rho / dt^4 terms at kHz rates) the same window converges in 41 iterations
+#: (0.5 s). The stiffness then differs from its level by at most 1e-6 of dk (the tracking term
+#: keeps it near g = 0; windows.EDGE_TOL is 1e-4).
+K_FIXED_BOX = 1e-6
+
+
 @dataclass(frozen=True)
 class _WindowSolution:
     """Physical samples of one solved window and its solver outcome."""
@@ -595,7 +610,7 @@ def _solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: De
     lb = np.zeros((n, p))
     ub = np.ones((n, p))
     if k_fixed:
-        ub[:, 0] = 1e-12
+        ub[:, 0] = K_FIXED_BOX
     if opts.never_above_desired:
         ub[:, 0] = np.maximum(np.minimum(1.0, model.gamma_of(kbar[idx])), 1e-12)
     if arrive is not None and arrive <= w.hi:  # min-time probe: within MIN_TIME_TOL from sample `arrive` on
