@@ -293,6 +293,42 @@ def coupled_rule(damping_ratio: Optional[float], mass: float, kl: np.ndarray, dl
     return DampingRule(free=False, a=a, s=s, label="coupled: d affine in k between levels (paper (15)-(16))"), ""
 
 
+def explicit_free_reason(damping_ratio: Optional[float], opts: DesignOptions, kbar: np.ndarray,
+                         dbar: np.ndarray, windows: List[Window]) -> Optional[str]:
+    """Why every window of an axis with explicit damping gets free damping, or None.
+
+    Where one window of such an axis has no coupling (:func:`coupled_rule`: a damping change at
+    constant stiffness, levels not collinear) its damping is free, and the windows with a
+    coupling had d affine in k (the paper's (15)-(16)). The free windows then grew and merged with
+    the coupled ones, often into one window over the whole axis, and that merged free window was
+    what gave the good tracking: random suite seed 53, r53-046 ISE 0.0589 s with its coupled
+    window apart, 0.00875 s with the whole axis free; r53-096 0.0390 / 0.0171 s, r47-036 0.0429 /
+    0.0360 s. Free from the start, the windows reach that without the growth rounds (and without
+    the cold solves of windows that are grown again). An axis whose windows all have a coupling
+    keeps it (the paper's design); a damping ratio, or ``damping: free`` (every window free
+    already), gives None.
+
+    Parameters
+    ----------
+    damping_ratio : float or None
+        zeta [-] of the axis, None for explicit damping.
+    opts : DesignOptions
+        Its ``damping`` mode.
+    kbar, dbar : ndarray, shape (N + 1,)
+        Desired stiffness [N/m] and damping [N s/m] of the axis.
+    windows : list of Window
+        The axis's windows.
+    """
+    if damping_ratio is not None or opts.damping == "free":
+        return None
+    for w in windows:
+        kl, dl = _at(kbar, w.lo - 2, w.hi + 3), _at(dbar, w.lo - 2, w.hi + 3)
+        rule, why = coupled_rule(None, 1.0, kl, dl)
+        if rule is None:
+            return f"explicit damping, and a window of this axis has no coupling: {why}"
+    return None
+
+
 #: Largest correction of :func:`no_rise`, relative to the axis's largest stiffness: the
 #: interior point's residual on a zero-margin -kdot >= 0 (1e-12 .. 1.4e-8 N/m on the random
 #: suite's alpha = 0 and zero-damping problems); a larger rise is left for the certificate to refuse.
@@ -776,6 +812,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
     if windows is None:
         windows = _no_pre_rise(initial_windows(kbar, dbar, init[0], problem.rate_hz, opts.causal,
                                                d_filter=init[1]), kbar, opts)
+    axis_free = explicit_free_reason(problem.axes[axis].damping_ratio, opts, kbar, dbar, windows)
     cache: Dict[Tuple[int, int], _WindowSolution] = {}
     build_s = solve_s = 0.0
     iters = 0
@@ -794,7 +831,7 @@ def design_axis(problem: Problem, axis: str, storage: str, opts: DesignOptions, 
                 # IPOPT fallback deferred: a window that is grown again is solved again
                 cache[key] = _solve_window(problem, axis, w, storage, opts, alpha, kbar, dbar, start, spans,
                                            progress, arrive, max_iter, fallback=False, held=held,
-                                           grown=bool(inner) and all(inner))
+                                           grown=bool(inner) and all(inner), free_why=axis_free)
                 r = cache[key]
                 if r.status is not SolveStatus.FAILED:
                     idx = slice(w.lo, w.hi + 1)
