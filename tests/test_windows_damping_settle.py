@@ -52,8 +52,12 @@ def problem(tmp_path_factory):
     return problem_from_dict(by_id(tmp_path_factory.mktemp("suite_csv"), 200, ("r31-166",), seed=31)["r31-166"])
 
 
-def _design_counting(problem, monkeypatch, damping_settle):
-    """The V4 design and the sum of (samples x iterations) of its interior-point solves."""
+def _design_counting(problem, monkeypatch, damping_settle, as_measured=True):
+    """The V4 design and the sum of (samples x iterations) of its interior-point solves;
+    ``as_measured``: with the damping-only window's stiffness box of 1e-12 and coupled windows
+    beside the free ones, the designer this rule was measured on (since ``axis.K_FIXED_BOX`` =
+    1e-6 and ``axis.explicit_free_reason`` the quarter windows of r31-166 cost 0.56M against
+    1.10M with the damping's settling time: docs/designer.md)."""
     work = []
     real_solve, real_settle = ipm.solve, windows.settle_samples
 
@@ -66,6 +70,9 @@ def _design_counting(problem, monkeypatch, damping_settle):
         return real_settle(k_filter, kbar, sw)
 
     monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    if as_measured:
+        monkeypatch.setattr(designer_axis, "K_FIXED_BOX", 1e-12)
+        monkeypatch.setattr(designer_axis, "explicit_free_reason", lambda *a: None)
     if not damping_settle:
         monkeypatch.setattr(windows, "settle_samples", quarter_only)
     res = design(problem, resolve(problem, {"storage": "v4"}))
@@ -82,3 +89,8 @@ def test_r31_166_windows_from_the_damping_settling_time(problem, monkeypatch):
         assert check(res.profile, "v4").holds
         assert res.ise <= floor
     assert new.ise == pytest.approx(old.ise, rel=1e-4)
+    # today's designer: both certified and no worse than the filter
+    for settle in (True, False):
+        res, _ = _design_counting(problem, monkeypatch, settle, as_measured=False)
+        assert check(res.profile, "v4").holds
+        assert res.ise <= floor
