@@ -80,7 +80,7 @@ def full_grid_solve(problem) -> float:
     spec = problem.axes["x"]
     k_lo, k_hi = float(ax.k.min()), float(ax.k.max())
     rule = DampingRule(free=False, c=2 * spec.damping_ratio * np.sqrt(spec.mass))
-    # the held V3 storage's conditions, as the V4 design imposes them (axis._solve_window)
+    # the held V3 storage's conditions, as the V4 design imposes them (window_solve.solve_window)
     held_cap, held_eps = held_bounds(k_hi, float(ax.d.max()), spec.mass, problem.dt)
     model = WindowModel(storage="v4", mass=spec.mass, dt=problem.dt, alpha=0.0, k_lo=k_lo, dk=k_hi - k_lo,
                         damping=rule, d_lo=0.0, dd=1.0, b_ref=1.0, k_max=k_hi,

@@ -18,7 +18,6 @@ import pytest
 
 from vicopt.conditions import check
 from vicopt.designer import design, resolve
-from vicopt.designer import axis as designer_axis
 from vicopt.designer import ipm
 from vicopt.designer.nlp import Termination
 from vicopt.filters import filter_problem
@@ -48,7 +47,7 @@ def test_adaptive_failure_is_solved_by_the_monotone_update_not_ipopt(problem, mo
         barriers.append((barrier, res.success))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     assert res.status.value in ("converged", "acceptable"), res.detail
     assert "ipopt" not in res.detail, res.detail

@@ -1,5 +1,5 @@
 """Explicit damping: every window of an axis free where one window has no coupling
-(``axis.explicit_free_reason``).
+(``coupling.explicit_free_reason``).
 
 With explicit damping a window gets d affine in k between its levels (the paper's (15)-(16)) where
 its desired (k, d) pairs are collinear, free damping where they are not (a damping change at a
@@ -15,6 +15,7 @@ import pytest
 
 from vicopt.conditions import check
 from vicopt.designer import axis as designer_axis
+from vicopt.designer import coupling
 from vicopt.designer import design, resolve
 from vicopt.designer.windows import Window
 from vicopt.filters import filter_problem
@@ -32,13 +33,13 @@ def test_explicit_free_reason():
     dbar[600:] = 8.0  # (10, 4) -> (30, 8): collinear on its own window
     coupled, damping_only = Window(550, 700, (600,)), Window(150, 300, (200,))
     opts = DesignOptions()
-    assert designer_axis.explicit_free_reason(None, opts, kbar, dbar, [coupled]) is None
-    why = designer_axis.explicit_free_reason(None, opts, kbar, dbar, [damping_only, coupled])
+    assert coupling.explicit_free_reason(None, opts, kbar, dbar, [coupled]) is None
+    why = coupling.explicit_free_reason(None, opts, kbar, dbar, [damping_only, coupled])
     assert why is not None and "no coupling" in why
     # a damping ratio, or free damping everywhere already: no reason
-    assert designer_axis.explicit_free_reason(0.3, opts, kbar, dbar, [damping_only, coupled]) is None
+    assert coupling.explicit_free_reason(0.3, opts, kbar, dbar, [damping_only, coupled]) is None
     free = DesignOptions(damping="free")
-    assert designer_axis.explicit_free_reason(None, free, kbar, dbar, [damping_only, coupled]) is None
+    assert coupling.explicit_free_reason(None, free, kbar, dbar, [damping_only, coupled]) is None
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""The stiffness box of a damping-only window (``axis.K_FIXED_BOX``).
+"""The stiffness box of a damping-only window (``window_solve.K_FIXED_BOX``).
 
 Where the desired stiffness is constant on a window (explicit damping that changes at a constant
 stiffness: the window's damping is free), the normalised stiffness g is held at its level by a
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import axis as designer_axis
+from vicopt.designer import window_solve
 from vicopt.designer import design, ipm, resolve
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
@@ -40,15 +40,15 @@ def _design(problem, monkeypatch, box):
             fixed.append((nlp.n, res.iterations, res.success))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
-    monkeypatch.setattr(designer_axis, "K_FIXED_BOX", box)
+    monkeypatch.setattr(ipm, "solve", spy)
+    monkeypatch.setattr(window_solve, "K_FIXED_BOX", box)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     monkeypatch.undo()
     return res, fixed
 
 
 def test_damping_only_window_converges(problem, monkeypatch):
-    assert designer_axis.K_FIXED_BOX == 1e-6
+    assert window_solve.K_FIXED_BOX == 1e-6
     new, new_fixed = _design(problem, monkeypatch, 1e-6)
     old, old_fixed = _design(problem, monkeypatch, 1e-12)
     # the first window of axis x (6,871 samples): the iteration limit before, converged now

@@ -1,5 +1,5 @@
 """A grown window is solved warm: from the solution of the window it grew from, at the barrier
-parameter axis.GROWN_MU0 instead of ipm's default 0.1.
+parameter window_solve.GROWN_MU0 instead of ipm's default 0.1.
 
 Random-suite problem r9-191 (seed 9, explicit damping): axis x's free-damping windows bind and
 are grown twice; the first growth merges them with a window on which no solution was found (its
@@ -16,7 +16,7 @@ from __future__ import annotations
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import axis as designer_axis
+from vicopt.designer import window_solve
 from vicopt.designer import design, ipm, resolve
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
@@ -31,7 +31,7 @@ def problem(tmp_path_factory):
 
 def _design_counting_grown(problem, monkeypatch, mu0):
     """The design with GROWN_MU0 = mu0, and the iterations of the solves of grown windows."""
-    monkeypatch.setattr(designer_axis, "GROWN_MU0", mu0)
+    monkeypatch.setattr(window_solve, "GROWN_MU0", mu0)
     grown_iterations = []
     real = ipm.solve
 
@@ -41,14 +41,14 @@ def _design_counting_grown(problem, monkeypatch, mu0):
             grown_iterations.append((res.iterations, res.success))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     monkeypatch.undo()
     return res, grown_iterations
 
 
 def test_grown_windows_solved_warm_take_fewer_iterations_to_the_same_design(problem, monkeypatch):
-    warm, warm_its = _design_counting_grown(problem, monkeypatch, designer_axis.GROWN_MU0)
+    warm, warm_its = _design_counting_grown(problem, monkeypatch, window_solve.GROWN_MU0)
     cold, cold_its = _design_counting_grown(problem, monkeypatch, 0.1)
     assert warm_its and all(ok for _, ok in warm_its), warm_its  # the premise: a window grows
     assert len(cold_its) == len(warm_its), (warm_its, cold_its)

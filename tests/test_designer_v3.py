@@ -96,10 +96,10 @@ def test_v2_bound_is_a_lower_bound_and_skipping_v2_keeps_the_v3_result(suite, i,
 
 # r9-087 (end, three axes, damping by ratio): the b-free solve from the V4 optimum with the small
 # initial barrier parameter against ipm's default 0.1; r9-067 (end): on one window the warm solve
-# does not succeed within axis.V3_WARM_MAX_ITER and is solved again from the default
+# does not succeed within window_solve.V3_WARM_MAX_ITER and is solved again from the default
 @pytest.mark.parametrize("i", [87, 67])
 def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_same_result(suite, monkeypatch, i):
-    import vicopt.designer.axis as axis
+    import vicopt.designer.window_solve as window_solve
     from vicopt.designer import ipm
 
     # the iterations of the b-free solves (V3's windows have the variable b: p = 2 with coupled
@@ -117,7 +117,7 @@ def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_sam
     opts = resolve(problem, {"storage": "v3"})
     warm = design(problem, opts)
     warm_b, b_free[:] = sum(b_free), []
-    monkeypatch.setattr(axis, "V3_WARM_MU0", 0.1)
+    monkeypatch.setattr(window_solve, "V3_WARM_MU0", 0.1)
     cold = design(problem, opts)
     cold_b = sum(b_free)
     t = problem.times()
@@ -134,7 +134,7 @@ def test_warm_b_free_solve_on_a_step_schedule_takes_fewer_iterations_for_the_sam
         # 113 against 135 since V3 imposes the held conditions on its b (119 against 237 before)
         assert warm_b < 0.9 * cold_b, (warm_b, cold_b)
     else:  # the cold solve of that window plus at most V3_WARM_MAX_ITER warm iterations per window
-        assert warm.iterations < cold.iterations + 2 * axis.V3_WARM_MAX_ITER
+        assert warm.iterations < cold.iterations + 2 * window_solve.V3_WARM_MAX_ITER
 
 
 def test_b_is_at_most_d_at_every_sample_the_last_included(suite):

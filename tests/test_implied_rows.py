@@ -90,7 +90,7 @@ def test_paper_1d_design_leaves_the_rows_out_and_is_certified():
     from vicopt.designer import design, resolve, transcription
     from vicopt.problem import load_problem
 
-    import vicopt.designer.axis as axis
+    import vicopt.designer.window_solve as window_solve
 
     p = load_problem("problems/paper_1d.yaml")
     seen = []
@@ -101,7 +101,7 @@ def test_paper_1d_design_leaves_the_rows_out_and_is_certified():
         return orig(model, left, right, params, lb, ub)
 
     mp = pytest.MonkeyPatch()
-    mp.setattr(axis, "stage_nlp", spy)
+    mp.setattr(window_solve, "stage_nlp", spy)
     try:
         res = design(p, resolve(p, {}))
     finally:

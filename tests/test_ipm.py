@@ -380,8 +380,8 @@ def test_barrier_bias_in_k_when_the_variable_is_the_normalised_sqrt_k(k_lo, k_hi
     # the designer's damping-ratio variable: s in [0, 1], k = (r_lo + dr s)^2, tracked in
     # g = (k - k_lo) / dk. At a target on a bound, g's offset from it is sqrt(mu / 2w) to first
     # order (between sqrt(mu / 4w) and sqrt(mu / 2w) at k_lo = 0), at most ~sqrt(e / 2w)
-    # (axis._barrier_bias); w = 1 here
-    from vicopt.designer.axis import _barrier_bias
+    # (window_solve._barrier_bias); w = 1 here
+    from vicopt.designer.window_solve import _barrier_bias
 
     n = 300
     r_lo, dr, dk = np.sqrt(k_lo), np.sqrt(k_hi) - np.sqrt(k_lo), k_hi - k_lo

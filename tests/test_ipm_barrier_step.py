@@ -14,7 +14,6 @@ from __future__ import annotations
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import axis as designer_axis
 from vicopt.designer import design, ipm, resolve
 from vicopt.designer.nlp import Termination
 from vicopt.filters import filter_problem
@@ -39,7 +38,7 @@ def test_monotone_barrier_takes_one_step_per_iteration(problem, monkeypatch):
         runs.append((kw.get("barrier", "monotone"), kw.get("mu_min"), trace, res.termination))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     monotone = [r for r in runs if r[0] == "monotone"]
     assert monotone, "the premise: free-damping windows run the monotone update"

@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import axis as designer_axis
 from vicopt.designer import design, ipm, resolve
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
@@ -39,7 +38,7 @@ def test_second_order_corrections_cut_the_iterations_of_a_wide_v3_window(problem
             windows.append((nlp, np.array(x0, float), dict(kw), res))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     res = design(problem, resolve(problem, {"storage": "v3"}))
     assert check(res.profile, "v3").holds
     assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())

@@ -20,7 +20,6 @@ from __future__ import annotations
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import axis as designer_axis
 from vicopt.designer import design, ipm, resolve
 from vicopt.designer.nlp import Termination
 from vicopt.filters import filter_problem
@@ -40,7 +39,7 @@ def test_no_long_window_sits_until_the_iteration_limit(pid, seed, count, tmp_pat
         runs.append((nlp.n, kw.get("max_iter"), res))
         return res
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     assert runs and max(n for n, _, _ in runs) >= 4_000, "the premise: a long window"
     for _, max_iter, r in runs:

@@ -183,8 +183,10 @@ def _design(problem, monkeypatch=None, held=True, certify=True):
     from vicopt.designer import design
     from vicopt.problem import DesignOptions
     if not held:
-        import vicopt.designer.axis as axis_mod
-        monkeypatch.setattr(axis_mod, "held_bounds", lambda *a: (float("inf"), None))
+        import vicopt.designer.v3_plan as v3_plan_mod
+        import vicopt.designer.window_solve as window_solve_mod
+        for mod in (window_solve_mod, v3_plan_mod):
+            monkeypatch.setattr(mod, "held_bounds", lambda *a: (float("inf"), None))
     if not certify:
         import types
         import vicopt.designer.certify as certify_mod

@@ -16,7 +16,7 @@ import pytest
 
 from vicopt.conditions import check
 from vicopt.designer import axis as designer_axis
-from vicopt.designer import design, ipm, resolve, windows
+from vicopt.designer import design, ipm, resolve, window_solve, windows
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
@@ -55,8 +55,8 @@ def problem(tmp_path_factory):
 def _design_counting(problem, monkeypatch, damping_settle, as_measured=True):
     """The V4 design and the sum of (samples x iterations) of its interior-point solves;
     ``as_measured``: with the damping-only window's stiffness box of 1e-12 and coupled windows
-    beside the free ones, the designer this rule was measured on (since ``axis.K_FIXED_BOX`` =
-    1e-6 and ``axis.explicit_free_reason`` the quarter windows of r31-166 cost 0.56M against
+    beside the free ones, the designer this rule was measured on (since ``window_solve.K_FIXED_BOX`` =
+    1e-6 and ``coupling.explicit_free_reason`` the quarter windows of r31-166 cost 0.56M against
     1.10M with the damping's settling time: docs/designer.md)."""
     work = []
     real_solve, real_settle = ipm.solve, windows.settle_samples
@@ -69,9 +69,9 @@ def _design_counting(problem, monkeypatch, damping_settle, as_measured=True):
     def quarter_only(k_filter, kbar, sw, d_filter=None, dbar=None):
         return real_settle(k_filter, kbar, sw)
 
-    monkeypatch.setattr(designer_axis.ipm, "solve", spy)
+    monkeypatch.setattr(ipm, "solve", spy)
     if as_measured:
-        monkeypatch.setattr(designer_axis, "K_FIXED_BOX", 1e-12)
+        monkeypatch.setattr(window_solve, "K_FIXED_BOX", 1e-12)
         monkeypatch.setattr(designer_axis, "explicit_free_reason", lambda *a: None)
     if not damping_settle:
         monkeypatch.setattr(windows, "settle_samples", quarter_only)

@@ -12,11 +12,15 @@ status, report). The modules follow the per-axis pipeline:
    :mod:`.fatrop` (reference), all returning :class:`~.nlp.SolverResult`;
 4. :mod:`.certify` (the checker's certificate, the online filter as the floor).
 
-:mod:`.axis` runs 1-3 for one axis, :mod:`.run` all axes and 4, :mod:`.mintime` the min-time
-objective on top of :mod:`.axis`; :mod:`.result` holds the result and status types.
+:mod:`.axis` runs 1-3 for one axis (its windows placed, grown and merged; :mod:`.window_solve`
+takes one window through 2-3, with the damping coupling of :mod:`.coupling` and V3's held plan of
+:mod:`.v3_plan`), :mod:`.run` all axes and 4 (with the objective's lower bounds of :mod:`.bounds`),
+:mod:`.mintime` the min-time objective on top of :mod:`.axis`; :mod:`.result` holds the result and
+status types.
 """
 
-from .axis import SOLVERS, objective_value
+from .axis import objective_value
+from .window_solve import SOLVERS
 from .options import resolve
 from .run import design
 from .result import AxisReport, DesignResult, SolveStatus, WindowReport

@@ -380,7 +380,7 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
     but k within [min kbar, max kbar] (widened by FLOOR_BOX_WIDEN of that range), which V4's,
     V3's and V2's feasible sets are all within: outside its windows a design keeps k = kbar, and
     each window bounds its k by the smallest and largest kbar on the window and its two
-    neighbours each side (``axis._solve_window``: k_lo, k_hi; a coupled or free d, b and the
+    neighbours each side (``window_solve.solve_window``: k_lo, k_hi; a coupled or free d, b and the
     passivity conditions only restrict further).
 
     The objective of one axis is dt sum_{n=1}^{N-1} [((kbar - k)/S_k)^2 + rho (kddot/S_k)^2]
@@ -436,7 +436,7 @@ def window_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProf
     with ``window=(lo, hi)``: the terms centred at samples lo - 1 .. hi + 1) of any profile of
     axis ``name`` that keeps k = kbar (and d = dbar) outside the window lo .. hi and k within
     the window's box inside it: [min kbar, max kbar] over samples lo - 2 .. hi + 2 (clamped into
-    the grid), the bounds every window solve imposes (``axis._solve_window``: k_lo, k_hi), widened
+    the grid), the bounds every window solve imposes (``window_solve.solve_window``: k_lo, k_hi), widened
     as in :func:`objective_floor`. The passivity conditions, b and a coupled d only restrict
     further, so V3's b-free solve of that window (from whatever start) returns no less.
 

@@ -22,7 +22,8 @@ from ..metrics import ise
 from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
-from .axis import design_axis, objective_value, v3_b_start, v3_held_plan
+from .axis import design_axis, objective_value
+from .v3_plan import v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .bounds import objective_floor, v2_objective_bound, window_floor
 from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
@@ -381,7 +382,7 @@ def _pipeline(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
     init_of = v2_start_profile(problem, alpha) if storage == "v2" and opts.damping == "free" else filt
     inits = {n: (a.k, a.d, None) for n, a in init_of.axes.items()}
     # V3's V4 candidate with the held V3 storage's conditions, as the V4 design: with b = (1 - eps) d
-    # it is a feasible point of V3's held conditions on its own b (axis.v3_held_plan), the start of
+    # it is a feasible point of V3's held conditions on its own b (v3_plan.v3_held_plan), the start of
     # the b-free solve
     prof, reports, iters, b_s, s_s, _ = _run(problem, "v2" if storage == "v2" else "v4", opts, alpha, inits,
                                              progress, desired)

@@ -385,8 +385,8 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     StageNLP
     """
     # the last period's conditions only where a stage of the window is centred at N
-    # and without the V4 conditions that "held rise" implies on the window (the same feasible set)
-    # (the same feasible set), with the held (27)'s smoothing width a constant of the window
+    # and without the V4 conditions that "held rise" implies on the window (the same feasible set),
+    # with the held (27)'s smoothing width a constant of the window
     stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)),
                                            model.implied(left, right, lb, ub), model.held_delta(left, right, lb, ub))
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)

@@ -8,7 +8,7 @@ time in the online smooth V4 (or V2) filter, before the switch (non-causal desig
 (x 1.5 plus 0.2 s); at a damping-only switch the settling time of the filter's damping, at least a
 quarter of the samples to the next switch; windows that overlap are merged. After the solve, a window whose solution
 has not settled onto the fixed level near an edge is grown (by its length) and solved again
-from its previous solution (:func:`grow`; warm, ``axis.GROWN_MU0``), so the window never binds.
+from its previous solution (:func:`grow`; warm, ``window_solve.GROWN_MU0``), so the window never binds.
 
 The first sample is the desired value (the profile starts there), so a window starts at
 sample 1 at the earliest. The end of the horizon is free: a window that would come within two
@@ -86,6 +86,23 @@ def settle_samples(k_filter: np.ndarray, kbar: np.ndarray, sw: np.ndarray,
         d_steps, Td = _settle(d_filter, dbar, sw, stops)
         quarter = np.where(d_steps > 0.0, np.maximum(quarter, Td), quarter)
     return np.where(steps == 0.0, quarter, T)
+
+
+def samples_at(x: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """x[lo:hi] with indices clamped into the grid (placeholders beyond either end).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N + 1,)
+        Samples on the grid.
+    lo, hi : int
+        First and one past the last index; either may lie outside 0 .. N.
+
+    Returns
+    -------
+    ndarray, shape (hi - lo,)
+    """
+    return x[np.clip(np.arange(lo, hi), 0, len(x) - 1)]
 
 
 def _settle(x_filter: np.ndarray, xbar: np.ndarray, sw: np.ndarray, stops: np.ndarray) -> tuple:
