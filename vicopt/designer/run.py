@@ -251,8 +251,8 @@ def _windows_at_floor(problem: Problem, opts: DesignOptions, v4: Profile, rep: A
     independently (each between fixed desired samples), so the b-free candidate with these
     windows kept is at most V3_FLOOR_RTOL above the one with every window solved, in objective
     (only windows whose neighbours are 3 samples away or more, as windows.merge leaves them: no
-    term of one window's part then has a sample of another). None where the V4 design failed on
-    the axis."""
+    term of one window's part then has a sample of another). No window (an empty tuple) where
+    the V4 design failed on the axis."""
     if rep.status is SolveStatus.FAILED:
         return ()
     one = single(problem.times(), n, v4.axes[n])
