@@ -290,7 +290,8 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x):
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
-          bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1) -> SolverResult:
+          bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1,
+          stop: Optional[Callable[[int, float, Optional[float]], bool]] = None) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -317,6 +318,12 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     max_soc : int
         Second-order corrections tried, once feasible, when the full step leaves c(x) > 0
         (module docstring); 0: plain backtracking.
+    stop : callable, optional
+        Called at every iterate that has not converged, as ``stop(iteration, kkt, f)`` with its
+        scaled KKT error and f = sum f(x) where it is feasible (c(x) > 0), else None; True ends
+        the run there with termination ``STOPPED`` (not a success; that iterate and its KKT
+        error are returned, status "stopped by the caller"; ``window_solve``: V3's warm start
+        still infeasible after V3_WARM_INFEASIBLE_ITER iterations).
     """
     if barrier not in ("monotone", "adaptive"):
         raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
@@ -338,10 +345,11 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         return _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress,
-                           barrier == "adaptive", max_soc)
+                           barrier == "adaptive", max_soc, stop)
 
 
-def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive, max_soc):
+def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive, max_soc,
+                stop=None):
     """The iterations from (x, s, z, zl, zu), f_s = sum f(x) and c = c(x) (module docstring).
 
     Every quantity is computed once per iteration (the feasibility test, s z, the residuals,
@@ -419,6 +427,9 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= ROUNDING_KKT):
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
+        if stop is not None and stop(it, kkt0, float(np.sum(f_s)) if feasible_it else None):
+            status, term = f"stopped by the caller (KKT error {kkt0:.2g})", Termination.STOPPED
+            break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
         if mu <= 10.0 * mu_min and feasible_it:
             if kkt0 < 0.5 * best_late:
@@ -686,6 +697,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier
     # parameter, the least biased, even when its KKT error is a little larger)
     last_ok = term.success and kkt <= ACCEPTABLE_KKT and not use_best
+    if term is Termination.STOPPED:  # the caller's iterate stands
+        best = None
     f_val = float(np.sum(f_s))  # f_s, c: those of the last iterate x (or of the best, below)
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
         kkt, x, s, z, mu = best
