@@ -1,5 +1,16 @@
-"""ipm.solve's ``stop``: it ends a run where the caller says, with termination ``STOPPED`` (not
-a success) and the iterate and KKT error it was called with.
+"""V3's warm b-free solve when its first attempt does not succeed (vicopt/designer/window_solve.py):
+
+- ``ipm.solve``'s ``stop`` ends a run where the caller says, with termination ``STOPPED`` (not a
+  success) and the iterate and KKT error it was called with;
+- a warm attempt at its iteration limit on a feasible iterate is continued from that iterate at
+  its barrier parameter (``window_solve.V3_WARM_CONTINUE``) before any new start: r9-067's
+  62-sample window at the end of the horizon crawled at mu 1.5e-4 through both warm attempts (150
+  iterations each), then took 156 from ipm's default start; continued, 27;
+- a warm attempt still infeasible after ``window_solve.V3_WARM_INFEASIBLE_ITER`` iterations is
+  stopped and tried with the smaller bound push: on r9-096's free-damping window it ran 150
+  iterations infeasible, then 28 with the smaller push.
+
+Each design is judged by the checker and the online filter (every axis no worse).
 """
 
 from __future__ import annotations
@@ -8,8 +19,20 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vicopt.designer import ipm
+from vicopt.conditions import check
+from vicopt.designer import design, ipm, resolve
+from vicopt.designer import window_solve
 from vicopt.designer.nlp import Termination, from_stage_functions, stage_pair
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.problem import problem_from_dict
+from vicopt.profile import Profile
+from suite_util import by_id
+
+
+@pytest.fixture(scope="module")
+def problems(tmp_path_factory):
+    return by_id(tmp_path_factory.mktemp("suite_csv"), 97, ("r9-067", "r9-096"))
 
 
 def _floor_nlp(a, floor):
@@ -42,3 +65,69 @@ def test_stop_ends_the_run_at_the_callers_iterate_and_says_so():
     assert res.primal_infeasibility == 0.0 and np.all(res.x > 0.2)  # the feasible iterate itself
     full = ipm.solve(nlp, np.zeros(n))
     assert full.success and full.iterations > res.iterations
+
+
+def _certified_no_worse(problem, res):
+    assert res.success, res.detail
+    assert check(res.profile, "v3", alpha=res.alpha).holds
+    t, desired = problem.times(), problem.desired_profile()
+    filt = filter_problem(problem, "v4-smooth")
+    for n, a in res.profile.axes.items():
+        one = Profile(t=t, axes={n: desired.axes[n]})
+        assert ise(Profile(t=t, axes={n: a}), one) <= ise(Profile(t=t, axes={n: filt.axes[n]}), one)
+
+
+def _recorded(monkeypatch):
+    """The ipm runs of the V3 windows (window_solve.solve_window with storage v3), as (kwargs, result)."""
+    solve, solve_window, runs, storage = ipm.solve, window_solve.solve_window, [], []
+
+    def recording(nlp, x0, **kw):
+        res = solve(nlp, x0, **kw)
+        if storage[-1] == "v3":
+            runs.append((kw, res))
+        return res
+
+    def window(problem, axis, w, st, *a, **kw):
+        storage.append(st)
+        try:
+            return solve_window(problem, axis, w, st, *a, **kw)
+        finally:
+            storage.pop()
+
+    monkeypatch.setattr(ipm, "solve", recording)
+    monkeypatch.setattr(window_solve, "solve_window", window)
+    return runs
+
+
+def test_warm_attempt_at_its_iteration_limit_is_continued_not_restarted(problems, monkeypatch):
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(problems["r9-067"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    _certified_no_worse(problem, res)
+    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    # no V3 window solved from ipm's default start (mu0 = 0.1): before, r9-067's window 1279-1340
+    # (axis y) was, after both warm attempts ran to V3_WARM_MAX_ITER
+    assert all("mu0" in kw for kw, _ in runs), [kw for kw, _ in runs]
+    limit = [r for kw, r in runs if r.termination is Termination.MAX_ITER]
+    cont = [(kw, r) for kw, r in runs if kw["mu0"] < window_solve.V3_WARM_MU0]
+    assert limit and cont and all(r.success for _, r in cont)
+    assert cont[0][0]["mu0"] == pytest.approx(max(limit[0].mu, window_solve.IPM_MU_MIN_V3_FREE))
+    # the same V3 result as with the default start (ISE 0.0622637 s; objective to 1e-6)
+    assert res.ise == pytest.approx(0.0622636946, rel=1e-6)
+
+
+def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_push(problems, monkeypatch):
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(problems["r9-096"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    _certified_no_worse(problem, res)
+    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    stopped = [(i, r) for i, (_, r) in enumerate(runs) if r.termination is Termination.STOPPED]
+    assert stopped, [(kw, r.status) for kw, r in runs]
+    for i, r in stopped:
+        assert r.iterations == window_solve.V3_WARM_INFEASIBLE_ITER + 1 and r.primal_infeasibility > 0
+        kw, nxt = runs[i + 1]  # the same window with the smaller push, from the same warm mu0
+        assert kw["bound_push"] == window_solve.V3_WARM_RETRY_PUSH and kw["mu0"] == window_solve.V3_WARM_MU0
+        assert nxt.success
+    # the free-damping window took 150 infeasible warm iterations, then 28: now 31 + 28
+    assert sum(r.iterations for _, r in runs) < 150, [(kw.get("bound_push"), r.iterations) for kw, r in runs]

@@ -106,6 +106,33 @@ WIDE_V3_B_REF = 0.3
 #: free-damping windows of 15 explicit-damping suite problems 1-4 % more iterations.
 V3_WARM_RETRY_PUSH = 1e-4
 
+#: Iterations of the continuation of V3's warm attempt where it ends at its iteration limit
+#: (V3_WARM_MAX_ITER) on a feasible iterate: ipm.solve again from that iterate (its multipliers
+#: re-centred, z = mu / s) at that iterate's barrier parameter, with the bound push
+#: V3_WARM_CONTINUE_PUSH (the iterate is inside its bounds already), before any new start. The
+#: warm attempts that end so crawl at mu 1.5e-4 (steps of 1/128-1/256: the full step makes the
+#: curved (27) and "(27) held b" negative on ~100 stages, and ipm's feasible mode backtracks
+#: until c(x) > 0) and are past the crawl at the limit: r9-067 of the random suite, a 62-sample window at the end of the horizon, both
+#: warm attempts 150 iterations each, then 156 from ipm's default start to the same objective (to
+#: 1e-8, the default one's crawl the same); continued, 27 (V3 CPU 1.97 -> 1.03 s); r31-067,
+#: r67-122 alike (V3 CPU 2.20 -> 0.84 s, 1.74 -> 0.67 s). Where the continuation does not
+#: succeed either, the warm attempt with the smaller bound push and ipm's default start follow
+#: as before (the better feasible iterate of all stands).
+V3_WARM_CONTINUE = 150
+V3_WARM_CONTINUE_PUSH = 1e-8
+
+#: V3's first warm attempt (bound push 1e-2) that is still infeasible after this many iterations
+#: is stopped (ipm.solve's ``stop``; termination STOPPED) and the window goes on to the attempt
+#: with the smaller bound push (V3_WARM_RETRY_PUSH): the default push moved the V4 optimum's
+#: samples on a bound to where V3's conditions fail, and the l1 phase from there ran 114 and 150
+#: iterations (r9-162 axis y, window 1066-3421, then converged at 137; r9-096 axis x, to the
+#: warm limit, then 28 with the smaller push). Now 31 + 36 and 31 + 28. On r9-000 .. r9-039 the
+#: warm attempts were feasible after at most 8 iterations but one (r9-015 axis y, 40, converged at
+#: 62; now 31 + 47). Not the smaller push from the start: where the pushed start is infeasible
+#: only for a few iterations it converged sooner with 1e-2 (r9-057 axis x, window 4636-10849: 46
+#: iterations with 1e-2 from an infeasible pushed start, 105 with 1e-4).
+V3_WARM_INFEASIBLE_ITER = 30
+
 #: Initial barrier parameter of the solve of a grown window with the monotone barrier update
 #: (free damping, V2; not wide) where every window it grew from has a solution: it starts from
 #: those solutions (the filter's output on the added samples), and from ipm's default mu0 = 0.1
@@ -185,7 +212,9 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
 
     Returns (result, status, detail, deferred): ``deferred`` when the fallback applied but was
     not run. A solve from ``mu0`` (a warm start) that does not succeed within ``warm_max_iter``
-    iterations is solved again from ipm's default (V3 first with a smaller bound push)."""
+    iterations is solved again from ipm's default (V3: first continued from its last iterate
+    where that is feasible, V3_WARM_CONTINUE, then with a smaller bound push; its first attempt
+    stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations)."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -193,8 +222,18 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     else:
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         warm_iter = max_iter if mu0 is None else min(max_iter, warm_max_iter)
+        v3_warm = mu0 is not None and storage == "v3"
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                        bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}))
+                        bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
+                        **({"stop": _still_infeasible} if v3_warm and bound_push > V3_WARM_RETRY_PUSH else {}))
+        if (mu0 is not None and storage == "v3" and res.termination is Termination.MAX_ITER and _feasible(res)
+                and V3_WARM_CONTINUE > 0):
+            # the warm start ran out of iterations at a feasible iterate: continued from there
+            # at its barrier parameter (V3_WARM_CONTINUE) before any new start
+            warm = res
+            res = ipm.solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
+                            bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
+            res = _second_try(warm, res)
         if mu0 is not None and not res.success and storage == "v3" and bound_push > V3_WARM_RETRY_PUSH:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
@@ -273,6 +312,12 @@ def _stencils(nlp, x: np.ndarray) -> np.ndarray:
     """Stage stencils Z (3p, n + 2) of the free samples x and the window's fixed neighbours."""
     X = np.concatenate([nlp.left, np.asarray(x, float), nlp.right]).reshape(-1, nlp.p)
     return np.concatenate([X[:-2].T, X[1:-1].T, X[2:].T], axis=0)
+
+
+def _still_infeasible(iteration: int, kkt: float, f: Optional[float]) -> bool:
+    """``ipm.solve``'s ``stop`` for V3's first warm attempt: its iterate is still infeasible after
+    V3_WARM_INFEASIBLE_ITER iterations."""
+    return f is None and iteration > V3_WARM_INFEASIBLE_ITER
 
 
 def _satisfies(nlp, x: np.ndarray) -> bool:
