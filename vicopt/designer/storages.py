@@ -97,6 +97,9 @@ class Stencil:
     #: V4: the held (27)'s smoothing width [N/(m s)], a constant of the window (:func:`held_delta`);
     #: None: HELD_SMOOTH times the condition's scale, per stage
     held_delta: Optional[float] = None
+    #: alpha > 0 (V2's choice of normaliser), given where alpha is a CasADi symbol (a stage
+    #: template, transcription.WindowModel.structure); None: decided from alpha
+    alpha_positive: Optional[bool] = None
 
     def first(self, x: Triple) -> ca.SX:
         """Central first difference at the centre sample."""
@@ -105,6 +108,12 @@ class Stencil:
     def second(self, x: Triple) -> ca.SX:
         """Three-point second difference at the centre sample."""
         return (x[2] - 2.0 * x[1] + x[0]) / (self.dt * self.dt)
+
+
+def _finite(x) -> bool:
+    """x finite; a CasADi symbol counts as finite (a stage template has a symbol for a constant
+    only where the window's value is finite: transcription.WindowModel.structure)."""
+    return isinstance(x, (ca.SX, ca.MX)) or math.isfinite(x)
 
 
 def v4(st: Stencil) -> List[Condition]:
@@ -153,7 +162,7 @@ def v4(st: Stencil) -> List[Condition]:
     two_x_end, _ = formulas.v3_held_end(k0, d0, d1, st.mass, st.dt, 1.0)
     out.append(Condition("(27) held", two_x - c * h, s, norm, margin=HELD_MARGIN,
                          end=(two_x_end - c * h, s)))
-    if math.isfinite(st.held_cap):
+    if _finite(st.held_cap):
         rise = (st.held_cap * (d0 + d1) - (d1 - d0), d0 + d1)
         out.append(Condition("held rise", *rise, 2 * st.d_max, end=rise))
     store = (k0 * (1 - st.dt * d0 / st.mass) * (1 - 2 * HELD_MARGIN) - (d1 - d0) / st.dt, k0)
@@ -266,7 +275,8 @@ def v2(st: Stencil) -> List[Condition]:
     # normaliser [N/(m s)]: 2 alpha k_max; with alpha = 0 (a desired damping of 0), where (13) is
     # -kdot >= 0, the rate k_max / dt of a full step in one sample (a zero normaliser made the
     # constraint values infinite)
-    norm = 2 * st.alpha * st.k_max if st.alpha > 0 else st.k_max / st.dt
+    positive = st.alpha > 0 if st.alpha_positive is None else st.alpha_positive
+    norm = 2 * st.alpha * st.k_max if positive else st.k_max / st.dt
     out = [Condition("(13)", *t["(13)"], norm)]
     for name, i in (("(13) period n", 1), ("(13) period n-1", 0)):
         kp, dp = (st.k[i + 1] - st.k[i]) / st.dt, (st.d[i + 1] - st.d[i]) / st.dt

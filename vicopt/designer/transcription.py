@@ -51,6 +51,7 @@ from typing import FrozenSet, List, Optional, Tuple
 import casadi as ca
 import numpy as np
 
+from . import storages
 from .nlp import StageNLP, from_stage_functions, stage_pair
 from .storages import STRATEGIES, Stencil, held_delta, rise_implies
 
@@ -83,15 +84,20 @@ class DampingRule:
         normalised sqrt(k) (see :class:`WindowModel`)."""
         return self.c != 0.0
 
-    def of(self, k):
-        """d [N s/m] of stiffness ``k`` [N/m] under the rule (float, array or CasADi expression)."""
+    def of(self, k, coeffs=None):
+        """d [N s/m] of stiffness ``k`` [N/m] under the rule (float, array or CasADi expression);
+        ``coeffs`` (a, s, c) in place of the rule's own (CasADi symbols of a stage template: the
+        rule's own c decides whether the sqrt(k) term is there)."""
+        a, s, c = (self.a, self.s, self.c) if coeffs is None else coeffs
         if self.c != 0.0:
-            return self.a + self.s * k + self.c * (ca.sqrt(k) if isinstance(k, (ca.SX, ca.MX)) else np.sqrt(k))
-        return self.a + self.s * k
+            return a + s * k + c * (ca.sqrt(k) if isinstance(k, (ca.SX, ca.MX)) else np.sqrt(k))
+        return a + s * k
 
-    def of_root(self, r):
-        """d at k = r^2 (r = sqrt(k) [sqrt(N/m)]): polynomial in r, smooth at k = 0."""
-        return self.a + self.s * r * r + self.c * r
+    def of_root(self, r, coeffs=None):
+        """d at k = r^2 (r = sqrt(k) [sqrt(N/m)]): polynomial in r, smooth at k = 0; ``coeffs`` as
+        in :meth:`of`."""
+        a, s, c = (self.a, self.s, self.c) if coeffs is None else coeffs
+        return a + s * r * r + c * r
 
 
 @dataclass(frozen=True)
@@ -141,16 +147,18 @@ class WindowModel:
         r_lo = float(np.sqrt(self.k_lo))
         return r_lo, float(np.sqrt(self.k_lo + self.dk)) - r_lo
 
-    def k_of(self, g):
-        """Stiffness [N/m] of the normalised variable gamma (numpy or CasADi)."""
+    def k_of(self, g, K=None):
+        """Stiffness [N/m] of the normalised variable gamma (numpy or CasADi); ``K`` the window's
+        constants (:meth:`constants`, or a stage template's symbols of them), None: the model's own."""
+        if K is None:
+            K = self.constants()
         if self.wide:
-            x = self._log_ratio() * g
-            return self.k_lo * (ca.exp(x) if isinstance(x, (ca.SX, ca.MX)) else np.exp(x))
+            x = K.log_ratio * g
+            return K.k_lo * (ca.exp(x) if isinstance(x, (ca.SX, ca.MX)) else np.exp(x))
         if self.root:
-            r_lo, dr = self._roots()
-            r = r_lo + dr * g
+            r = K.r_lo + K.dr * g
             return r * r
-        return self.k_lo + self.dk * g
+        return K.k_lo + K.dk * g
 
     def gamma_of(self, k: np.ndarray) -> np.ndarray:
         """The normalised variable gamma of stiffness samples k [N/m] (inverse of :meth:`k_of`)."""
@@ -286,6 +294,118 @@ class WindowModel:
         return held_delta(2.0 * d_min * k_min / self.mass, 2.0 * d_max * k_max / self.mass)
 
     # ------------------------------------------------------------ stage functions
+    def constants(self, delta: Optional[float] = None) -> "WindowConstants":
+        """The window's constants that enter its stage functions (:data:`CONSTANTS`), with the held
+        (27)'s smoothing width ``delta`` [N/(m s)]; 0.0 in place of one the model's structure does
+        not use (a log ratio on a window that is not wide, an infinite rise cap, ...)."""
+        log_ratio = self._log_ratio() if self.wide else 0.0
+        r_lo, dr = self._roots() if self.root else (0.0, 0.0)
+        finite_cap = bool(np.isfinite(self.held_cap))
+        return WindowConstants(
+            mass=self.mass, dt=self.dt, alpha=self.alpha, k_lo=self.k_lo, dk=self.dk, log_ratio=log_ratio,
+            r_lo=r_lo, dr=dr, d_lo=self.d_lo, dd=self.dd, b_ref=self.b_ref, k_max=self.k_max, d_max=self.d_max,
+            rho=self.rho, w_d=self.w_d, a=self.damping.a, s=self.damping.s, c=self.damping.c,
+            held_cap=self.held_cap if finite_cap else 0.0, held_eps=0.0 if self.held_eps is None else self.held_eps,
+            held_b_margin=0.0 if self.held_b_margin is None else self.held_b_margin,
+            delta=0.0 if delta is None else delta)
+
+    def structure(self, end: bool = True, omit: FrozenSet[str] = frozenset(),
+                  delta: Optional[float] = None) -> tuple:
+        """What decides the expression graph of the stage functions, beside the values of
+        :meth:`constants`: the storage, the damping mode, the variable map, which optional
+        conditions there are (``end``, ``omit``, held bounds, a constant smoothing width), V2's
+        choice of normaliser (alpha > 0) and the margin; and the strategy function itself and the
+        module constants its conditions hold (a test that patches one gets a template of its
+        own). Models of one structure share a stage template (:func:`_template`).
+
+        Parameters
+        ----------
+        end, omit, delta
+            As in :meth:`stage_functions` (of delta only whether it is None).
+
+        Returns
+        -------
+        tuple
+            A hashable key.
+        """
+        return (self.storage, self.damping.free, self.damping.c != 0.0, self.wide, bool(end), frozenset(omit),
+                self.held_eps is None, bool(np.isfinite(self.held_cap)), self.held_b_margin is None,
+                delta is None, self.alpha > 0, self.margin, STRATEGIES[self.storage], WIDE_FLOOR,
+                storages.HELD_SMOOTH, storages.HELD_MARGIN, storages.SAMPLED_MARGIN, storages.V4_MARGIN)
+
+    def stage_expressions(self, K: "WindowConstants", end: bool = True, omit: FrozenSet[str] = frozenset(),
+                          fixed_width: bool = False) -> Tuple[ca.SX, ca.SX, ca.SX, ca.SX, List[str]]:
+        """The stencil's objective and constraints as CasADi expressions of (z, P) and the constants
+        ``K`` (floats: the model's own values baked in; SX symbols: a template of every model of
+        this :meth:`structure`). The model itself decides the structure only.
+
+        Parameters
+        ----------
+        K : WindowConstants
+            The constants (:meth:`constants`, or :meth:`WindowConstants.symbols`).
+        end, omit
+            As in :meth:`stage_functions`.
+        fixed_width : bool
+            The held (27) with the constant smoothing width K.delta (else per stage).
+
+        Returns
+        -------
+        z, P : casadi.SX
+            The stencil's variables (3 p,) and the stage's parameters (6,).
+        f, c : casadi.SX
+            Objective and constraints.
+        names : list of str
+            The condition names, one per constraint row.
+        """
+        p = self.p
+        z = ca.SX.sym("z", 3 * p)
+        P = ca.SX.sym("P", 6)
+        cols = [[z[j * p + i] for j in range(3)] for i in range(p)]  # cols[var][stencil pos]
+        g3 = cols[0]
+        k3 = tuple(self.k_of(g, K) for g in g3)
+        coeffs = (K.a, K.s, K.c)
+        if self.damping.free:
+            d3 = tuple(K.d_lo + K.dd * e for e in cols[1])
+        elif self.root:
+            d3 = tuple(self.damping.of_root(K.r_lo + K.dr * g, coeffs) for g in g3)
+        else:
+            d3 = tuple(self.damping.of(k, coeffs) for k in k3)
+        if self.root or self.wide:
+            g3 = [(k - K.k_lo) / K.dk for k in k3]  # the objective tracks k, normalised linearly
+        b3 = tuple(K.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
+        finite_cap = bool(np.isfinite(self.held_cap))
+        st = Stencil(k=k3, d=d3, b=b3, mass=K.mass, dt=K.dt, alpha=K.alpha, k_max=K.k_max,
+                     d_max=K.d_max, free_damping=self.damping.free, held_cap=K.held_cap if finite_cap else float("inf"),
+                     held_eps=None if self.held_eps is None else K.held_eps,
+                     held_b_margin=None if self.held_b_margin is None else K.held_b_margin, omit=omit,
+                     held_delta=K.delta if fixed_width else None, alpha_positive=self.alpha > 0)
+        conds = STRATEGIES[self.storage](st)
+        on, at_end = P[4], (P[5] if end else 0.0)
+
+        def scaled(expr, scale, cd):
+            return ((expr - (self.margin if cd.margin is None else cd.margin) * scale)
+                    / ((scale + WIDE_FLOOR * cd.norm) if self.wide else cd.norm))
+
+        # on the stage centred at N (end = 1, on = 0) only the conditions of the grid's last
+        # period (Condition.end); elsewhere a switched-off stage holds trivially (value 1)
+        c = ca.vertcat(*[on * scaled(cd.expr, cd.scale, cd) + (1 - on - at_end)
+                         + (at_end * scaled(*cd.end, cd) if cd.end is not None else at_end)
+                         for cd in conds])
+        dt = K.dt
+
+        def acc(x3):
+            return (x3[2] - 2 * x3[1] + x3[0]) / (dt * dt)
+
+        # the solver minimises the objective divided by dt (per-sample terms of order 1, so that
+        # the barrier's bias at a bound that is also the target, e.g. gamma = 1, is ~sqrt(mu))
+        f = P[1] * ((P[0] - g3[1]) ** 2 + on * K.rho * acc(g3) ** 2)
+        if self.damping.free:
+            e3 = cols[1]
+            f += P[3] * K.w_d * (P[2] - e3[1]) ** 2 + on * P[3] * K.rho * acc(e3) ** 2
+        if self.storage == "v3":
+            f += on * K.rho * acc(cols[-1]) ** 2
+        return z, P, f, c, [cd.name for cd in conds]
+
     def stage_functions(self, end: bool = True, omit: FrozenSet[str] = frozenset(),
                         delta: Optional[float] = None) -> Tuple[ca.Function, ca.Function, List[str]]:
         """Named CasADi functions of one stencil: ``stage(z, P) -> (f, c)`` and
@@ -299,6 +419,15 @@ class WindowModel:
         conditions, which the sampled check has for every period). ``end=False`` leaves those
         out (a window without the stage centred at N, where ``end`` is 0 on every stage): the
         same values, fewer instructions (paper_1d: 519 -> 452 for the derivatives).
+
+        f and c are those of the template of the model's :meth:`structure` (:func:`_template`,
+        built once per structure and process, the constants an input) evaluated at the model's
+        constants: CasADi folds every operation on constants as it evaluates the template on
+        symbolic (z, P), which gives the expressions :meth:`stage_expressions` builds with the
+        constants as numbers, node for node (the same instructions and values), in about 0.1 ms
+        instead of 8-13 ms (CasADi's Python operators cost 30-80 us each here). Their
+        derivatives are then taken as before (:func:`~.nlp.stage_pair`). :meth:`baked_stage_functions`
+        builds them without the template (tests compare the two).
 
         Parameters
         ----------
@@ -316,53 +445,84 @@ class WindowModel:
         names : list of str
             The condition names, one per constraint row.
         """
-        p = self.p
-        z = ca.SX.sym("z", 3 * p)
-        P = ca.SX.sym("P", 6)
-        cols = [[z[j * p + i] for j in range(3)] for i in range(p)]  # cols[var][stencil pos]
-        g3 = cols[0]
-        k3 = tuple(self.k_of(g) for g in g3)
-        if self.damping.free:
-            d3 = tuple(self.d_lo + self.dd * e for e in cols[1])
-        elif self.root:
-            r_lo, dr = self._roots()
-            d3 = tuple(self.damping.of_root(r_lo + dr * g) for g in g3)
-        else:
-            d3 = tuple(self.damping.of(k) for k in k3)
-        if self.root or self.wide:
-            g3 = [(k - self.k_lo) / self.dk for k in k3]  # the objective tracks k, normalised linearly
-        b3 = tuple(self.b_ref * c for c in cols[-1]) if self.storage == "v3" else None
-        st = Stencil(k=k3, d=d3, b=b3, mass=self.mass, dt=self.dt, alpha=self.alpha, k_max=self.k_max,
-                     d_max=self.d_max, free_damping=self.damping.free, held_cap=self.held_cap,
-                     held_eps=self.held_eps, held_b_margin=self.held_b_margin, omit=omit,
-                     held_delta=delta)
-        conds = STRATEGIES[self.storage](st)
-        on, at_end = P[4], (P[5] if end else 0.0)
-
-        def scaled(expr, scale, cd):
-            return ((expr - (self.margin if cd.margin is None else cd.margin) * scale)
-                    / ((scale + WIDE_FLOOR * cd.norm) if self.wide else cd.norm))
-
-        # on the stage centred at N (end = 1, on = 0) only the conditions of the grid's last
-        # period (Condition.end); elsewhere a switched-off stage holds trivially (value 1)
-        c = ca.vertcat(*[on * scaled(cd.expr, cd.scale, cd) + (1 - on - at_end)
-                         + (at_end * scaled(*cd.end, cd) if cd.end is not None else at_end)
-                         for cd in conds])
-        dt = self.dt
-
-        def acc(x3):
-            return (x3[2] - 2 * x3[1] + x3[0]) / (dt * dt)
-
-        # the solver minimises the objective divided by dt (per-sample terms of order 1, so that
-        # the barrier's bias at a bound that is also the target, e.g. gamma = 1, is ~sqrt(mu))
-        f = P[1] * ((P[0] - g3[1]) ** 2 + on * self.rho * acc(g3) ** 2)
-        if self.damping.free:
-            e3 = cols[1]
-            f += P[3] * self.w_d * (P[2] - e3[1]) ** 2 + on * P[3] * self.rho * acc(e3) ** 2
-        if self.storage == "v3":
-            f += on * self.rho * acc(cols[-1]) ** 2
+        template, names = _template(self, end, frozenset(omit), delta)
+        z = ca.SX.sym("z", template.size1_in(0))
+        P = ca.SX.sym("P", template.size1_in(1))
+        f, c = template(z, P, ca.DM(self.constants(delta).vector()))
         stage, deriv = stage_pair(z, P, f, c)
-        return stage, deriv, [cd.name for cd in conds]
+        return stage, deriv, names
+
+    def baked_stage_functions(self, end: bool = True, omit: FrozenSet[str] = frozenset(),
+                              delta: Optional[float] = None) -> Tuple[ca.Function, ca.Function, List[str]]:
+        """:meth:`stage_functions` built from the expressions with the model's constants as numbers
+        (no template), as the designer built them before the templates: the same instructions and
+        values (tests compare them).
+
+        Parameters
+        ----------
+        end, omit, delta
+            As in :meth:`stage_functions`.
+
+        Returns
+        -------
+        stage, stage_derivatives : casadi.Function
+        names : list of str
+        """
+        z, P, f, c, names = self.stage_expressions(self.constants(delta), end, omit, delta is not None)
+        stage, deriv = stage_pair(z, P, f, c)
+        return stage, deriv, names
+
+
+#: The constants of a window that enter its stage functions, in the order of a template's input K:
+#: mass [kg], dt [s], alpha [1/s], k_lo, dk [N/m], log_ratio [-] (wide windows: log(k_hi / k_lo)),
+#: r_lo, dr [sqrt(N/m)] (the sqrt(k) variable), d_lo, dd [N s/m], b_ref [N s/m], k_max [N/m],
+#: d_max [N s/m], rho [s^4], w_d [-], the coupled rule's a [N s/m], s [s], c [N s/m / sqrt(N/m)],
+#: held_cap, held_eps, held_b_margin [-], delta [N/(m s)].
+CONSTANTS = ("mass", "dt", "alpha", "k_lo", "dk", "log_ratio", "r_lo", "dr", "d_lo", "dd", "b_ref", "k_max",
+             "d_max", "rho", "w_d", "a", "s", "c", "held_cap", "held_eps", "held_b_margin", "delta")
+
+
+class WindowConstants:
+    """The values (floats) or symbols (CasADi SX) of :data:`CONSTANTS`, as attributes."""
+
+    __slots__ = CONSTANTS
+
+    def __init__(self, **values):
+        for name in CONSTANTS:
+            setattr(self, name, values[name])
+
+    @staticmethod
+    def symbols() -> Tuple["WindowConstants", ca.SX]:
+        """Symbols of every constant and their vector (the template's input K)."""
+        K = ca.SX.sym("K", len(CONSTANTS))
+        return WindowConstants(**{name: K[i] for i, name in enumerate(CONSTANTS)}), K
+
+    def vector(self) -> np.ndarray:
+        """The values as a vector in the order of :data:`CONSTANTS`."""
+        return np.array([float(getattr(self, name)) for name in CONSTANTS])
+
+
+#: Stage templates kept by :func:`_template` (by structure).
+TEMPLATE_CACHE_SIZE = 64
+
+_TEMPLATES: "dict[tuple, Tuple[ca.Function, List[str]]]" = {}
+
+
+def _template(model: WindowModel, end: bool, omit: FrozenSet[str],
+              delta: Optional[float]) -> Tuple[ca.Function, List[str]]:
+    """The stage template of ``model.structure(end, omit, delta)``, ``stage_template(z, P, K) ->
+    (f, c)`` with the constants K (:data:`CONSTANTS`) an input, and the condition names; built
+    once per structure and process (cleared when it holds TEMPLATE_CACHE_SIZE)."""
+    key = model.structure(end, omit, delta)
+    out = _TEMPLATES.get(key)
+    if out is None:
+        Ks, K = WindowConstants.symbols()
+        z, P, f, c, names = model.stage_expressions(Ks, end, omit, delta is not None)
+        out = (ca.Function("stage_template", [z, P, K], [f, c], ["z", "P", "K"], ["f", "c"]), names)
+        if len(_TEMPLATES) >= TEMPLATE_CACHE_SIZE:
+            _TEMPLATES.clear()
+        _TEMPLATES[key] = out
+    return out
 
 
 def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: np.ndarray,
@@ -404,6 +564,7 @@ def _cached_stage_functions(model: WindowModel, end: bool, omit: FrozenSet[str] 
     constant that enters them; the sample data are their parameters), and CasADi functions are
     immutable. The windows of an axis share their model (paper_1d's two windows, a window and
     the grown window that replaces it), so each pair is built once per axis and storage instead
-    of once per window (about 12 ms each for V4 with the held conditions)."""
+    of once per window; a model not seen yet evaluates its structure's template
+    (:meth:`WindowModel.stage_functions`, 4-10 ms instead of 12-27 ms)."""
     stage, deriv, _ = model.stage_functions(end=end, omit=omit, delta=delta)
     return stage, deriv
