@@ -260,9 +260,12 @@ def _held_model():
 
 
 def test_vectorize_in_chunks_matches_casadi(monkeypatch):
-    # inputs longer than CHUNK columns are evaluated in equal chunks (uneven last chunk here)
+    # inputs longer than CHUNK columns are evaluated in equal chunks (uneven last chunk here), by
+    # the numpy replay (the C replay, vicopt.designer.native, takes the whole length at once)
     import vicopt.designer.vectorize as vz
 
+    monkeypatch.setenv("VICOPT_REPLAY", "numpy")
+    monkeypatch.setattr(vz, "_PROGRAMS", {})
     stage, deriv, names = _held_model().stage_functions()
     rng = np.random.default_rng(8)
     m = 23

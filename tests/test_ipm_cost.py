@@ -96,10 +96,15 @@ def test_vectorize_writes_every_output_nonzero_without_zero_filling():
         np.testing.assert_allclose(got[1], np.vstack([np.sin(X[0]), X[1] - X[2]]), rtol=1e-14, atol=0.0)
 
 
-def test_vectorize_shares_a_functions_program_but_not_its_work_arrays():
+@pytest.mark.parametrize("replay", ["numpy", "c"])
+def test_vectorize_shares_a_functions_program_but_not_its_work_arrays(monkeypatch, replay):
     # the same CasADi function object gives the same program (read from CasADi once), each
     # VectorFunction its own work arrays; another function object of the same expression is read
-    # anew (and agrees)
+    # anew (and agrees); with the numpy replay and with the C interpreter (vicopt.designer.native)
+    import vicopt.designer.vectorize as vz
+
+    monkeypatch.setenv("VICOPT_REPLAY", replay)
+    monkeypatch.setattr(vz, "_PROGRAMS", {})
     x = ca.SX.sym("x", 2)
     expr = ca.vertcat(x[0] * x[1] + 1.0, ca.fmin(x[0], 0.5) - ca.sqrt(ca.fabs(x[1])))
     fun = ca.Function("f", [x], [expr])
@@ -110,7 +115,9 @@ def test_vectorize_shares_a_functions_program_but_not_its_work_arrays():
     rng = np.random.default_rng(4)
     X, Y = rng.normal(size=(2, 40)), rng.normal(size=(2, 40))
     ra, rb = a(X)[0], b(Y)[0]
-    assert a._work[40] is not b._work[40]
+    key = 40 if a._native is None else -1  # -1: the C interpreter's chunk of work rows
+    assert (a._native is None) == (replay == "numpy" or vz.native.library(vz.native._VM_SRC) is None)
+    assert a._work[key] is not b._work[key]
     np.testing.assert_array_equal(ra, a(X)[0])
     np.testing.assert_array_equal(rb, other(Y)[0])
     np.testing.assert_allclose(ra, _casadi_columns(fun, X)[0], rtol=1e-14, atol=1e-15)

@@ -183,6 +183,17 @@ def cached_library(src: bytes, stem: str = "vic_sim", flags: Optional[List[str]]
     The file name is a hash of the source and the compile command. A cached library is loaded
     only after :func:`load_verified`; one that fails (truncated, emptied, replaced, no record)
     is rebuilt, and one line on stderr says so.
+
+    Parameters
+    ----------
+    src : bytes
+        The C source.
+    stem : str
+        Start of the library's file name (``<stem>_<hash>.so``).
+    flags : list of str, optional
+        Compiler flags (default ``-O2 -shared -fPIC``); part of the hash.
+    fallback : str
+        What the caller uses instead, named in the notes on stderr.
     """
     cc = _compiler()
     if cc is None:

@@ -63,6 +63,7 @@ import numpy as np
 from scipy.linalg import cho_solve_banded
 from scipy.linalg.lapack import dpbtrf, dpbtrs
 
+from . import native
 from .nlp import SolverResult, StageNLP, Termination
 
 #: KKT error accepted when the iterate is feasible and the error has stalled at the final mu.
@@ -179,12 +180,29 @@ MONOTONE_RESTART = 0.8
 TAU = 0.995
 
 
+#: The banded factorisation and solve in C (:func:`vicopt.designer.native.banded`: LAPACK's
+#: unblocked algorithm on numpy's layout, without its per-column BLAS calls), None where no C
+#: compiler is found (then LAPACK). Looked up once, on first use.
+_NATIVE: list = []
+
+
+def _banded():
+    if not _NATIVE:
+        _NATIVE.append(native.banded())
+    return _NATIVE[0]
+
+
 def _cholesky(band: np.ndarray) -> Optional[np.ndarray]:
     """Lower banded Cholesky factor of ``band`` (LAPACK storage; overwritten), None where the
-    matrix is not positive definite: LAPACK ``dpbtrf`` itself, as scipy's ``cholesky_banded``
-    calls it, without that wrapper's checks, copy and exception (0.04 ms a call)."""
+    matrix is not positive definite: the C factorisation (:func:`_banded`), else LAPACK
+    ``dpbtrf`` itself, as scipy's ``cholesky_banded`` calls it, without that wrapper's checks,
+    copy and exception (0.04 ms a call). The C one on paper_1d's 9,675-sample window: 0.05
+    against LAPACK's 0.4 ms (the same algorithm, LAPACK's column by column through BLAS calls)."""
     if band.size == 0:
         return band
+    fast = _banded()
+    if fast is not None and band.flags.c_contiguous and band.dtype == np.float64:
+        return band if fast[0](band) == 0 else None
     factor, info = dpbtrf(band, lower=1, overwrite_ab=1)
     if info < 0:
         raise ValueError(f"dpbtrf: illegal value in argument {-info}")
@@ -192,9 +210,14 @@ def _cholesky(band: np.ndarray) -> Optional[np.ndarray]:
 
 
 def _cho_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Solve with the factor of :func:`_cholesky` (LAPACK ``dpbtrs``, as ``cho_solve_banded``)."""
+    """Solve with the factor of :func:`_cholesky` (C, else LAPACK ``dpbtrs``, as ``cho_solve_banded``)."""
     if rhs.size == 0:
         return cho_solve_banded((factor, True), rhs, check_finite=False)
+    fast = _banded()
+    if fast is not None and factor.flags.c_contiguous and factor.dtype == np.float64 and rhs.ndim == 1:
+        x = np.array(rhs, dtype=np.float64)  # a copy: the solve overwrites it
+        fast[1](factor, x)
+        return x
     x, info = dpbtrs(factor, rhs, lower=1)
     if info != 0:
         raise ValueError(f"dpbtrs: illegal value in argument {-info}")

@@ -9,6 +9,12 @@ function (:func:`_compile`: no dispatch per instruction; the stage derivatives o
 1,284-sample window 0.46 -> 0.28 ms a call); an output's value is computed into its output row
 (:func:`_direct_outputs`, no copy). The replay follows CasADi's semantics: fmin/fmax ignore a NaN operand
 (``np.fmin``/``np.fmax``, not ``np.minimum``/``np.maximum``, which propagate it).
+
+Where a C compiler is found, the same program runs in a C interpreter instead, with the same
+values bit for bit (:mod:`vicopt.designer.native`: one library for every program, chunks of
+samples, inputs of up to ``native.MAX_SAMPLES`` samples; paper_1d's stage derivatives 0.67 -> 0.28 ms a call on its 1,286-sample window, 2.4 ->
+1.7 ms on the 9,677-sample one); the numpy replay stays the reference and the fallback
+(``VICOPT_REPLAY=numpy``).
 """
 
 from __future__ import annotations
@@ -17,6 +23,8 @@ from typing import Dict, List
 
 import casadi as ca
 import numpy as np
+
+from . import native
 
 _BINARY = {ca.OP_ADD: np.add, ca.OP_SUB: np.subtract, ca.OP_MUL: np.multiply, ca.OP_DIV: np.divide,
            ca.OP_POW: np.power, ca.OP_CONSTPOW: np.power, ca.OP_FMIN: np.fmin, ca.OP_FMAX: np.fmax,
@@ -46,7 +54,8 @@ class VectorFunction:
         self._work: Dict[int, list] = {}  # per instance: the work arrays are not shared
         known = _PROGRAMS.get(id(fun))
         if known is not None and known[0] is fun:  # the same function object: its program
-            self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay, self._fill = known[1:]
+            (self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay, self._fill,
+             self._native) = known[1:]
             return
         if not fun.is_a("SXFunction"):
             raise TypeError("VectorFunction needs an SX function")
@@ -105,14 +114,22 @@ class VectorFunction:
         written = {(ins[2], ins[3]) for ins in prog if ins[0] == "out"}
         self._fill = np.empty if len(written) == sum(self.out_nnz) else np.zeros
         self._replay = _compile(prog, self.name)
+        # the same program as one C loop over the samples where it can be (module docstring)
+        self._native = native.replay(prog, [fun.nnz_in(i) for i in range(fun.n_in())], self.out_nnz, self.sz_w)
         if len(_PROGRAMS) >= _CACHE_MAX:
             _PROGRAMS.clear()
         _PROGRAMS[id(fun)] = (fun, self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay,
-                              self._fill)
+                              self._fill, self._native)
 
     def __call__(self, *args: np.ndarray) -> List[np.ndarray]:
         n = args[0].shape[1]
         outs = [self._fill((nnz, n)) for nnz in self.out_nnz]
+        if self._native is not None and n <= native.MAX_SAMPLES:  # the C interpreter (its own chunks)
+            work = self._work.get(-1)  # this instance's work rows of one chunk
+            if work is None:
+                work = self._work[-1] = np.empty(max(1, self.sz_w) * native.CHUNK)
+            self._native(args, outs, work)
+            return outs
         # long arrays in chunks of at most CHUNK columns: the work array of a chunk stays in the
         # cache (the stage derivatives of a 96,000-sample window: 320 -> 220 ns per sample)
         parts = -(-n // CHUNK)
