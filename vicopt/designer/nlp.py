@@ -70,8 +70,8 @@ class Termination(Enum):
     Infeasible_Problem_Detected), ``STALLED`` (feasible, the KKT error no longer decreases),
     ``NO_DECREASE`` (no predicted merit decrease left above rounding), ``LINE_SEARCH`` (the line
     search or IPOPT's restoration failed), ``INERTIA`` (no inertia correction made the Newton
-    matrix factorisable), ``MAX_ITER`` (iteration limit), ``STOPPED`` (ended by the caller at a
-    feasible iterate: ``ipm.solve``'s ``stop``), ``ERROR`` (any other solver status,
+    matrix factorisable), ``MAX_ITER`` (iteration limit), ``STOPPED`` (ended by the caller,
+    feasible or not: ``ipm.solve``'s ``stop``), ``ERROR`` (any other solver status,
     e.g. an invalid number).
     """
 

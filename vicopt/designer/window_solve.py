@@ -226,15 +226,14 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
                         **({"stop": _still_infeasible} if v3_warm and bound_push > V3_WARM_RETRY_PUSH else {}))
-        if (mu0 is not None and storage == "v3" and res.termination is Termination.MAX_ITER and _feasible(res)
-                and V3_WARM_CONTINUE > 0):
+        if v3_warm and res.termination is Termination.MAX_ITER and _feasible(res) and V3_WARM_CONTINUE > 0:
             # the warm start ran out of iterations at a feasible iterate: continued from there
             # at its barrier parameter (V3_WARM_CONTINUE) before any new start
             warm = res
             res = ipm.solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
                             bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
             res = _second_try(warm, res)
-        if mu0 is not None and not res.success and storage == "v3" and bound_push > V3_WARM_RETRY_PUSH:
+        if v3_warm and not res.success and bound_push > V3_WARM_RETRY_PUSH:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
