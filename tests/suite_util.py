@@ -7,6 +7,13 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from vicopt.conditions import check
+from vicopt.filters import filter_problem
+from vicopt.metrics import ise
+from vicopt.profile import Profile
+
 if "random_problems" in sys.modules:
     rp = sys.modules["random_problems"]
 else:
@@ -27,3 +34,18 @@ def by_id(csv_dir, count, ids, seed=9):
         if pid in ids:
             out[pid] = d
     return out
+
+
+def v3_certified_no_worse(problem, res, b_within_d=False):
+    """A V3 design ``res`` of ``problem`` succeeded, passes the V3 checker with its alpha, and
+    tracks each axis at least as well as the online smooth V4 filter (ISE per axis); with
+    ``b_within_d`` also 0 < b <= d on every sample."""
+    assert res.success, res.detail
+    assert check(res.profile, "v3", alpha=res.alpha).holds
+    t, desired = problem.times(), problem.desired_profile()
+    filt = filter_problem(problem, "v4-smooth")
+    for n, a in res.profile.axes.items():
+        if b_within_d:
+            assert np.all(a.extra["b"] > 0) and np.all(a.extra["b"] <= a.d)
+        one = Profile(t=t, axes={n: desired.axes[n]})
+        assert ise(Profile(t=t, axes={n: a}), one) <= ise(Profile(t=t, axes={n: filt.axes[n]}), one)

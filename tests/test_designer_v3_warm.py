@@ -19,15 +19,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from vicopt.conditions import check
 from vicopt.designer import design, ipm, resolve
 from vicopt.designer import window_solve
 from vicopt.designer.nlp import Termination, from_stage_functions, stage_pair
-from vicopt.filters import filter_problem
-from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
-from vicopt.profile import Profile
-from suite_util import by_id
+from suite_util import by_id, v3_certified_no_worse
 
 
 @pytest.fixture(scope="module")
@@ -67,16 +63,6 @@ def test_stop_ends_the_run_at_the_callers_iterate_and_says_so():
     assert full.success and full.iterations > res.iterations
 
 
-def _certified_no_worse(problem, res):
-    assert res.success, res.detail
-    assert check(res.profile, "v3", alpha=res.alpha).holds
-    t, desired = problem.times(), problem.desired_profile()
-    filt = filter_problem(problem, "v4-smooth")
-    for n, a in res.profile.axes.items():
-        one = Profile(t=t, axes={n: desired.axes[n]})
-        assert ise(Profile(t=t, axes={n: a}), one) <= ise(Profile(t=t, axes={n: filt.axes[n]}), one)
-
-
 def _recorded(monkeypatch):
     """The ipm runs of the V3 windows (window_solve.solve_window with storage v3), as (kwargs, result)."""
     solve, solve_window, runs, storage = ipm.solve, window_solve.solve_window, [], []
@@ -103,7 +89,7 @@ def test_warm_attempt_at_its_iteration_limit_is_continued_not_restarted(problems
     runs = _recorded(monkeypatch)
     problem = problem_from_dict(problems["r9-067"])
     res = design(problem, resolve(problem, {"storage": "v3"}))
-    _certified_no_worse(problem, res)
+    v3_certified_no_worse(problem, res)
     assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
     # no V3 window solved from ipm's default start (mu0 = 0.1): before, r9-067's window 1279-1340
     # (axis y) was, after both warm attempts ran to V3_WARM_MAX_ITER
@@ -120,7 +106,7 @@ def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_p
     runs = _recorded(monkeypatch)
     problem = problem_from_dict(problems["r9-096"])
     res = design(problem, resolve(problem, {"storage": "v3"}))
-    _certified_no_worse(problem, res)
+    v3_certified_no_worse(problem, res)
     assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
     stopped = [(i, r) for i, (_, r) in enumerate(runs) if r.termination is Termination.STOPPED]
     assert stopped, [(kw, r.status) for kw, r in runs]

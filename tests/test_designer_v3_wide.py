@@ -13,16 +13,11 @@ Each design is judged by the checker, the online filter and the per-window repor
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
-from vicopt.conditions import check
 from vicopt.designer import design, resolve
-from vicopt.filters import filter_problem
-from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
-from vicopt.profile import Profile
-from suite_util import by_id
+from suite_util import by_id, v3_certified_no_worse
 
 
 @pytest.fixture(scope="module")
@@ -30,21 +25,10 @@ def problems(tmp_path_factory):
     return by_id(tmp_path_factory.mktemp("suite_csv"), 97, ("r9-008", "r9-033", "r9-096"))
 
 
-def _certified_no_worse(problem, res):
-    assert res.success, res.detail
-    assert check(res.profile, "v3", alpha=res.alpha).holds
-    t, desired = problem.times(), problem.desired_profile()
-    filt = filter_problem(problem, "v4-smooth")
-    for n, a in res.profile.axes.items():
-        assert np.all(a.extra["b"] > 0) and np.all(a.extra["b"] <= a.d)
-        one = Profile(t=t, axes={n: desired.axes[n]})
-        assert ise(Profile(t=t, axes={n: a}), one) <= ise(Profile(t=t, axes={n: filt.axes[n]}), one)
-
-
 def test_wide_window_b_free_solve_succeeds_from_the_v4_optimum(problems):
     problem = problem_from_dict(problems["r9-008"])
     res = design(problem, resolve(problem, {"storage": "v3"}))
-    _certified_no_worse(problem, res)
+    v3_certified_no_worse(problem, res, b_within_d=True)
     (n, rep), = res.axes.items()
     assert rep.note.startswith("V3 result: V3 optimum (b free)"), rep.note  # was the V4 candidate
     assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
@@ -55,7 +39,7 @@ def test_wide_window_b_free_solve_succeeds_from_the_v4_optimum(problems):
 def test_failed_warm_start_is_retried_with_a_smaller_bound_push_before_ipopt(problems):
     problem = problem_from_dict(problems["r9-096"])
     res = design(problem, resolve(problem, {"storage": "v3"}))
-    _certified_no_worse(problem, res)
+    v3_certified_no_worse(problem, res, b_within_d=True)
     assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)  # was fallback
     for rep in res.axes.values():
         assert all(w.solver == "ipm" for w in rep.windows), [(w.solver, w.detail) for w in rep.windows]
@@ -79,7 +63,7 @@ def test_wide_window_is_solved_again_with_b_over_d_max_where_the_scaled_b_fails(
 
     monkeypatch.setattr(window_solve, "solve_window", recorded)
     res = design(problem, resolve(problem, {"storage": "v3"}))
-    _certified_no_worse(problem, res)
+    v3_certified_no_worse(problem, res, b_within_d=True)
     assert 1.0 in scales, scales  # the second solve, with b / d_max
     (n, rep), = res.axes.items()
     assert rep.note.startswith("V3 result: V3 optimum (b free)"), rep.note

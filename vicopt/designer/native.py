@@ -285,7 +285,7 @@ void pbtrs(long n, long kd, const double *ab, double *b) {
 
 
 def banded() -> Optional[tuple]:
-    """(factor, solve) in C where the C replay is available (:func:`enabled`, :func:`load`), else
+    """(factor, solve) in C where the C replay is available (:func:`enabled`, :func:`library`), else
     None. ``factor(band)`` overwrites the C-contiguous float64 (kd + 1, n) lower band with its
     Cholesky factor and returns 0, or j + 1 where the leading minor of order j + 1 is not positive
     (LAPACK's info); ``solve(factor, b)`` overwrites the C-contiguous b (n,) with A^-1 b."""
