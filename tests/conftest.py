@@ -88,3 +88,19 @@ def run_cli(capsys, argv):
         rc = exc.code
     cap = capsys.readouterr()
     return rc, cap.out, cap.err
+
+
+def window_model(held: bool = True, **kw):
+    """A small axis window's constants (transcription.WindowModel): 2 kg, 500 Hz, k in
+    [10, 100] N/m, the damping-ratio rule d = 1.3 sqrt(k) (``free=...`` via ``damping``), with the
+    held V3 bounds of V4 (``held``; without: the model's defaults, no held rows); ``kw`` replaces
+    any field."""
+    from vicopt.designer.transcription import DampingRule, WindowModel
+
+    base = dict(storage="v4", mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
+                damping=DampingRule(free=False, c=1.3), d_lo=1.0, dd=20.0, b_ref=20.0, k_max=100.0,
+                d_max=21.0, rho=1e-6, w_d=0.1)
+    if held:
+        base.update(held_cap=0.01, held_eps=0.05)
+    base.update(kw)
+    return WindowModel(**base)

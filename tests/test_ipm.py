@@ -11,6 +11,7 @@ from vicopt.designer import ipm, ipopt
 from vicopt.designer.nlp import Termination, from_stage_functions, nlpsol_termination, stage_pair
 from vicopt.designer import vectorize as ipm_vectorize
 from vicopt.designer.vectorize import VectorFunction
+from conftest import window_model
 
 
 def _nlp(f_of, c_of, params, lb, ub, left=(0.0, 0.0), right=(0.0, 0.0), n_par=None):
@@ -185,13 +186,10 @@ def test_vectorize_folds_constants_as_casadi_evaluates_them():
 
 
 def test_vectorize_matches_casadi_on_the_designer_stage_derivatives():
-    from vicopt.designer.transcription import DampingRule, WindowModel
+    from vicopt.designer.transcription import DampingRule
 
     for storage, free, held in (("v4", False, False), ("v4", False, True), ("v2", True, False), ("v3", False, False)):
-        extra = {"held_cap": 0.01, "held_eps": 0.05} if held else {}
-        model = WindowModel(storage=storage, mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
-                            damping=DampingRule(free=free, c=0.0 if free else 1.3), d_lo=1.0, dd=20.0,
-                            b_ref=20.0, k_max=100.0, d_max=21.0, rho=1e-6, w_d=0.1, **extra)
+        model = window_model(held, storage=storage, damping=DampingRule(free=free, c=0.0 if free else 1.3))
         stage, deriv, names = model.stage_functions()
         rng = np.random.default_rng(4)
         m = 20
@@ -242,21 +240,13 @@ def test_vectorize_writes_outputs_in_place_where_their_values_are_computed():
         np.testing.assert_allclose(g, w, rtol=1e-14, atol=1e-15)
     # the designer's stage derivatives (their values against CasADi: the test above): of the 27
     # outputs only the repeated ones (the Hessian's upper triangle), inputs and constants are copied
-    _, deriv, _ = _held_model().stage_functions()
+    _, deriv, _ = window_model().stage_functions()
     prog = VectorFunction(deriv).prog
     direct = set(ipm_vectorize._direct_outputs(prog).values())
     copied = [ins for k, ins in enumerate(prog) if ins[0] == "out" and k not in direct]
     # (hess_l is output 2, its entry k at (k % 3, k // 3): the upper triangle k = 3, 6, 7)
     assert all(type(ins[1]) is float or (ins[2] == 2 and ins[3] in (3, 6, 7)) for ins in copied), copied
     assert len(direct) >= 20
-
-
-def _held_model():
-    from vicopt.designer.transcription import DampingRule, WindowModel
-
-    return WindowModel(storage="v4", mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
-                       damping=DampingRule(free=False, c=1.3), d_lo=1.0, dd=20.0, b_ref=20.0, k_max=100.0,
-                       d_max=21.0, rho=1e-6, w_d=0.1, held_cap=0.01, held_eps=0.05)
 
 
 def test_vectorize_in_chunks_matches_casadi(monkeypatch):
@@ -266,7 +256,7 @@ def test_vectorize_in_chunks_matches_casadi(monkeypatch):
 
     monkeypatch.setenv("VICOPT_REPLAY", "numpy")
     monkeypatch.setattr(vz, "_PROGRAMS", {})
-    stage, deriv, names = _held_model().stage_functions()
+    stage, deriv, names = window_model().stage_functions()
     rng = np.random.default_rng(8)
     m = 23
     Z = rng.uniform(0.0, 1.0, size=(3, m))
@@ -285,7 +275,7 @@ def test_vectorize_in_chunks_matches_casadi(monkeypatch):
 def test_stage_functions_without_the_end_conditions_agree_where_no_stage_is_at_the_end():
     # end=False drops the last period's conditions: the same values and derivatives on every
     # stage whose end parameter is 0, with fewer instructions
-    model = _held_model()
+    model = window_model()
     full, full_d, names = model.stage_functions()
     short, short_d, names2 = model.stage_functions(end=False)
     assert names2 == names and short_d.n_instructions() < full_d.n_instructions()

@@ -11,6 +11,7 @@ import pytest
 from vicopt import compile_cache
 from vicopt.designer import native
 from vicopt.designer import vectorize as vz
+from conftest import window_model
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the numpy replay on NaN and inf
 needs_cc = pytest.mark.skipif(compile_cache._compiler() is None, reason="no C compiler")
@@ -83,12 +84,9 @@ def test_every_translated_operation_matches_numpy_bit_for_bit(fresh):
 @pytest.mark.parametrize("storage,free,held", [("v4", False, False), ("v4", False, True), ("v2", True, False),
                                                ("v3", False, False)])
 def test_the_designer_stage_functions_match_numpy_bit_for_bit(fresh, storage, free, held):
-    from vicopt.designer.transcription import DampingRule, WindowModel
+    from vicopt.designer.transcription import DampingRule
 
-    extra = {"held_cap": 0.01, "held_eps": 0.05} if held else {}
-    model = WindowModel(storage=storage, mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
-                        damping=DampingRule(free=free, c=0.0 if free else 1.3), d_lo=1.0, dd=20.0,
-                        b_ref=20.0, k_max=100.0, d_max=21.0, rho=1e-6, w_d=0.1, **extra)
+    model = window_model(held, storage=storage, damping=DampingRule(free=free, c=0.0 if free else 1.3))
     stage, deriv, names = model.stage_functions()
     rng = np.random.default_rng(4)
     for m, special in ((3001, False), (500, True)):

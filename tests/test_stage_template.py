@@ -16,19 +16,12 @@ import pytest
 from vicopt.designer import storages, transcription
 from vicopt.designer.nlp import from_stage_functions
 from vicopt.designer.transcription import DampingRule, WindowModel
+from conftest import window_model
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from suite_util import by_id
 
 INF = float("inf")
-
-
-def _model(**kw):
-    base = dict(storage="v4", mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
-                damping=DampingRule(free=False, c=1.3), d_lo=1.0, dd=20.0, b_ref=20.0, k_max=100.0,
-                d_max=21.0, rho=1e-6, w_d=0.1, held_cap=0.01, held_eps=0.05)
-    base.update(kw)
-    return WindowModel(**base)
 
 
 #: one model of each structure the designer builds: V4 with and without the held bounds, V3
@@ -67,7 +60,7 @@ def _values(stage, deriv, p, end, seed):
 @pytest.mark.parametrize("kw", MODELS)
 @pytest.mark.parametrize("end", [False, True])
 def test_template_functions_are_the_baked_functions(kw, end):
-    model = _model(**kw)
+    model = window_model(**kw)
     deltas = (None, 0.7) if model.storage == "v4" and model.held_eps is not None else (None,)
     omits = (frozenset(), frozenset({"(29)", "held storage"})) if model.storage == "v4" else (frozenset(),)
     for delta in deltas:
@@ -98,7 +91,7 @@ def _counting(monkeypatch):
 
 def test_models_of_one_structure_build_their_expressions_once(monkeypatch):
     calls = _counting(monkeypatch)
-    base = _model(storage="v3", held_cap=INF, held_eps=None, held_b_margin=1e-3)
+    base = window_model(storage="v3", held_cap=INF, held_eps=None, held_b_margin=1e-3)
     # the constants that differ between the windows of one axis (levels, normalisers, b_ref,
     # the held plan's margin, the coupled rule)
     others = [replace(base, k_lo=12.0, dk=70.0, k_max=82.0), replace(base, d_max=30.0, b_ref=30.0),

@@ -8,15 +8,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from vicopt.designer.transcription import DampingRule, WindowModel, stage_nlp
-
-
-def _model(**kw):
-    base = dict(storage="v4", mass=2.0, dt=2e-3, alpha=0.5, k_lo=10.0, dk=90.0,
-                damping=DampingRule(free=False, c=1.3), d_lo=1.0, dd=20.0, b_ref=20.0, k_max=100.0,
-                d_max=21.0, rho=1e-6, w_d=0.1, held_cap=0.01, held_eps=0.05)
-    base.update(kw)
-    return WindowModel(**base)
+from vicopt.designer.transcription import DampingRule, stage_nlp
+from conftest import window_model
 
 
 def _nlp(model, n=40, end=False, seed=3):
@@ -37,10 +30,10 @@ def _values(nlp, seed=5):
 
 
 def test_equal_models_share_their_stage_functions_and_other_models_do_not():
-    a, b = _nlp(_model()), _nlp(_model(), n=25)  # equal constants, other window data
+    a, b = _nlp(window_model()), _nlp(window_model(), n=25)  # equal constants, other window data
     assert a.stage_function is b.stage_function
-    others = [_nlp(_model(mass=2.5)), _nlp(_model(held_eps=0.04)), _nlp(_model(damping=DampingRule(free=False, c=1.2))),
-              _nlp(_model(), end=True)]
+    others = [_nlp(window_model(mass=2.5)), _nlp(window_model(held_eps=0.04)),
+              _nlp(window_model(damping=DampingRule(free=False, c=1.2))), _nlp(window_model(), end=True)]
     for nlp in others:
         assert nlp.stage_function is not a.stage_function
     assert len({id(nlp.stage_function) for nlp in others}) == len(others)
@@ -49,7 +42,7 @@ def test_equal_models_share_their_stage_functions_and_other_models_do_not():
 def test_shared_stage_functions_evaluate_as_a_build_of_their_own():
     from vicopt.designer.nlp import from_stage_functions
 
-    for model, end in ((_model(), False), (_model(mass=3.0), False), (_model(), True)):
+    for model, end in ((window_model(), False), (window_model(mass=3.0), False), (window_model(), True)):
         cached = _nlp(model, end=end)
         again = _nlp(replace(model), end=end)
         assert again.stage_function is cached.stage_function
@@ -58,5 +51,5 @@ def test_shared_stage_functions_evaluate_as_a_build_of_their_own():
         for got, want in zip(_values(again), _values(own), strict=True):
             np.testing.assert_array_equal(got, want)
     # the constraints of a model with another mass have other values
-    heavy, light = _values(_nlp(_model(mass=3.0))), _values(_nlp(_model()))
+    heavy, light = _values(_nlp(window_model(mass=3.0))), _values(_nlp(window_model()))
     assert not np.array_equal(heavy[1], light[1])
