@@ -146,3 +146,20 @@ def test_no_constant_width_where_the_scale_spans_too_much():
     assert _model(k_lo=0.01, dk=100.0).held_delta(left, right, lb, ub) is None  # s spans 1e5
     assert storages.held_delta(1.0, 99.0) == pytest.approx(storages.HELD_SMOOTH)
     assert storages.held_delta(1.0, 101.0) is None
+
+
+@pytest.mark.parametrize("kw", [{}, {"k_lo": 0.0}, {"k_lo": 0.01, "dk": 100.0}, {"held_cap": np.inf},
+                                {"storage": "v3"}, {"held_eps": None}])
+def test_row_plan_is_implied_and_held_delta_from_one_pass_over_the_bounds(monkeypatch, kw):
+    """stage_nlp's rows (WindowModel.row_plan) are what implied and held_delta give, with the
+    window's bounds scanned once (they were scanned twice)."""
+    model = _model(**kw)
+    calls = []
+    orig = WindowModel._ranges
+    monkeypatch.setattr(WindowModel, "_ranges", lambda self, *a: calls.append(1) or orig(self, *a))
+    for left, right, lb, ub in (_window(), (np.array([0.0, 0.5]), np.ones(2), np.zeros(30), np.ones(30)),
+                                (np.zeros(2), np.ones(2), np.zeros(30), np.full(30, np.inf))):
+        want = (model.implied(left, right, lb, ub), model.held_delta(left, right, lb, ub))
+        calls.clear()
+        assert model.row_plan(left, right, lb, ub) == want
+        assert len(calls) <= 1

@@ -84,7 +84,7 @@ def _counting(monkeypatch):
             calls.append(name)
             return fn(st)
         monkeypatch.setitem(storages.STRATEGIES, name, counted)
-    transcription._TEMPLATES.clear()
+    transcription._build_template.cache_clear()
     transcription._cached_stage_functions.cache_clear()
     return calls
 

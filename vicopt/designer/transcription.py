@@ -255,10 +255,11 @@ class WindowModel:
             and without "(29)" where a pair of fixed samples breaks the rise cap itself (the
             window's last stage relies on its right pair; the first on its left pair).
         """
-        if self.storage != "v4" or self.held_eps is None or not np.isfinite(self.held_cap):
-            return frozenset()
-        ranges = self._ranges(left, right, lb, ub)
-        if ranges is None:
+        return self._implied(left, right, self._ranges(left, right, lb, ub))
+
+    def _implied(self, left: np.ndarray, right: np.ndarray, ranges: Optional[tuple]) -> FrozenSet[str]:
+        """:meth:`implied` from the window's :meth:`_ranges`."""
+        if self.storage != "v4" or self.held_eps is None or not np.isfinite(self.held_cap) or ranges is None:
             return frozenset()
         out = rise_implies(self.held_cap, self.dt, self.mass, self.margin, ranges[3], ranges[4])
         if "(29)" in out:
@@ -285,13 +286,35 @@ class WindowModel:
             The width [N/(m s)]; None outside V4 with the held conditions, where a bound is
             infinite or k can reach 0, and where the scale's bounds are too far apart.
         """
-        if self.storage != "v4" or self.held_eps is None:
-            return None
-        ranges = self._ranges(left, right, lb, ub)
-        if ranges is None:
+        return self._held_delta(self._ranges(left, right, lb, ub))
+
+    def _held_delta(self, ranges: Optional[tuple]) -> Optional[float]:
+        """:meth:`held_delta` from the window's :meth:`_ranges`."""
+        if self.storage != "v4" or self.held_eps is None or ranges is None:
             return None
         k_min, k_max, d_min, d_max, _ = ranges
         return held_delta(2.0 * d_min * k_min / self.mass, 2.0 * d_max * k_max / self.mass)
+
+    def row_plan(self, left: np.ndarray, right: np.ndarray, lb: np.ndarray,
+                 ub: np.ndarray) -> Tuple[FrozenSet[str], Optional[float]]:
+        """:meth:`implied` and :meth:`held_delta` of a window, from one pass over its bounds.
+
+        Parameters
+        ----------
+        left, right : ndarray, shape (2 p,)
+            The fixed samples on each side (normalised).
+        lb, ub : ndarray, shape (n p,)
+            The variables' bounds.
+
+        Returns
+        -------
+        (frozenset of str, float or None)
+            The conditions left out and the held (27)'s smoothing width [N/(m s)].
+        """
+        if self.storage != "v4" or self.held_eps is None:
+            return frozenset(), None
+        ranges = self._ranges(left, right, lb, ub)
+        return self._implied(left, right, ranges), self._held_delta(ranges)
 
     # ------------------------------------------------------------ stage functions
     def constants(self, delta: Optional[float] = None) -> "WindowConstants":
@@ -502,27 +525,40 @@ class WindowConstants:
         return np.array([float(getattr(self, name)) for name in CONSTANTS])
 
 
-#: Stage templates kept by :func:`_template` (by structure).
+#: Stage templates kept by :func:`_template` (by structure, most recently used).
 TEMPLATE_CACHE_SIZE = 64
 
-_TEMPLATES: "dict[tuple, Tuple[ca.Function, List[str]]]" = {}
+
+class _Structure:
+    """A model as a cache key of its structure (:meth:`WindowModel.structure`): models of one
+    structure are equal keys, so the first of them builds the template the others use."""
+
+    __slots__ = ("model", "end", "omit", "fixed_width", "key")
+
+    def __init__(self, model: WindowModel, end: bool, omit: FrozenSet[str], delta: Optional[float]):
+        self.model, self.end, self.omit, self.fixed_width = model, end, omit, delta is not None
+        self.key = model.structure(end, omit, delta)
+
+    def __hash__(self) -> int:
+        return hash(self.key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Structure) and self.key == other.key
+
+
+@lru_cache(maxsize=TEMPLATE_CACHE_SIZE)
+def _build_template(structure: _Structure) -> Tuple[ca.Function, List[str]]:
+    Ks, K = WindowConstants.symbols()
+    z, P, f, c, names = structure.model.stage_expressions(Ks, structure.end, structure.omit, structure.fixed_width)
+    return ca.Function("stage_template", [z, P, K], [f, c], ["z", "P", "K"], ["f", "c"]), names
 
 
 def _template(model: WindowModel, end: bool, omit: FrozenSet[str],
               delta: Optional[float]) -> Tuple[ca.Function, List[str]]:
     """The stage template of ``model.structure(end, omit, delta)``, ``stage_template(z, P, K) ->
     (f, c)`` with the constants K (:data:`CONSTANTS`) an input, and the condition names; built
-    once per structure and process (cleared when it holds TEMPLATE_CACHE_SIZE)."""
-    key = model.structure(end, omit, delta)
-    out = _TEMPLATES.get(key)
-    if out is None:
-        Ks, K = WindowConstants.symbols()
-        z, P, f, c, names = model.stage_expressions(Ks, end, omit, delta is not None)
-        out = (ca.Function("stage_template", [z, P, K], [f, c], ["z", "P", "K"], ["f", "c"]), names)
-        if len(_TEMPLATES) >= TEMPLATE_CACHE_SIZE:
-            _TEMPLATES.clear()
-        _TEMPLATES[key] = out
-    return out
+    once per structure and process (an LRU of TEMPLATE_CACHE_SIZE structures)."""
+    return _build_template(_Structure(model, end, omit, delta))
 
 
 def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: np.ndarray,
@@ -547,8 +583,8 @@ def stage_nlp(model: WindowModel, left: np.ndarray, right: np.ndarray, params: n
     # the last period's conditions only where a stage of the window is centred at N
     # and without the V4 conditions that "held rise" implies on the window (the same feasible set),
     # with the held (27)'s smoothing width a constant of the window
-    stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)),
-                                           model.implied(left, right, lb, ub), model.held_delta(left, right, lb, ub))
+    omit, delta = model.row_plan(left, right, lb, ub)
+    stage, deriv = _cached_stage_functions(model, bool(np.any(np.asarray(params)[5] != 0.0)), omit, delta)
     return from_stage_functions(stage, deriv, left, right, params, lb, ub)
 
 
