@@ -224,6 +224,98 @@ def _cho_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return x
 
 
+def _kernels():
+    """The fused passes in C (:func:`vicopt.designer.native.kernels`), None where no C compiler is
+    found or ``VICOPT_REPLAY=numpy`` (then the numpy functions below, the reference). Looked up
+    once, on first use."""
+    if not _KERNELS:
+        _KERNELS.append(native.kernels())
+    return _KERNELS[0]
+
+
+#: :func:`_kernels`, once looked up.
+_KERNELS: list = []
+
+
+def _band_np(lay: "_Layout", jac_s, hess_s, sig, zl_dl, zu_du, L, U) -> tuple:
+    """(band, max |band[0]|) of the Newton matrix hess + J^T diag(sig) J + diag(L(zl_dl) + U(zu_du))
+    (the lower triangle b <= a of the stage matrices, the only entries the band reads; the same
+    einsum per row, 6 of the 9 entries)."""
+    band = lay.scatter_band([hess_s[a, :a + 1] + np.einsum("ri,ri,rbi->bi", sig, jac_s[:, a], jac_s[:, :a + 1])
+                             for a in range(lay.w)])
+    band[0] += L(zl_dl, 0.0) + U(zu_du, 0.0)
+    return band, float(np.max(np.abs(band[0]))) if band.size else 0.0
+
+
+def _rhs_np(lay: "_Layout", jac_s, grad, mu: float, cs, s, sig, r, cl, cu, dl, du, L, U) -> tuple:
+    """(rhs, mcs, mcl, mcu): mcs = (mu - cs) / s, mcl = (mu - cl) / dl, mcu = (mu - cu) / du and the
+    condensed right-hand side -grad + J^T (mcs - sig r) + L(mcl) - U(mcu) (cs, cl, cu, r None: 0)."""
+    mcs = (mu - (0.0 if cs is None else cs)) / s
+    rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs if r is None else mcs - sig * r))
+    mcl, mcu = (mu - (0.0 if cl is None else cl)) / dl, (mu - (0.0 if cu is None else cu)) / du
+    rhs += L(mcl, 0.0) - U(mcu, 0.0)
+    return rhs, mcs, mcl, mcu
+
+
+def _fmin(q) -> float:
+    """The smallest entry of q, NaN ignored (+inf where there is none)."""
+    return float(np.fmin.reduce(q, axis=None, initial=np.inf))
+
+
+def _step_np(lay: "_Layout", jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, L, U,
+             ml, mu_) -> tuple:
+    """(Jdx, ds, dz, dzl, dzu, mins): the step of s and of the multipliers from dx (mcs, mcl, mcu
+    None: the affine-scaling step, mu = 0) and the smallest ratios ds / s, dx / dl, -dx / du, dz / z,
+    dzl / zl, dzu / zu (0 where a bound is infinite, NaN ignored) of the fraction to the boundary
+    (:func:`_to_boundary`)."""
+    zeros = np.zeros(2 * lay.p)
+    Jdx = np.einsum("rai,ai->ri", jac_s, lay.stencils(dx, zeros, zeros))
+    ds = Jdx + c - s
+    dz = (-z if mcs is None else mcs - z) - sig * ds
+    dzl = L((-zl if mcl is None else mcl - zl) - zl_dl * dx, 0.0)
+    dzu = U((-zu if mcu is None else mcu - zu) + zu_du * dx, 0.0)
+
+    def ratio(dv, v, mask):
+        q = dv / v
+        return _fmin(q if mask is None else np.where(mask, q, 0.0))
+
+    mins = np.array([ratio(ds, s, None), ratio(dx, dl, ml), ratio(-dx, du, mu_), ratio(dz, z, None),
+                     ratio(dzl, zl, ml), ratio(dzu, zu, mu_)])
+    return Jdx, ds, dz, dzl, dzu, mins
+
+
+def _rhs(ctx: tuple, grad, mu: float, cs, s, sig, r, cl, cu, dl, du) -> tuple:
+    """:func:`_rhs_np` in C where the kernels are available; ctx = (kernels or None, layout, J, L, U,
+    the masks of L and U or None)."""
+    K, lay, jac_s, L, U, ml, mu_ = ctx
+    if K is None:
+        return _rhs_np(lay, jac_s, grad, mu, cs, s, sig, r, cl, cu, dl, du, L, U)
+    return K.rhs(lay.n, lay.p, jac_s, grad, mu, cs, s, sig, r, cl, cu, dl, du, ml, mu_)
+
+
+def _step(ctx: tuple, at: tuple, dx, mcs, mcl, mcu) -> tuple:
+    """:func:`_step_np` in C where the kernels are available (ctx as :func:`_rhs`'s; at = (c, s, z,
+    sig, zl, zu, dl, du, zl_dl, zu_du) of the iterate)."""
+    K, lay, jac_s, L, U, ml, mu_ = ctx
+    c, s, z, sig, zl, zu, dl, du, zl_dl, zu_du = at
+    if K is None:
+        return _step_np(lay, jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, L, U, ml, mu_)
+    return K.step(lay.n, lay.p, jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, ml, mu_)
+
+
+def _to_boundary(m: float, tau: float = TAU) -> float:
+    """:func:`_max_step` from the smallest ratio m = min(dv / v): tau / (-m), at most 1."""
+    worst = -m
+    if not worst > 0.0:  # no entry decreases
+        return 1.0
+    return min(1.0, tau / worst)
+
+
+def _arr(v):
+    """A correction term: None for the scalar 0.0 (no correction), else the array itself."""
+    return None if isinstance(v, float) else v
+
+
 def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None, tau: float = TAU) -> float:
     """Largest step in (0, 1] keeping v + step dv >= (1 - tau) v (v > 0 where ``mask`` holds).
 
@@ -404,12 +496,13 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     c_ext = _extent(c)  # of c, the constraint values at x, throughout
     dl, du = L(x - lb, 1.0), U(ub - x, 1.0)  # the bound distances of x, throughout
     no_resid = np.zeros_like(c)  # r_prim where s is c itself (feasible: s = c(x))
+    K = _kernels()
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
         grad_s, jac_s, hess_s = nlp.derivatives(Z, nlp.params, z)
         grad = lay.scatter_vec(grad_s)
-        jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z))
+        jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z)) if K is None else K.jt(lay.n, lay.p, jac_s, z)
         # ---------------------------------------------------------- convergence test
         r_dual = grad - jtz - zl + zu
         # once feasible s is c itself (the slack reset): c - s is 0 exactly
@@ -519,14 +612,13 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
-        # the lower triangle (b <= a) of hess + J^T diag(sig) J, the only entries the band reads
-        # (the same einsum per row, 6 of the 9 entries: 283 -> 191 us on 9,677 samples)
-        band = lay.scatter_band([hess_s[a, :a + 1] + np.einsum("ri,ri,rbi->bi", sig, jac_s[:, a], jac_s[:, :a + 1])
-                                 for a in range(lay.w)])
         zl_dl, zu_du = zl / dl, zu / du
-        diag_b = L(zl_dl, 0.0) + U(zu_du, 0.0)
-        band[0] += diag_b
-        scale_d = max(1.0, float(np.max(np.abs(band[0]))))
+        # (C: 283 -> 191 us on 9,677 samples)
+        band, top = (_band_np(lay, jac_s, hess_s, sig, zl_dl, zu_du, L, U) if K is None
+                     else K.band(lay.n, lay.p, jac_s, hess_s, sig, zl_dl, zu_du, ml, mu_))
+        ctx = (K, lay, jac_s, L, U, ml, mu_)  # of _rhs and _step this iteration
+        at = (c, s, z, sig, zl, zu, dl, du, zl_dl, zu_du)
+        scale_d = max(1.0, top)
         delta = 0.0
         factor = None
         for _ in range(40):
@@ -549,13 +641,9 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             # (where s is c, r_prim = 0: the term is 0)
             rhs_a = -grad if s is c else -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * r_prim))
             dx_a = _cho_solve(factor, rhs_a)
-            Zd = lay.stencils(dx_a, zeros, zeros)
-            ds_a = np.einsum("rai,ai->ri", jac_s, Zd) + c - s
-            dz_a = -z - sig * ds_a
-            dzl_a = L(-zl - zl_dl * dx_a, 0.0)
-            dzu_a = U(-zu + zu_du * dx_a, 0.0)
-            ap = min(_max_step(s, ds_a, tau=1.0), _max_step(dl, dx_a, ml, tau=1.0), _max_step(du, -dx_a, mu_, tau=1.0))
-            ad = min(_max_step(z, dz_a, tau=1.0), _max_step(zl, dzl_a, ml, tau=1.0), _max_step(zu, dzu_a, mu_, tau=1.0))
+            _, ds_a, dz_a, dzl_a, dzu_a, m_a = _step(ctx, at, dx_a, None, None, None)
+            ap = min(_to_boundary(m_a[0], 1.0), _to_boundary(m_a[1], 1.0), _to_boundary(m_a[2], 1.0))
+            ad = min(_to_boundary(m_a[3], 1.0), _to_boundary(m_a[4], 1.0), _to_boundary(m_a[5], 1.0))
             mu_c = _mean_comp(sz, dlzl, duzu, n_comp)
             mu_a = _avg_comp(s + ap * ds_a, z + ad * dz_a, dl + ap * dx_a, zl + ad * dzl_a, du - ap * dx_a,
                              zu + ad * dzu_a, L, U, n_comp)
@@ -565,21 +653,14 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             cs = ap * ad * ds_a * dz_a
             cl = L(ap * ad * dx_a * dzl_a, 0.0)
             cu = U(-ap * ad * dx_a * dzu_a, 0.0)
-        mcs = (mu - cs) / s
-        rhs = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs if s is c else mcs - sig * r_prim))
-        mcl, mcu = (mu - cl) / dl, (mu - cu) / du
-        rhs += L(mcl, 0.0) - U(mcu, 0.0)
+        cs, cl, cu = _arr(cs), _arr(cl), _arr(cu)
+        rhs, mcs, mcl, mcu = _rhs(ctx, grad, mu, cs, s, sig, None if s is c else r_prim, cl, cu, dl, du)
         dx = _cho_solve(factor, rhs)
-        Zd = lay.stencils(dx, zeros, zeros)
-        Jdx = np.einsum("rai,ai->ri", jac_s, Zd)
-        ds = Jdx + c - s
-        dz = mcs - z - sig * ds
-        dzl = L(mcl - zl - zl_dl * dx, 0.0)
-        dzu = U(mcu - zu + zu_du * dx, 0.0)
+        Jdx, ds, dz, dzl, dzu, m_s = _step(ctx, at, dx, mcs, mcl, mcu)
         # ---------------------------------------------------------- step lengths
-        a_x = min(_max_step(dl, dx, ml), _max_step(du, -dx, mu_))  # the bounds' on x
-        a_p = min(_max_step(s, ds), a_x)
-        a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
+        a_x = min(_to_boundary(m_s[1]), _to_boundary(m_s[2]))  # the bounds' on x
+        a_p = min(_to_boundary(m_s[0]), a_x)
+        a_d = min(_to_boundary(m_s[3]), _to_boundary(m_s[4]), _to_boundary(m_s[5]))
         # ---------------------------------------------------------- line search
         # feasible mode (c(x) > 0): s = c(x), merit = the barrier function (no penalty term);
         # infeasible mode: l1 merit on c(x) - s, as in IPOPT's slack formulation.
@@ -641,8 +722,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 # IPOPT's c_soc <- a c_soc + r(trial) (r = c - s, the trial slacks s + a ds):
                 # c(trial) - s - a J dx, the constraints' departure from their linearisation
                 c_soc = ct - s - a_c * Jdx_c
-                rhs_c = -grad + lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, mcs - sig * c_soc))
-                rhs_c += L(mcl, 0.0) - U(mcu, 0.0)
+                rhs_c = _rhs(ctx, grad, mu, cs, s, sig, c_soc, cl, cu, dl, du)[0]
                 dx_c = _cho_solve(factor, rhs_c)
                 Jdx_c = np.einsum("rai,ai->ri", jac_s, lay.stencils(dx_c, zeros, zeros))
                 a_c = min(_max_step(dl, dx_c, ml), _max_step(du, -dx_c, mu_))

@@ -281,6 +281,473 @@ void pbtrs(long n, long kd, const double *ab, double *b) {
         b[j] = (b[j] - dot) / ab[j];
     }
 }
+
+/* The interior point's elementwise passes over the stages (vicopt.designer.ipm), each the numpy
+   expression it replaces with the same operations in the same order (-ffp-contract=off): the same
+   values bit for bit. A stage array X[r][a][i] (r < ms, a < w = 3p, i < m = n + 2 stages) is read at
+   X + r*x0 + a*x1 + i (strides in doubles; the samples contiguous); the stage arrays s, z, sig, c ...
+   (ms, m) and the vectors (n p) are C-contiguous. Stage i's stencil entry a is the variable
+   (i - 2) p + a (dropped outside 0 .. np - 1); the masks hl, hu (NULL: every bound finite) say
+   where the bounds are finite; ``e`` is the caller's scratch of max(m, n p) doubles. Each inner
+   loop runs over the samples without a branch (vectorised). */
+#include <stddef.h>
+#include <stdlib.h>
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
+#define IPM_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define IPM_CLONES
+#endif
+
+/* The smallest q[j] (NaN ignored; +inf where there is none): numpy's fmin.reduce, in 4 lanes. */
+static double min_nan(const double *q, long len) {
+    double m0 = 1.0 / 0.0, m1 = m0, m2 = m0, m3 = m0;
+    long j = 0;
+    for (; j + 4 <= len; j += 4) {
+        m0 = q[j] < m0 ? q[j] : m0;
+        m1 = q[j + 1] < m1 ? q[j + 1] : m1;
+        m2 = q[j + 2] < m2 ? q[j + 2] : m2;
+        m3 = q[j + 3] < m3 ? q[j + 3] : m3;
+    }
+    for (; j < len; ++j) m0 = q[j] < m0 ? q[j] : m0;
+    m0 = m1 < m0 ? m1 : m0;
+    m2 = m3 < m2 ? m3 : m2;
+    return m2 < m0 ? m2 : m0;
+}
+
+/* Stages i in [*lo, *hi) whose entries a and a2 are both variables. */
+static void stage_range(long m, long p, long size, long a, long a2, long *lo, long *hi) {
+    long amin = a < a2 ? a : a2, amax = a < a2 ? a2 : a;
+    long l = 0, h = m;
+    while (l < m && (l - 2) * p + amin < 0) ++l;
+    while (h > l && (h - 3) * p + amax >= size) --h;
+    *lo = l;
+    *hi = h;
+}
+
+/* The band of hess + J^T diag(sig) J + diag(L(zl_dl) + U(zu_du)): band[k][j] = A[j + k][j] (k <= 3p - 1,
+   j < np, C-contiguous, written whole), the stage matrices' entries (a, b <= a) added in numpy's
+   order (a, then b); returns max |band[0]| (NaN where one is NaN). */
+/* Samples per block of the p = 1 passes: a block's rows (the stage derivatives' 18, the stage
+   arrays') stay in the L1 cache; each output entry still receives its terms in numpy's order. */
+#define BLK 256
+
+/* k_band for p = 1, by blocks of band columns j: entry (k, j) is the sum, from 0 and in numpy's
+   order (a = b + k, b = 0 .. 2 - k), of the stage i = j - b + 2's H[a][b] + sum_r sig J[r][a] J[r][b]. */
+IPM_CLONES
+static double k_band1(long n, long ms, const double *J, long j0, long j1, const double *H, long h0,
+                      long h1, const double *sig, const double *zl_dl, const double *zu_du,
+                      const unsigned char *hl, const unsigned char *hu, double *band) {
+    long m = n + 2, size = n;
+    double e[BLK], top = 0.0;
+    int nan = 0;
+    for (long c0 = 0; c0 < size; c0 += BLK) {
+        long c1 = c0 + BLK < size ? c0 + BLK : size;
+        for (long k = 0; k < 3; ++k) {
+            double *row = band + k * size;
+            long hi = c1 < size - k ? c1 : size - k;  /* A[j + k][j] beyond the last variable: 0 */
+            for (long j = c0; j < c1; ++j) row[j] = 0.0;
+            for (long b = 0; b + k < 3; ++b) {
+                long a = b + k, off = 2 - b;
+                for (long j = c0; j < hi; ++j) e[j - c0] = 0.0;
+                for (long r = 0; r < ms; ++r) {
+                    const double *sr = sig + r * m + off, *ja = J + r * j0 + a * j1 + off, *jb = J + r * j0 + b * j1 + off;
+                    for (long j = c0; j < hi; ++j) e[j - c0] = sr[j] * ja[j] * jb[j] + e[j - c0];
+                }
+                const double *h = H + a * h0 + b * h1 + off;
+                for (long j = c0; j < hi; ++j) row[j] += h[j] + e[j - c0];
+            }
+        }
+        for (long j = c0; j < c1; ++j) {
+            double d = (hl ? (hl[j] ? zl_dl[j] : 0.0) : zl_dl[j]) + (hu ? (hu[j] ? zu_du[j] : 0.0) : zu_du[j]);
+            double v = band[j] + d;
+            band[j] = v;
+            double av = v < 0 ? -v : v;
+            nan |= av != av;
+            top = av > top ? av : top;
+        }
+    }
+    return nan ? (0.0 / 0.0) : top;
+}
+
+IPM_CLONES
+static double k_band(long n, long p, long ms, const double *J, long j0, long j1, const double *H, long h0,
+                long h1, const double *sig, const double *zl_dl, const double *zu_du,
+                const unsigned char *hl, const unsigned char *hu, double *band, double *e) {
+    long w = 3 * p, m = n + 2, size = n * p;
+    if (p == 1) return k_band1(n, ms, J, j0, j1, H, h0, h1, sig, zl_dl, zu_du, hl, hu, band);
+    for (long q = 0; q < w * size; ++q) band[q] = 0.0;
+    for (long a = 0; a < w; ++a)
+        for (long b = 0; b <= a; ++b) {
+            long lo, hi;
+            stage_range(m, p, size, a, b, &lo, &hi);
+            for (long i = lo; i < hi; ++i) e[i] = 0.0;
+            for (long r = 0; r < ms; ++r) {
+                const double *sr = sig + r * m, *ja = J + r * j0 + a * j1, *jb = J + r * j0 + b * j1;
+                for (long i = lo; i < hi; ++i) e[i] = sr[i] * ja[i] * jb[i] + e[i];
+            }
+            const double *h = H + a * h0 + b * h1;
+            double *row = band + (a - b) * size + b - 2 * p;
+            if (p == 1)
+                for (long i = lo; i < hi; ++i) row[i] += h[i] + e[i];
+            else
+                for (long i = lo; i < hi; ++i) row[i * p] += h[i] + e[i];
+        }
+    for (long j = 0; j < size; ++j) {
+        double d = (hl ? (hl[j] ? zl_dl[j] : 0.0) : zl_dl[j]) + (hu ? (hu[j] ? zu_du[j] : 0.0) : zu_du[j]);
+        band[j] = band[j] + d;
+    }
+    double top = 0.0;
+    int nan = 0;
+    for (long j = 0; j < size; ++j) {
+        double av = band[j] < 0 ? -band[j] : band[j];
+        nan |= av != av;
+        top = av > top ? av : top;
+    }
+    return nan ? (0.0 / 0.0) : top;
+}
+
+/* out = scatter_vec(einsum("rai,ri->ai", J, v)) (n p). */
+/* jt_scatter for p = 1, by blocks: out[j] = sum, from 0 and in order a = 0, 1, 2, of the stage
+   i = j - a + 2's sum_r J[r][a] v[r]. */
+IPM_CLONES
+static void jt_scatter1(long n, long ms, const double *J, long j0, long j1, const double *v, double *out) {
+    long m = n + 2;
+    double e[BLK];
+    for (long c0 = 0; c0 < n; c0 += BLK) {
+        long c1 = c0 + BLK < n ? c0 + BLK : n;
+        for (long j = c0; j < c1; ++j) out[j] = 0.0;
+        for (long a = 0; a < 3; ++a) {
+            long off = 2 - a;
+            for (long j = c0; j < c1; ++j) e[j - c0] = 0.0;
+            for (long r = 0; r < ms; ++r) {
+                const double *ja = J + r * j0 + a * j1 + off, *vr = v + r * m + off;
+                for (long j = c0; j < c1; ++j) e[j - c0] = ja[j] * vr[j] + e[j - c0];
+            }
+            for (long j = c0; j < c1; ++j) out[j] += e[j - c0];
+        }
+    }
+}
+
+IPM_CLONES
+static void jt_scatter(long n, long p, long ms, const double *J, long j0, long j1, const double *v,
+                       double *out, double *e) {
+    long w = 3 * p, m = n + 2, size = n * p;
+    if (p == 1) {
+        jt_scatter1(n, ms, J, j0, j1, v, out);
+        return;
+    }
+    for (long j = 0; j < size; ++j) out[j] = 0.0;
+    for (long a = 0; a < w; ++a) {
+        long lo, hi;
+        stage_range(m, p, size, a, a, &lo, &hi);
+        for (long i = lo; i < hi; ++i) e[i] = 0.0;
+        for (long r = 0; r < ms; ++r) {
+            const double *ja = J + r * j0 + a * j1, *vr = v + r * m;
+            for (long i = lo; i < hi; ++i) e[i] = ja[i] * vr[i] + e[i];
+        }
+        double *dst = out + a - 2 * p;
+        if (p == 1)
+            for (long i = lo; i < hi; ++i) dst[i] += e[i];
+        else
+            for (long i = lo; i < hi; ++i) dst[i * p] += e[i];
+    }
+}
+
+
+/* The Newton right-hand side: mcs = (mu - cs) / s, mcl = (mu - cl) / dl, mcu = (mu - cu) / du (cs,
+   cl, cu NULL: 0), v = mcs - sig r (r NULL: mcs), rhs = (-grad + J^T v) + (L(mcl) - U(mcu)). */
+IPM_CLONES
+static void k_rhs(long n, long p, long ms, const double *J, long j0, long j1, const double *grad, double mu,
+             const double *cs, const double *s, const double *sig, const double *r, const double *cl,
+             const double *cu, const double *dl, const double *du, const unsigned char *hl,
+             const unsigned char *hu, double *mcs, double *v, double *mcl, double *mcu, double *rhs,
+             double *e) {
+    long m = n + 2, size = n * p, nm = ms * m;
+    if (cs) for (long q = 0; q < nm; ++q) mcs[q] = (mu - cs[q]) / s[q];
+    else for (long q = 0; q < nm; ++q) mcs[q] = (mu - 0.0) / s[q];
+    if (r) for (long q = 0; q < nm; ++q) v[q] = mcs[q] - sig[q] * r[q];
+    jt_scatter(n, p, ms, J, j0, j1, r ? v : mcs, rhs, e);
+    if (cl) for (long j = 0; j < size; ++j) mcl[j] = (mu - cl[j]) / dl[j];
+    else for (long j = 0; j < size; ++j) mcl[j] = (mu - 0.0) / dl[j];
+    if (cu) for (long j = 0; j < size; ++j) mcu[j] = (mu - cu[j]) / du[j];
+    else for (long j = 0; j < size; ++j) mcu[j] = (mu - 0.0) / du[j];
+    for (long j = 0; j < size; ++j) {
+        double t = (hl ? (hl[j] ? mcl[j] : 0.0) : mcl[j]) - (hu ? (hu[j] ? mcu[j] : 0.0) : mcu[j]);
+        rhs[j] = (-grad[j] + rhs[j]) + t;
+    }
+}
+
+/* The step from dx: Jdx = einsum("rai,ai->ri", J, stencils(dx)) (the fixed samples 0: dpad, the
+   caller's (n + 4) p doubles), ds = (Jdx + c) - s, dz = (mcs - z) - sig ds (mcs NULL: -z - sig ds, the
+   affine step), dzl = L((mcl - zl) - zl_dl dx), dzu = U((mcu - zu) + zu_du dx) (NULL: -zl ..., -zu
+   ...); mins[0 .. 5] the smallest of ds / s, dx / dl, -dx / du, dz / z, dzl / zl, dzu / zu (0 where a
+   bound is infinite, NaN ignored, +inf where there is none): the fraction-to-the-boundary steps. */
+IPM_CLONES
+static void k_step(long n, long p, long ms, const double *J, long j0, long j1, const double *dx,
+              const double *c, const double *s, const double *z, const double *sig, const double *mcs,
+              const double *zl, const double *zu, const double *dl, const double *du,
+              const double *mcl, const double *mcu, const double *zl_dl, const double *zu_du,
+              const unsigned char *hl, const unsigned char *hu, double *Jdx, double *ds,
+              double *dz, double *dzl, double *dzu, double *mins, double *dpad) {
+    long w = 3 * p, m = n + 2, size = n * p;
+    double e[BLK], mn[6];
+    for (int k = 0; k < 6; ++k) mn[k] = 1.0 / 0.0;
+    for (long j = 0; j < 2 * p; ++j) dpad[j] = dpad[size + 2 * p + j] = 0.0;
+    for (long j = 0; j < size; ++j) dpad[2 * p + j] = dx[j];
+    /* the stage arrays, by blocks of stages */
+    for (long c0 = 0; c0 < m; c0 += BLK) {
+        long c1 = c0 + BLK < m ? c0 + BLK : m, len = c1 - c0;
+        for (long r = 0; r < ms; ++r) {
+            double *out = Jdx + r * m + c0;
+            for (long i = 0; i < len; ++i) out[i] = 0.0;
+            for (long a = 0; a < w; ++a) {
+                const double *ja = J + r * j0 + a * j1 + c0, *d = dpad + a + c0 * p;
+                if (p == 1)
+                    for (long i = 0; i < len; ++i) out[i] = ja[i] * d[i] + out[i];
+                else
+                    for (long i = 0; i < len; ++i) out[i] = ja[i] * d[i * p] + out[i];
+            }
+            long q0 = r * m + c0;
+            const double *Jq = Jdx + q0, *cq = c + q0, *sq = s + q0, *zq = z + q0, *gq = sig + q0;
+            double *dsq = ds + q0, *dzq = dz + q0;
+            for (long i = 0; i < len; ++i) dsq[i] = (Jq[i] + cq[i]) - sq[i];
+            if (mcs) {
+                const double *mq = mcs + q0;
+                for (long i = 0; i < len; ++i) dzq[i] = (mq[i] - zq[i]) - gq[i] * dsq[i];
+            } else
+                for (long i = 0; i < len; ++i) dzq[i] = -zq[i] - gq[i] * dsq[i];
+            for (long i = 0; i < len; ++i) e[i] = dsq[i] / sq[i];
+            double t = min_nan(e, len);
+            mn[0] = t < mn[0] ? t : mn[0];
+            for (long i = 0; i < len; ++i) e[i] = dzq[i] / zq[i];
+            t = min_nan(e, len);
+            mn[3] = t < mn[3] ? t : mn[3];
+        }
+    }
+    /* the variables, by blocks */
+    for (long c0 = 0; c0 < size; c0 += BLK) {
+        long c1 = c0 + BLK < size ? c0 + BLK : size, len = c1 - c0;
+        const double *x = dx + c0, *zlq = zl + c0, *zuq = zu + c0, *dlq = dl + c0, *duq = du + c0;
+        const double *al = zl_dl + c0, *au = zu_du + c0;
+        const unsigned char *ml = hl ? hl + c0 : NULL, *mu = hu ? hu + c0 : NULL;
+        double *gl = dzl + c0, *gu = dzu + c0, t;
+        if (mcl) {
+            const double *q = mcl + c0;
+            for (long i = 0; i < len; ++i) gl[i] = (q[i] - zlq[i]) - al[i] * x[i];
+        } else
+            for (long i = 0; i < len; ++i) gl[i] = -zlq[i] - al[i] * x[i];
+        if (mcu) {
+            const double *q = mcu + c0;
+            for (long i = 0; i < len; ++i) gu[i] = (q[i] - zuq[i]) + au[i] * x[i];
+        } else
+            for (long i = 0; i < len; ++i) gu[i] = -zuq[i] + au[i] * x[i];
+        if (ml) for (long i = 0; i < len; ++i) gl[i] = ml[i] ? gl[i] : 0.0;
+        if (mu) for (long i = 0; i < len; ++i) gu[i] = mu[i] ? gu[i] : 0.0;
+        for (long i = 0; i < len; ++i) e[i] = x[i] / dlq[i];
+        if (ml) for (long i = 0; i < len; ++i) e[i] = ml[i] ? e[i] : 0.0;
+        t = min_nan(e, len);
+        mn[1] = t < mn[1] ? t : mn[1];
+        for (long i = 0; i < len; ++i) e[i] = -x[i] / duq[i];
+        if (mu) for (long i = 0; i < len; ++i) e[i] = mu[i] ? e[i] : 0.0;
+        t = min_nan(e, len);
+        mn[2] = t < mn[2] ? t : mn[2];
+        for (long i = 0; i < len; ++i) e[i] = gl[i] / zlq[i];
+        if (ml) for (long i = 0; i < len; ++i) e[i] = ml[i] ? e[i] : 0.0;
+        t = min_nan(e, len);
+        mn[4] = t < mn[4] ? t : mn[4];
+        for (long i = 0; i < len; ++i) e[i] = gu[i] / zuq[i];
+        if (mu) for (long i = 0; i < len; ++i) e[i] = mu[i] ? e[i] : 0.0;
+        t = min_nan(e, len);
+        mn[5] = t < mn[5] ? t : mn[5];
+    }
+    for (int k = 0; k < 6; ++k) mins[k] = mn[k];
+}
+
+/* The exported functions take the numpy arrays themselves (ctypes.py_object: no conversion, where
+   ndarray.ctypes.data costs 1-4 us an array) and check them here: an exact numpy.ndarray (its type
+   object, given once to ipm_init with None's), float64 in the native byte order (bool for the
+   masks), of the expected shape, C-contiguous (the stage arrays: unit stride along the samples), the
+   outputs writeable; None for an optional argument. The fields are read at the offsets of numpy's
+   PyArrayObject_fields (data, nd, dimensions, strides, descr, flags; the descriptor's byte order
+   and type_num), which ipm_probe reports for the Python side to verify once against numpy's own
+   attributes before any kernel is used. Each returns 0, or which check failed first: 1 the sizes
+   (n, p, ms), 2 .. the array arguments in their order (then 1 + the number of arrays: no memory). */
+static const void *PY_NONE, *PY_NDARRAY;
+void ipm_init(const void *none, const void *ndarray) { PY_NONE = none; PY_NDARRAY = ndarray; }
+#define F_TYPE(o) (*(const void *const *)((const char *)(o) + 8))
+#define F_DATA(o) (*(char *const *)((const char *)(o) + 16))
+#define F_ND(o) (*(const int *)((const char *)(o) + 24))
+#define F_DIMS(o) (*(const long *const *)((const char *)(o) + 32))
+#define F_STRIDES(o) (*(const long *const *)((const char *)(o) + 40))
+#define F_DESCR(o) (*(const char *const *)((const char *)(o) + 56))
+#define F_FLAGS(o) (*(const int *)((const char *)(o) + 64))
+#define NPY_C_CONTIGUOUS 0x0001
+#define NPY_WRITEABLE 0x0400
+
+/* data, nd, the first two dimensions and strides, flags, type_num, byte order of an array */
+void ipm_probe(const void *o, long *out) {
+    const char *d = F_DESCR(o);
+    int nd = F_ND(o);
+    out[0] = (long)F_DATA(o);
+    out[1] = nd;
+    out[2] = nd > 0 ? F_DIMS(o)[0] : -1;
+    out[3] = nd > 1 ? F_DIMS(o)[1] : -1;
+    out[4] = nd > 0 ? F_STRIDES(o)[0] : -1;
+    out[5] = nd > 1 ? F_STRIDES(o)[1] : -1;
+    out[6] = F_FLAGS(o);
+    out[7] = *(const int *)(d + 28);
+    out[8] = d[26];
+    out[9] = F_TYPE(o) == PY_NDARRAY;
+}
+
+static int is_arr(const void *o, int type_num) {
+    if (F_TYPE(o) != PY_NDARRAY) return 0;
+    const char *d = F_DESCR(o);
+    return *(const int *)(d + 28) == type_num && (type_num == 0 || d[26] == '=' || d[26] == '<');
+}
+
+/* a C-contiguous float64 array (d0,) (d1 < 0) or (d0, d1); None where opt; writeable where out */
+static int dense(const void *o, long d0, long d1, int opt, int out, double **ptr) {
+    if (o == PY_NONE) { *ptr = NULL; return opt; }
+    if (!is_arr(o, 12) || !(F_FLAGS(o) & NPY_C_CONTIGUOUS) || (out && !(F_FLAGS(o) & NPY_WRITEABLE))) return 0;
+    const long *dims = F_DIMS(o);
+    if (d1 < 0 ? (F_ND(o) != 1 || dims[0] != d0) : (F_ND(o) != 2 || dims[0] != d0 || dims[1] != d1)) return 0;
+    *ptr = (double *)F_DATA(o);
+    return 1;
+}
+
+static int bmask(const void *o, long d0, const unsigned char **ptr) {
+    if (o == PY_NONE) { *ptr = NULL; return 1; }
+    if (!is_arr(o, 0) || !(F_FLAGS(o) & NPY_C_CONTIGUOUS) || F_ND(o) != 1 || F_DIMS(o)[0] != d0) return 0;
+    *ptr = (const unsigned char *)F_DATA(o);
+    return 1;
+}
+
+/* a float64 array (d0, d1, m), the samples at unit stride: its data and first two strides (doubles) */
+static int stage3(const void *o, long d0, long d1, long m, const double **ptr, long *s0, long *s1) {
+    if (!is_arr(o, 12) || F_ND(o) != 3) return 0;
+    const long *dims = F_DIMS(o), *st = F_STRIDES(o);
+    if (dims[0] != d0 || dims[1] != d1 || dims[2] != m || st[0] % 8 || st[1] % 8 || (m > 1 && st[2] != 8)) return 0;
+    *ptr = (const double *)F_DATA(o);
+    *s0 = st[0] / 8;
+    *s1 = st[1] / 8;
+    return 1;
+}
+
+#define NEED(k, cond) do { if (!(cond)) return k; } while (0)
+
+long ipm_band(long n, long p, long ms, const void *oJ, const void *oH, const void *osig, const void *ozl_dl,
+              const void *ozu_du, const void *ohl, const void *ohu, const void *oband, const void *otop) {
+    long w = 3 * p, m = n + 2, size = n * p, j0, j1, h0, h1;
+    const double *J, *H;
+    double *sig, *zl_dl, *zu_du, *band, *top;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, stage3(oJ, ms, w, m, &J, &j0, &j1));
+    NEED(3, stage3(oH, w, w, m, &H, &h0, &h1));
+    NEED(4, dense(osig, ms, m, 0, 0, &sig));
+    NEED(5, dense(ozl_dl, size, -1, 0, 0, &zl_dl));
+    NEED(6, dense(ozu_du, size, -1, 0, 0, &zu_du));
+    NEED(7, bmask(ohl, size, &hl));
+    NEED(8, bmask(ohu, size, &hu));
+    NEED(9, dense(oband, w, size, 0, 1, &band));
+    NEED(10, dense(otop, 1, -1, 0, 1, &top));
+    double *e = malloc(sizeof(double) * (m > 0 ? m : 1));
+    NEED(11, e != NULL);
+    top[0] = k_band(n, p, ms, J, j0, j1, H, h0, h1, sig, zl_dl, zu_du, hl, hu, band, e);
+    free(e);
+    return 0;
+}
+
+long ipm_jt(long n, long p, long ms, const void *oJ, const void *ov, const void *oout) {
+    long w = 3 * p, m = n + 2, size = n * p, j0, j1;
+    const double *J;
+    double *v, *out;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, stage3(oJ, ms, w, m, &J, &j0, &j1));
+    NEED(3, dense(ov, ms, m, 0, 0, &v));
+    NEED(4, dense(oout, size, -1, 0, 1, &out));
+    double *e = malloc(sizeof(double) * (m > 0 ? m : 1));
+    NEED(5, e != NULL);
+    jt_scatter(n, p, ms, J, j0, j1, v, out, e);
+    free(e);
+    return 0;
+}
+
+long ipm_rhs(long n, long p, long ms, const void *oJ, const void *ograd, double mu, const void *ocs,
+             const void *os, const void *osig, const void *or_, const void *ocl, const void *ocu,
+             const void *odl, const void *odu, const void *ohl, const void *ohu, const void *omcs,
+             const void *ov, const void *omcl, const void *omcu, const void *orhs) {
+    long w = 3 * p, m = n + 2, size = n * p, j0, j1;
+    const double *J;
+    double *grad, *cs, *s, *sig, *r, *cl, *cu, *dl, *du, *mcs, *v, *mcl, *mcu, *rhs;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, stage3(oJ, ms, w, m, &J, &j0, &j1));
+    NEED(3, dense(ograd, size, -1, 0, 0, &grad));
+    NEED(4, dense(ocs, ms, m, 1, 0, &cs));
+    NEED(5, dense(os, ms, m, 0, 0, &s));
+    NEED(6, dense(osig, ms, m, 0, 0, &sig));
+    NEED(7, dense(or_, ms, m, 1, 0, &r));
+    NEED(8, dense(ocl, size, -1, 1, 0, &cl));
+    NEED(9, dense(ocu, size, -1, 1, 0, &cu));
+    NEED(10, dense(odl, size, -1, 0, 0, &dl));
+    NEED(11, dense(odu, size, -1, 0, 0, &du));
+    NEED(12, bmask(ohl, size, &hl));
+    NEED(13, bmask(ohu, size, &hu));
+    NEED(14, dense(omcs, ms, m, 0, 1, &mcs));
+    NEED(15, dense(ov, ms, m, r == NULL, 1, &v));
+    NEED(16, dense(omcl, size, -1, 0, 1, &mcl));
+    NEED(17, dense(omcu, size, -1, 0, 1, &mcu));
+    NEED(18, dense(orhs, size, -1, 0, 1, &rhs));
+    double *e = malloc(sizeof(double) * (m > 0 ? m : 1));
+    NEED(19, e != NULL);
+    k_rhs(n, p, ms, J, j0, j1, grad, mu, cs, s, sig, r, cl, cu, dl, du, hl, hu, mcs, v, mcl, mcu, rhs, e);
+    free(e);
+    return 0;
+}
+
+long ipm_step(long n, long p, long ms, const void *oJ, const void *odx, const void *oc, const void *os,
+              const void *oz, const void *osig, const void *omcs, const void *ozl, const void *ozu,
+              const void *odl, const void *odu, const void *omcl, const void *omcu, const void *ozl_dl,
+              const void *ozu_du, const void *ohl, const void *ohu, const void *oJdx, const void *ods,
+              const void *odz, const void *odzl, const void *odzu, const void *omins) {
+    long w = 3 * p, m = n + 2, size = n * p, j0, j1;
+    const double *J;
+    double *dx, *c, *s, *z, *sig, *mcs, *zl, *zu, *dl, *du, *mcl, *mcu, *zl_dl, *zu_du;
+    double *Jdx, *ds, *dz, *dzl, *dzu, *mins;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, stage3(oJ, ms, w, m, &J, &j0, &j1));
+    NEED(3, dense(odx, size, -1, 0, 0, &dx));
+    NEED(4, dense(oc, ms, m, 0, 0, &c));
+    NEED(5, dense(os, ms, m, 0, 0, &s));
+    NEED(6, dense(oz, ms, m, 0, 0, &z));
+    NEED(7, dense(osig, ms, m, 0, 0, &sig));
+    NEED(8, dense(omcs, ms, m, 1, 0, &mcs));
+    NEED(9, dense(ozl, size, -1, 0, 0, &zl));
+    NEED(10, dense(ozu, size, -1, 0, 0, &zu));
+    NEED(11, dense(odl, size, -1, 0, 0, &dl));
+    NEED(12, dense(odu, size, -1, 0, 0, &du));
+    NEED(13, dense(omcl, size, -1, 1, 0, &mcl));
+    NEED(14, dense(omcu, size, -1, 1, 0, &mcu));
+    NEED(15, dense(ozl_dl, size, -1, 0, 0, &zl_dl));
+    NEED(16, dense(ozu_du, size, -1, 0, 0, &zu_du));
+    NEED(17, bmask(ohl, size, &hl));
+    NEED(18, bmask(ohu, size, &hu));
+    NEED(19, dense(oJdx, ms, m, 0, 1, &Jdx));
+    NEED(20, dense(ods, ms, m, 0, 1, &ds));
+    NEED(21, dense(odz, ms, m, 0, 1, &dz));
+    NEED(22, dense(odzl, size, -1, 0, 1, &dzl));
+    NEED(23, dense(odzu, size, -1, 0, 1, &dzu));
+    NEED(24, dense(omins, 6, -1, 0, 1, &mins));
+    double *dpad = malloc(sizeof(double) * (n + 4) * p);
+    NEED(25, dpad != NULL);
+    k_step(n, p, ms, J, j0, j1, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, hl, hu, Jdx, ds,
+           dz, dzl, dzu, mins, dpad);
+    free(dpad);
+    return 0;
+}
 """
 
 
@@ -311,3 +778,161 @@ def banded() -> Optional[tuple]:
         s(fac.shape[1], fac.shape[0] - 1, fac.ctypes.data, b.ctypes.data)
 
     return factor, solve
+
+
+class Kernels:
+    """The interior point's fused elementwise passes (:data:`_BANDED_SRC`'s ipm_band, ipm_jt,
+    ipm_rhs, ipm_step): each the numpy function of :mod:`vicopt.designer.ipm` it replaces
+    (``_band_np``, ``_rhs_np``, ``_step_np``, the J^T v scatter), with the same operations in the
+    same order (tested bit for bit against them). The stage arrays J (ms, 3p, n + 2) and H (3p, 3p,
+    n + 2) may have any strides but a unit one along the samples (the stage derivatives' are
+    transposed views); the other arrays are C-contiguous float64 ((ms, n + 2) per stage, (n p,)
+    per variable), the masks (n p,) bool or None (every bound finite). The arrays are passed as
+    Python objects and checked in C (type, dtype, shape, layout: ValueError naming the argument):
+    ndarray.ctypes.data costs 1-4 us an array, 24 of them a call. The C code reads numpy's array
+    struct at fixed offsets, which :func:`kernels` verifies first (:meth:`probe_ok`)."""
+
+    def __init__(self, lib: ctypes.CDLL):
+        obj, L_, d = ctypes.py_object, ctypes.c_long, ctypes.c_double
+        lib.ipm_init.restype, lib.ipm_probe.restype = None, None
+        lib.ipm_init.argtypes = [obj, obj]
+        lib.ipm_probe.argtypes = [obj, ctypes.c_void_p]
+        lib.ipm_init(None, np.ndarray)
+        self._lib = lib
+        self._band, self._jt, self._rhs, self._step = lib.ipm_band, lib.ipm_jt, lib.ipm_rhs, lib.ipm_step
+        for f, args in ((self._band, [obj] * 9), (self._jt, [obj] * 3), (self._rhs, [obj, obj, d] + [obj] * 15),
+                        (self._step, [obj] * 23)):
+            f.restype = L_
+            f.argtypes = [L_, L_, L_] + args
+
+    def probe_ok(self) -> bool:
+        """Whether the C side reads numpy's arrays as numpy does (data, shape, strides, flags,
+        dtype, byte order, type) on a few arrays."""
+        tests = [np.zeros((3, 5)), np.zeros((3, 3, 7)).transpose(1, 0, 2), np.zeros(4, bool),
+                 np.zeros(3, np.float32), np.zeros(3, ">f8"), np.zeros((2, 4))[:, ::2]]
+        out = np.zeros(10, dtype=np.int64)
+        for a in tests:
+            self._lib.ipm_probe(a, out.ctypes.data)
+            want = [a.ctypes.data, a.ndim, a.shape[0], a.shape[1] if a.ndim > 1 else -1, a.strides[0],
+                    a.strides[1] if a.ndim > 1 else -1, None, a.dtype.num, ord(a.dtype.byteorder), 1]
+            got = out.tolist()
+            if [g for g, w in zip(got, want, strict=True) if w is not None] != [w for w in want if w is not None]:
+                return False
+            if bool(got[6] & 0x1) != a.flags.c_contiguous or bool(got[6] & 0x400) != a.flags.writeable:
+                return False
+        return True
+
+    @staticmethod
+    def _rows(a) -> int:
+        """The first dimension of an array (-1 otherwise: refused in C as argument 1)."""
+        return a.shape[0] if isinstance(a, np.ndarray) and a.ndim else -1
+
+    @staticmethod
+    def _ok(code: int, name: str) -> None:
+        if code:
+            raise ValueError(f"{name}: argument {code} has the wrong type, shape or layout")
+
+    def band(self, n: int, p: int, J, H, sig, zl_dl, zu_du, hl, hu) -> tuple:
+        """(band, max |band[0]|) of ``ipm._band_np``: the lower band (3p, n p).
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        J, H : ndarray, (ms, 3p, n + 2) and (3p, 3p, n + 2)
+            The stages' constraint Jacobians and Lagrangian Hessians (normalised units).
+        sig, zl_dl, zu_du : ndarray, (ms, n + 2), (n p,), (n p,)
+            z / s and the bounds' zl / (x - lb), zu / (ub - x).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        out, top = np.empty((3 * p, n * p)), np.empty(1)
+        self._ok(self._band(n, p, self._rows(sig), J, H, sig, zl_dl, zu_du, hl, hu, out, top), "band")
+        return out, float(top[0])
+
+    def jt(self, n: int, p: int, J, v) -> np.ndarray:
+        """scatter_vec(einsum("rai,ri->ai", J, v)), (n p,): J^T v summed onto the variables.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        J : ndarray, (ms, 3p, n + 2)
+            The stages' constraint Jacobians.
+        v : ndarray, (ms, n + 2)
+            Per-stage multipliers (e.g. z).
+        """
+        out = np.empty(n * p)
+        self._ok(self._jt(n, p, self._rows(v), J, v, out), "jt")
+        return out
+
+    def rhs(self, n: int, p: int, J, grad, mu: float, cs, s, sig, r, cl, cu, dl, du, hl, hu) -> tuple:
+        """(rhs, mcs, mcl, mcu) of ``ipm._rhs_np``: the condensed Newton right-hand side.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        J : ndarray, (ms, 3p, n + 2)
+        grad : ndarray, (n p,)
+            The objective's gradient.
+        mu : float
+            Barrier parameter.
+        cs, cl, cu : ndarray or None
+            Mehrotra's corrections of s z (ms, n + 2), (x - lb) zl and (ub - x) zu (n p,); None: 0.
+        s, sig : ndarray, (ms, n + 2)
+            Slacks and z / s.
+        r : ndarray, (ms, n + 2), or None
+            Primal residual c - s (None: 0).
+        dl, du : ndarray, (n p,)
+            x - lb and ub - x (1 where the bound is infinite).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(s)
+        mcs, mcl, mcu, out = np.empty((max(ms, 0), n + 2)), np.empty(n * p), np.empty(n * p), np.empty(n * p)
+        v = None if r is None else np.empty(mcs.shape)
+        self._ok(self._rhs(n, p, ms, J, grad, float(mu), cs, s, sig, r, cl, cu, dl, du, hl, hu, mcs, v, mcl,
+                           mcu, out), "rhs")
+        return out, mcs, mcl, mcu
+
+    def step(self, n: int, p: int, J, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du,
+             hl, hu) -> tuple:
+        """(Jdx, ds, dz, dzl, dzu, mins) of ``ipm._step_np``: the step of s and of the multipliers
+        from dx, and the smallest ratios of the fraction to the boundary.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        J : ndarray, (ms, 3p, n + 2)
+        dx : ndarray, (n p,)
+            The step of x.
+        c, s, z, sig : ndarray, (ms, n + 2)
+            Constraint values, slacks, multipliers, z / s.
+        mcs, mcl, mcu : ndarray or None
+            (mu - cs) / s (ms, n + 2), (mu - cl) / dl, (mu - cu) / du (n p,); None: the affine step.
+        zl, zu, dl, du, zl_dl, zu_du : ndarray, (n p,)
+            Bound multipliers, distances and their ratios.
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(s)
+        Jdx, ds, dz = (np.empty((max(ms, 0), n + 2)) for _ in range(3))
+        dzl, dzu, mins = np.empty(n * p), np.empty(n * p), np.empty(6)
+        self._ok(self._step(n, p, ms, J, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du,
+                            hl, hu, Jdx, ds, dz, dzl, dzu, mins), "step")
+        return Jdx, ds, dz, dzl, dzu, mins
+
+
+def kernels() -> Optional[Kernels]:
+    """The interior point's fused passes (:class:`Kernels`) where the C replay is available
+    (:func:`enabled`, :func:`library`) and reads numpy's arrays as numpy does
+    (:meth:`Kernels.probe_ok`), else None."""
+    if not enabled():
+        return None
+    lib = library(_BANDED_SRC)
+    if lib is None:
+        return None
+    k = Kernels(lib)
+    return k if k.probe_ok() else None
