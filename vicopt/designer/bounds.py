@@ -11,7 +11,10 @@ per axis").
   values, k within that window's box: a lower bound of the window's part of the objective, by
   which V3 keeps the V4 optimum on a window instead of solving it again with b free.
 - :func:`v2_objective_bound`: a lower bound of the V2 candidate's objective from (13), which caps
-  how fast k + alpha d can rise.
+  how fast k + alpha d can rise, and (damping by ratio) k itself: k_{n+1} <= (1 + 2 alpha dt)
+  k_n, a linear condition under which the box minimum above is a convex quadratic program
+  (:func:`_rate_box_smoothing_minimum`, bounded from below at its dual multipliers as the box
+  minimum).
 
 Own code rather than a library's: the box minimum must be a proven lower bound (weak duality at
 multipliers >= 0, whatever the iterations reach) in O(N) over up to 1e5 samples with a
@@ -71,7 +74,8 @@ def _error_parts(kb_after: np.ndarray, ga: np.ndarray, kb_before: np.ndarray, gb
 V2_ASCENT_MIN = 1e-3
 
 
-def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile) -> float:
+def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile,
+                       enough: float = np.inf) -> float:
     """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
     of axis ``name`` that V3's V2 candidate can return; 0 where none is derived.
 
@@ -100,6 +104,15 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
       to the start of the next ascent; v <= v* = max_{n >= s} phi(kbar_n) / lam^(n - s + 1) (A = 0
       beyond it) and v <= phi(kbar_0) lam^(s - 1) (the chain from the first sample, the desired
       value). Only the interior samples 1 .. N - 1 count.
+    - The rate floor (:func:`_v2_rate_floor`), tighter where the curvature term or several rises
+      matter (r9-195 of the random suite: 0.047 against the pivots' 1.8e-6, the V2 candidate
+      0.063): on a rise k_{n+1} > k_n the damping-ratio rule makes d_{n+1} >= d_n, so (13) gives
+      k_{n+1} - k_n <= 2 alpha dt k_n; on a fall k_{n+1} <= k_n <= lam k_n (k >= 0). So k_{n+1}
+      <= lam k_n over every period (over the periods that touch no free sample k is constant),
+      a linear condition; with the stiffness box of :func:`objective_floor`, which V2's feasible
+      set is within, the minimum of the whole objective (the curvature term included) over these
+      conditions is a convex quadratic program, bounded from below at its dual multipliers
+      (:func:`_rate_box_smoothing_minimum`). The bound returned is the larger of the two.
 
     Only with damping by ratio and coupled damping (explicit damping can be made free on a
     window, where d has no upper bound): 0 otherwise, and the caller solves V2. A solution that a
@@ -117,6 +130,10 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         alpha of V2 [1/s], as V3's V2 candidate runs with it.
     des : AxisProfile
         Desired kbar[n] [N/m], dbar[n] [N s/m] of the axis.
+    enough : float, optional
+        [s] Where the bound is only compared with this value: the rate floor is not computed
+        where the pivots reach it, and its iterations stop once the answer is known (as
+        :func:`objective_floor`'s); default inf.
 
     Returns
     -------
@@ -127,7 +144,6 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
     if opts.damping != "coupled" or spec.damping_ratio is None or alpha <= 0:
         return 0.0
     kbar, dt = des.k, problem.dt
-    N = len(kbar) - 1
     sk = objective_span(kbar)
     g = 2.0 * alpha * float(spec.damping_ratio) * np.sqrt(spec.mass)
     lam = 1.0 + 2.0 * alpha * dt
@@ -137,7 +153,30 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         return r * r
 
     if not problem.desired_is_steps(name):
-        return dt * _continuous_v2_bound(kbar, g, lam, k_of) / (sk * sk)
+        pivots = dt * _continuous_v2_bound(kbar, g, lam, k_of) / (sk * sk)
+    else:
+        pivots = _steps_v2_bound(problem, name, kbar, g, lam, k_of, sk)
+    if pivots >= enough:
+        return pivots
+    return max(pivots, _v2_rate_floor(kbar, problem.dt, opts, lam, sk, enough))
+
+
+def _v2_rate_floor(kbar: np.ndarray, dt: float, opts: DesignOptions, lam: float, sk: float, enough: float) -> float:
+    """The rate part of :func:`v2_objective_bound` [s]: the minimum of the objective (tracking and
+    curvature terms, k_0 = kbar_0) over k within the stiffness box of :func:`objective_floor`
+    (widened alike) and k_{n+1} <= lam k_n over every period, by
+    :func:`_rate_box_smoothing_minimum` on kbar / S_k (the rate condition is homogeneous)."""
+    target = kbar / sk
+    lo, hi = float(np.min(kbar)) / sk, float(np.max(kbar)) / sk
+    widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
+    return _rate_box_smoothing_minimum(target, dt, float(opts.regularisation), lo - widen, hi + widen, lam, enough)
+
+
+def _steps_v2_bound(problem: Problem, name: str, kbar: np.ndarray, g: float, lam: float, k_of: Callable,
+                    sk: float) -> float:
+    """The step-schedule pivots of :func:`v2_objective_bound` [s] (one pivot at each rising switch)."""
+    dt = problem.dt
+    N = len(kbar) - 1
     sw = [int(s) for s in problem.desired_switches(name)]
     edges = [0] + sw + [N + 1]
     total = 0.0
@@ -364,6 +403,130 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
             q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi, nl, nr)
             if np.isfinite(q):
                 best = max(best, q)
+    return max(dt * best, 0.0)
+
+
+def _dual_linear(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, q: np.ndarray,
+                 const: float) -> float:
+    """min over every y of f(y) - q^T y + const (f of :func:`_smoothing_value`): the Lagrangian
+    dual function of :func:`_rate_box_smoothing_minimum` at its multipliers (q = -C^T z, const =
+    -z^T h). As :func:`_dual_value`: the minimiser solves 2 H y = 2 r + q (``factor``: H's banded
+    Cholesky factor), the value is that at the computed y less the Newton decrement."""
+    y = cho_solve_banded((factor, False), rhs + 0.5 * q)
+    value, g = _smoothing_value(target, c, y)
+    G = g - q
+    return value - float(q @ y) + const - 0.25 * float(G @ cho_solve_banded((factor, False), G))
+
+
+def _rate_box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float, lam: float,
+                                enough: float = np.inf) -> float:
+    """A lower bound [s] of the minimum of :func:`_smoothing_minimum`'s objective (x_0 = target_0
+    fixed, x_1 .. x_N free) over lo <= x_n <= hi and the rate condition x_{n+1} <= lam x_n
+    (n = 0 .. N - 1; lam >= 1, 0 <= lo <= target_0 <= hi), by a primal-dual interior point on
+    that quadratic with its linear inequalities C x <= h (the box and the rates; Mehrotra's
+    predictor-corrector, one banded Cholesky factorisation of 2 H + C^T (Z / S) C an iteration,
+    half-bandwidth 2 as H's, O(N)). As :func:`_box_smoothing_minimum`, the value returned is the
+    largest Lagrangian dual value (:func:`_dual_linear`) at its multipliers z >= 0, a proven
+    lower bound at every iterate (weak duality), whether or not the iterations converge; at
+    least :func:`_smoothing_minimum` (z = 0).
+
+    ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at an
+    iterate that satisfies every inequality exactly (a feasible point: at least the minimum) is
+    below it."""
+    N = len(target) - 1
+    if rho <= 0 or N < 2:
+        return 0.0
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    factor = cholesky_banded(ab)
+    nf = len(rhs)  # x_1 .. x_N
+    zero = np.zeros(nf)
+    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
+    if not hi - lo > 0:
+        return max(dt * best, 0.0)
+    t0 = float(target[0])
+    brate = np.zeros(nf)
+    brate[0] = lam * t0  # x_1 <= lam x_0, x_0 fixed
+
+    def rate(y):  # A y: x_{n+1} - lam x_n over the free samples (the fixed x_0 in brate)
+        out = y.copy()
+        out[1:] -= lam * y[:-1]
+        return out
+
+    def rate_t(v):  # A^T v
+        out = v.copy()
+        out[:-1] -= lam * v[1:]
+        return out
+
+    def cons(y):  # h - C y for the rows (y <= hi, lo <= y, A y <= brate)
+        return hi - y, y - lo, brate - rate(y)
+
+    y = cho_solve_banded((factor, False), rhs)
+    if all(float(np.min(s)) >= 0.0 for s in cons(y)):  # the unconstrained minimum satisfies them all
+        return max(dt * best, 0.0)
+    width = hi - lo
+    y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
+    _, g = _smoothing_value(target, c, y)
+    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
+    s = [np.maximum(r, 1e-2 * width) for r in cons(y)]  # slacks (the rows' h - C y where that is larger)
+    z = [mu / si for si in s]
+    m = 3 * nf
+
+    def longest(x, dx):
+        neg = dx < 0
+        return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
+
+    def c_t(v):  # C^T v for v = (v_hi, v_lo, v_rate)
+        return v[0] - v[1] + rate_t(v[2])
+
+    for _ in range(BOX_MAX_ITER):
+        value, g = _smoothing_value(target, c, y)
+        r = cons(y)
+        gap = float(sum(si @ zi for si, zi in zip(s, z, strict=True)))
+        if dt * best >= enough or not gap > 1e-15 * abs(value):
+            break
+        if all(float(np.min(ri)) >= 0.0 for ri in r):  # y is feasible: the minimum is at most its value
+            if value - best <= BOX_GAP_RTOL * abs(value) or (np.isfinite(enough) and dt * value < enough):
+                break
+        rd = g + c_t(z)  # the Lagrangian's gradient
+        rp = [si - ri for si, ri in zip(s, r, strict=True)]  # C y + s - h
+        d = [zi / si for si, zi in zip(s, z, strict=True)]
+        M = 2.0 * ab
+        M[2] += d[0] + d[1] + d[2]
+        M[2, :-1] += lam * lam * d[2][1:]
+        M[1, 1:] -= lam * d[2][1:]
+        try:
+            F = cholesky_banded(M)
+        except (np.linalg.LinAlgError, ValueError):
+            break
+
+        def newton(rc, F=F, rd=rd, rp=rp, s=s, z=z, d=d):
+            # (2 H + C^T D C) dy = -rd - C^T S^-1 (Z rp - rc); ds = -rp - C dy; dz = S^-1 (Z (rp + C dy) - rc)
+            w = [(zi * rpi - rci) / si for si, zi, rpi, rci in zip(s, z, rp, rc, strict=True)]
+            dy = cho_solve_banded((F, False), -rd - c_t(w))
+            cd = (dy, -dy, rate(dy))
+            ds = [-rpi - cdi for rpi, cdi in zip(rp, cd, strict=True)]
+            dz = [(zi * (rpi + cdi) - rci) / si for si, zi, rpi, cdi, rci in zip(s, z, rp, cd, rc, strict=True)]
+            return dy, ds, dz
+
+        dya, dsa, dza = newton([si * zi for si, zi in zip(s, z, strict=True)])  # predictor (affine scaling)
+        ap = min(longest(si, dsi) for si, dsi in zip(s, dsa, strict=True))
+        ad = min(longest(zi, dzi) for zi, dzi in zip(z, dza, strict=True))
+        gap_a = float(sum((si + ap * dsi) @ (zi + ad * dzi) for si, dsi, zi, dzi in zip(s, dsa, z, dza, strict=True)))
+        sig_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / m
+        dy, ds, dz = newton([si * zi + dsi * dzi - sig_mu for si, zi, dsi, dzi in zip(s, z, dsa, dza, strict=True)])
+        ap = 0.995 * min(longest(si, dsi) for si, dsi in zip(s, ds, strict=True))
+        ad = 0.995 * min(longest(zi, dzi) for zi, dzi in zip(z, dz, strict=True))
+        y_new = y + ap * dy
+        s_new = [si + ap * dsi for si, dsi in zip(s, ds, strict=True)]
+        z_new = [zi + ad * dzi for zi, dzi in zip(z, dz, strict=True)]
+        if not (np.all(np.isfinite(y_new)) and all(np.all(si > 0) for si in s_new)
+                and all(np.all(zi > 0) for zi in z_new)):
+            break
+        y, s, z = y_new, s_new, z_new
+        q = _dual_linear(target, c, factor, rhs, -c_t(z),
+                         lo * float(np.sum(z[1])) - hi * float(np.sum(z[0])) - float(z[2] @ brate))
+        if np.isfinite(q):
+            best = max(best, q)
     return max(dt * best, 0.0)
 
 

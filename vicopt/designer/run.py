@@ -209,9 +209,12 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     # the V2 candidate only on the axes where it can win: where a lower bound of its objective
     # (v2_objective_bound) is below the best candidate's so far, or no candidate holds the
     # held certificate
+    def v2_can_win(n):  # a lower bound of the V2 candidate's objective is below the best so far
+        enough = best(n)[1] * (1.0 + V2_BOUND_RTOL)
+        return v2_objective_bound(problem, n, opts, alpha, desired.axes[n], enough) < enough
+
     need = [n for n in problem.axis_names if n not in floor and not at_floor(n)
-            and (best(n) is None or best(n)[0] or v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
-                 < best(n)[1] * (1.0 + V2_BOUND_RTOL))]
+            and (best(n) is None or best(n)[0] or v2_can_win(n))]
     iters, b_s, s_s = 0, 0.0, 0.0
     if need:
         v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha,
