@@ -152,6 +152,31 @@ GROWN_MU0 = 1.5e-4
 GROWN_WARM_MAX_ITER = 150
 
 
+#: A start whose constraint violation max(0, -min c) (normalised units) is at most this is "nearly
+#: feasible": the online filter's output meets the checker but may miss the design's rows by their
+#: margins (1e-6 of (30) and "(27) held", plus rounding). Where the interior point ends
+#: ``infeasible`` from such a start, the window is solved once more from it with the bound push
+#: NEAR_START_PUSH and the initial barrier parameter NEAR_START_MU0 (``_solve_nlp``). Random suite
+#: seed 73, r73-099 (a 4 kHz continuous profile, axis x's one window of 12,000 samples, free
+#: damping from its coupled attempt): the start misses (30) and "(27) held" by up to 6.1e-6 on 94
+#: stages; from ipm's default (mu0 = 0.1, push 1e-2) the l1 phase diverges (the push moves the
+#: first free sample off k_lo, next to fixed samples at k_lo: (30) fails by 383; the multipliers
+#: mu / s on the many nearly active (30) rows make the Lagrangian's Hessian indefinite, the inertia
+#: correction grows to delta ~ 1e34 and the penalty nu to 1e28, steps of 1e-9; the same with push
+#: 1e-4 / 1e-6: stalled at a violation of 0.55 / 5.7e-3). Iterations of the retry (all acceptable,
+#: ISE 0.013406 s against the filter's 0.97 s): mu0 0.1 with push 1e-9 254, 0.02 246, 2.8e-3 130
+#: (1.5e-4: the coupled window's retry sat at the iteration limit); at mu0 2.8e-3 push 1e-2 / 1e-6
+#: / 1e-7 / 1e-8 / 1e-9 / 1e-10 / 1e-12: 173 / 200 / 129 / 123 / 130 / 113 / 157. The coupled
+#: start of that window (the filter's k with the rule's d) misses the rows by 0.5 and is not
+#: retried: from it the retry stalled or ended at the iteration limit with an ISE of 0.93-0.94 s.
+#: Not on wide windows (1 -> 1e6 N/m steps; on r9-033 and r9-058 with free damping the filter's
+#: output satisfies every designed constraint, the feasible set has no interior at the window's
+#: edge, and ``_solve_nlp`` keeps that start): there the retry ran to the iteration limit, ISE 1.49999 -> 1.4257 s but CPU 2.0 ->
+#: 8.6 s and 1.6 -> 8.0 s (r9-033, r9-058).
+NEAR_START_VIOLATION = 1e-4
+NEAR_START_PUSH = 1e-9
+NEAR_START_MU0 = V3_WARM_MU0
+
 #: Width of the box 0 <= g <= K_FIXED_BOX that holds the normalised stiffness g = (k - k_lo) / dk,
 #: dk = max(k, 1 N/m), at its level on a window where the desired stiffness is constant (a
 #: damping-only window: explicit damping that changes at a constant stiffness, whose damping is
@@ -206,7 +231,8 @@ def _second_try(first: SolverResult, second: SolverResult) -> SolverResult:
 
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
-               mu0: Optional[float] = None, barrier: str = "monotone", warm_max_iter: int = V3_WARM_MAX_ITER):
+               mu0: Optional[float] = None, barrier: str = "monotone", warm_max_iter: int = V3_WARM_MAX_ITER,
+               near_retry: bool = True):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -214,7 +240,10 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     not run. A solve from ``mu0`` (a warm start) that does not succeed within ``warm_max_iter``
     iterations is solved again from ipm's default (V3: first continued from its last iterate
     where that is feasible, V3_WARM_CONTINUE, then with a smaller bound push; its first attempt
-    stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations)."""
+    stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations). A solve that
+    finds no feasible point from a nearly feasible start is solved once more from it with a
+    smaller bound push and barrier parameter where ``near_retry`` (not on wide windows:
+    NEAR_START_VIOLATION)."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -254,6 +283,16 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
             res = _second_try(first, res)
+        if (near_retry and res.termination is Termination.INFEASIBLE and arrive is None
+                and _violation(nlp, x0) <= NEAR_START_VIOLATION):
+            # no feasible point found from a nearly feasible start: once more from it, nearly
+            # unpushed and at a smaller barrier parameter (NEAR_START_VIOLATION)
+            first = res
+            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+                            bound_push=NEAR_START_PUSH, barrier=barrier, mu0=NEAR_START_MU0)
+            res = _second_try(first, res)
+            res = replace(res, status=f"{res.status} (solved again from the nearly feasible start with bound push "
+                                      f"{NEAR_START_PUSH:g} and mu0 {NEAR_START_MU0:.2g}; first: {first.status})")
         kkt = None
         if not res.success and arrive is None and _satisfies(nlp, x0):
             kkt = _start_kkt(nlp, x0)
@@ -319,13 +358,20 @@ def _still_infeasible(iteration: int, kkt: float, f: Optional[float]) -> bool:
     return f is None and iteration > V3_WARM_INFEASIBLE_ITER
 
 
-def _satisfies(nlp, x: np.ndarray) -> bool:
-    """x is within the bounds and every designed constraint c(x) >= 0 holds (finite values)."""
+def _violation(nlp, x: np.ndarray) -> float:
+    """The constraint violation max(0, -min c(x)) of x (normalised units; inf where a value is
+    not finite or x is outside its bounds)."""
     if np.any(x < nlp.lb) or np.any(x > nlp.ub):
-        return False
+        return float("inf")
     with np.errstate(all="ignore"):
         _, c = nlp.evaluate(_stencils(nlp, x), nlp.params)
-    return bool(np.all(np.isfinite(c)) and np.all(c >= 0.0))
+    c = np.asarray(c)
+    return float(max(0.0, -np.min(c, initial=0.0))) if np.all(np.isfinite(c)) else float("inf")
+
+
+def _satisfies(nlp, x: np.ndarray) -> bool:
+    """x is within the bounds and every designed constraint c(x) >= 0 holds (finite values)."""
+    return _violation(nlp, x) == 0.0
 
 
 def _start_kkt(nlp, x: np.ndarray) -> float:
@@ -549,7 +595,7 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
                                                fallback, bound_push, mu0, _barrier_rule(storage, free, wide),
-                                               warm_max_iter)
+                                               warm_max_iter, near_retry=not wide)
     t2 = time.perf_counter()
 
     def again(**change) -> "WindowSolution":
