@@ -172,7 +172,10 @@ GROWN_WARM_MAX_ITER = 150
 #: Not on wide windows (1 -> 1e6 N/m steps; on r9-033 and r9-058 with free damping the filter's
 #: output satisfies every designed constraint, the feasible set has no interior at the window's
 #: edge, and ``_solve_nlp`` keeps that start): there the retry ran to the iteration limit, ISE 1.49999 -> 1.4257 s but CPU 2.0 ->
-#: 8.6 s and 1.6 -> 8.0 s (r9-033, r9-058).
+#: 8.6 s and 1.6 -> 8.0 s (r9-033, r9-058). Nor where the start satisfies every row (violation
+#: 0: kept below where the interior point finds no interior near it): r9-040's free-damping axis y,
+#: a 6,310-sample window, ran the retry to its iteration limit (300, 3.4 s), and the axis's windows
+#: then grew otherwise: ISE +4.4e-5 relative, CPU 2.4 -> 6.1 s.
 NEAR_START_VIOLATION = 1e-4
 NEAR_START_PUSH = 1e-9
 NEAR_START_MU0 = V3_WARM_MU0
@@ -284,9 +287,10 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
                             bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
             res = _second_try(first, res)
         if (near_retry and res.termination is Termination.INFEASIBLE and arrive is None
-                and _violation(nlp, x0) <= NEAR_START_VIOLATION):
+                and 0.0 < _violation(nlp, x0) <= NEAR_START_VIOLATION):
             # no feasible point found from a nearly feasible start: once more from it, nearly
-            # unpushed and at a smaller barrier parameter (NEAR_START_VIOLATION)
+            # unpushed and at a smaller barrier parameter (NEAR_START_VIOLATION; a start that
+            # satisfies every row is kept below instead)
             first = res
             res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=NEAR_START_PUSH, barrier=barrier, mu0=NEAR_START_MU0)
