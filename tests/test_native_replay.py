@@ -203,6 +203,29 @@ def test_the_banded_factorisation_and_solve_are_lapacks(fresh, kd, n):
 
 
 @needs_cc
+@pytest.mark.parametrize("n", [3, 4, 5, 17, 9675])
+def test_the_half_bandwidth_2_factorisation_and_solve_are_the_general_loops(fresh, n):
+    # kd = 2 runs its own loop (the running entries in registers): the same operations as the
+    # general one, which a band with a third, zero subdiagonal takes (x - 0 y = x), bit for bit
+    factor, solve = native.banded()
+    rng = np.random.default_rng(n)
+    for pd in (True, False):
+        A = _band(rng, 2, n, 5.0)
+        if not pd:
+            A[0, n // 2] = -1.0
+        A3 = np.vstack([A, np.zeros((1, n))])
+        info, info3 = factor(A), factor(A3)
+        assert info == info3 == (0 if pd else n // 2 + 1)
+        np.testing.assert_array_equal(A, A3[:3])
+        if pd:
+            b = rng.normal(size=n)
+            x, x3 = b.copy(), b.copy()
+            solve(A, x)
+            solve(A3, x3)
+            np.testing.assert_array_equal(x, x3)
+
+
+@needs_cc
 def test_the_interior_point_is_the_same_with_either_factorisation(monkeypatch):
     from vicopt.designer import ipm
 
@@ -273,3 +296,34 @@ def test_long_inputs_go_to_numpy_with_the_same_values(fresh):
     long = vf(X)
     assert 301 in vf._work  # the numpy replay's work rows of that length
     _same_bits(short, long)
+
+
+def test_chunks_follow_the_work_slots_and_fit_the_budget():
+    # the largest power of two of samples whose work rows fit CHUNK_BYTES, within 64 .. CHUNK
+    sizes = (0, 1, 19, 56, 100, 200, 500, 10 ** 5)
+    assert [native.chunk(w) for w in sizes] == [1024, 1024, 1024, 512, 256, 128, 64, 64]
+    for w in range(1, 600):
+        ch = native.chunk(w)
+        assert 64 <= ch <= native.CHUNK and ch & (ch - 1) == 0
+        assert ch == 64 or 8 * w * ch <= native.CHUNK_BYTES < 8 * w * ch * 2 or ch == native.CHUNK
+
+
+@needs_cc
+@pytest.mark.parametrize("n", [1023, 1024, 1025, 2500, 9677])
+def test_inputs_over_several_chunks_are_numpys_bit_for_bit(fresh, n):
+    # several chunks, the last one short; a program of few slots (1024 samples a chunk) and one of
+    # many (64 samples a chunk: about 600 work slots)
+    x = ca.SX.sym("x", 2)
+    small = ca.Function("f", [x], [ca.vertcat(x[0] * x[1] - 0.5, ca.fmax(x[0], x[1]) / 3.0)])
+    terms = [x[0] * (k + 1.0) + x[1] / (k + 2.0) for k in range(600)]
+    a, b = terms[0], terms[-1]
+    for t in terms[1:]:
+        a = a * 0.5 + t
+    for t in reversed(terms[:-1]):  # every term live until here: about 600 work slots
+        b = b / 3.0 - t * t
+    big = ca.Function("g", [x], [ca.vertcat(a, b)])
+    assert native.chunk(big.sz_w()) == 64 and native.chunk(small.sz_w()) == 1024
+    X = _special(np.random.default_rng(n), (2, n))
+    for fun in (small, big):
+        got, want = _both(fresh, fun, X)
+        _same_bits(got, want)

@@ -4,7 +4,7 @@
 list as one numpy ufunc per instruction over all samples: each call costs 1-6 us on the designer's
 windows (numpy's dispatch, and a pass over a work row that leaves the cache on long windows).
 Here one C interpreter (:data:`_VM_SRC`, the same library for every program: nothing is compiled
-per model) runs the same instruction list over chunks of :data:`CHUNK` samples, each instruction
+per model) runs the same instruction list over chunks of samples (:func:`chunk`), each instruction
 a loop the compiler vectorises over the chunk's work rows, which stay in the cache; the dispatch
 is paid once per instruction and chunk. The banded Cholesky factorisation and solve of
 :mod:`vicopt.designer.ipm` (:func:`banded`) are LAPACK's unblocked algorithm on numpy's layout.
@@ -43,10 +43,25 @@ _BINARY = {"add": 10, "subtract": 11, "multiply": 12, "divide": 13, "fmin": 14, 
            "less": 16, "less_equal": 17, "equal": 18, "not_equal": 19}
 _IN, _OUT, _COPY = 0, 1, 2
 
-#: Samples per chunk: the work rows of a chunk (sz_w x CHUNK doubles, 50-100 KB for the V4
-#: models' 100-200 slots) stay in the L2 cache, and each instruction's dispatch is paid once per
-#: chunk (32 .. 1024 measured on paper_1d's stage derivatives, docs/designer.md).
-CHUNK = 64
+#: Most samples per chunk (:func:`chunk`).
+CHUNK = 1024
+
+#: Bytes of a chunk's work rows: they stay in the L2 cache (512 KB a core here).
+CHUNK_BYTES = 256 * 1024
+
+
+def chunk(sz_w: int) -> int:
+    """Samples per chunk of a program with ``sz_w`` work slots: the largest power of two whose work
+    rows (sz_w x chunk doubles) fit CHUNK_BYTES, within 64 .. CHUNK; each instruction's dispatch is
+    paid once per chunk. paper_1d's stage derivatives (56 slots: 512) on its 9,677-sample window,
+    best of 80 interleaved calls (docs/designer.md): 979 / 782 / 736 / 690 us at 64 / 256 / 512 /
+    1024 samples, its stage values (19 slots: 1024) 287 / 274 / 258 / 273 us; on 1,286 samples 137 /
+    111 / 99 / 100 and 51 / 47 / 45 / 47 us (64 before)."""
+    fit = CHUNK_BYTES // (8 * max(1, sz_w))
+    ch = 64
+    while ch * 2 <= min(fit, CHUNK):
+        ch *= 2
+    return ch
 
 #: Longest input (samples) the interpreter takes: beyond it the numpy replay is as fast or faster
 #: (the interpreter's dispatch per instruction and chunk then outweighs numpy's per call: on
@@ -194,7 +209,7 @@ def library(src: str) -> Optional[ctypes.CDLL]:
 def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Optional[Callable]:
     """``run(args, outs, work)``: the program evaluated by the C interpreter (the arguments (nnz, n)
     arrays, the outputs preallocated C-contiguous (nnz, n) float64 arrays, ``work`` the caller's
-    float64 array of max(1, sz_w) x CHUNK entries), or None where that is not available for it
+    float64 array of max(1, sz_w) x chunk(sz_w) entries), or None where that is not available for it
     (:func:`enabled`, :func:`encode`, :func:`library`).
 
     Parameters
@@ -229,7 +244,8 @@ def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Option
     PA, PY = ctypes.c_void_p * n_a, ctypes.c_void_p * n_y
     ptrs = (code.ctypes.data, K.ctypes.data)
     keep = (code, K)  # the arrays behind ptrs, alive as long as run()
-    size = max(1, sz_w) * CHUNK
+    ch = chunk(sz_w)
+    size = max(1, sz_w) * ch
 
     def run(args, outs, work: np.ndarray) -> None:
         n = outs[0].shape[1] if outs else args[0].shape[1]
@@ -239,7 +255,7 @@ def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Option
             raise ValueError("replay: the inputs must be arrays (nnz_in, n) of one n")
         if not (keep and work.dtype == np.float64 and work.flags.c_contiguous and work.size >= size):
             raise ValueError(f"replay: the work array must be C-contiguous float64 of {size} entries")
-        fn(n, CHUNK, ptrs[0], n_code, PA(*[a.ctypes.data for a in arrs]), PY(*[o.ctypes.data for o in outs]),
+        fn(n, ch, ptrs[0], n_code, PA(*[a.ctypes.data for a in arrs]), PY(*[o.ctypes.data for o in outs]),
            ptrs[1], work.ctypes.data)
 
     return run
@@ -251,8 +267,41 @@ def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Option
 #: (a copy per call through scipy) and call BLAS once or twice per column (dscal, dsyr; dtbsv),
 #: about 50 ns of call overhead for the 3 .. 6 multiplications a column has at kd = 2.
 _BANDED_SRC = """#include <math.h>
+/* kd = 2 (p = 1): pbtrf's operations in its order, the running entries (the next diagonal entry,
+   the next subdiagonal one, the one after next) in registers instead of a store and a load per
+   column on the chain of sqrt and division (9,675 columns 0.16 -> 0.13 ms); the last two columns
+   by the general loop below. */
+static long pbtrf2(long n, double *ab, long *j_end) {
+    double *d = ab, *o1 = ab + n, *o2 = ab + 2 * n;
+    long j = 0;
+    if (n >= 3) {
+        double dj = d[0], oj = o1[0], dj1 = d[1];
+        for (; j < n - 2; ++j) {
+            if (!(dj > 0.0)) return j + 1;
+            double ajj = sqrt(dj);
+            d[j] = ajj;
+            double r = 1.0 / ajj;
+            double l1 = oj * r, l2 = o2[j] * r;
+            o1[j] = l1;
+            o2[j] = l2;
+            dj = dj1 - l1 * l1;
+            oj = o1[j + 1] - l2 * l1;
+            dj1 = d[j + 2] - l2 * l2;
+            d[j + 1] = dj;
+            o1[j + 1] = oj;
+            d[j + 2] = dj1;
+        }
+    }
+    *j_end = j;
+    return 0;
+}
 long pbtrf(long n, long kd, double *ab) {
-    for (long j = 0; j < n; ++j) {
+    long j0 = 0;
+    if (kd == 2) {
+        long info = pbtrf2(n, ab, &j0);
+        if (info) return info;
+    }
+    for (long j = j0; j < n; ++j) {
         double ajj = ab[j];
         if (!(ajj > 0.0)) return j + 1;  /* not positive definite (NaN too), as LAPACK's info */
         ajj = sqrt(ajj);
@@ -267,7 +316,39 @@ long pbtrf(long n, long kd, double *ab) {
     }
     return 0;
 }
+/* kd = 2, n >= 3: pbtrs's operations in its order, the running entries in registers (9,675
+   samples 0.20 -> 0.14 ms: the chain of divisions without a store and a load per step). */
+static void pbtrs2(long n, const double *ab, double *b) {
+    const double *d = ab, *l1 = ab + n, *l2 = ab + 2 * n;
+    double bj = b[0], bj1 = b[1];
+    for (long j = 0; j < n - 2; ++j) {
+        double y = bj / d[j];
+        b[j] = y;
+        bj = bj1 - l1[j] * y;
+        bj1 = b[j + 2] - l2[j] * y;
+    }
+    double y = bj / d[n - 2];
+    b[n - 2] = y;
+    bj = bj1 - l1[n - 2] * y;
+    b[n - 1] = bj / d[n - 1];
+    double x2 = (b[n - 1] - 0.0) / d[n - 1];
+    b[n - 1] = x2;
+    double x1 = (b[n - 2] - (0.0 + l1[n - 2] * x2)) / d[n - 2];
+    b[n - 2] = x1;
+    for (long j = n - 3; j >= 0; --j) {
+        double dot = 0.0 + l1[j] * x1;
+        dot += l2[j] * x2;
+        double x = (b[j] - dot) / d[j];
+        b[j] = x;
+        x2 = x1;
+        x1 = x;
+    }
+}
 void pbtrs(long n, long kd, const double *ab, double *b) {
+    if (kd == 2 && n >= 3) {
+        pbtrs2(n, ab, b);
+        return;
+    }
     for (long j = 0; j < n; ++j) {
         double y = b[j] / ab[j];
         b[j] = y;

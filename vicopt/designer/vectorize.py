@@ -127,7 +127,7 @@ class VectorFunction:
         if self._native is not None and n <= native.MAX_SAMPLES:  # the C interpreter (its own chunks)
             work = self._work.get(-1)  # this instance's work rows of one chunk
             if work is None:
-                work = self._work[-1] = np.empty(max(1, self.sz_w) * native.CHUNK)
+                work = self._work[-1] = np.empty(max(1, self.sz_w) * native.chunk(self.sz_w))
             self._native(args, outs, work)
             return outs
         # long arrays in chunks of at most CHUNK columns: the work array of a chunk stays in the
