@@ -613,7 +613,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
         zl_dl, zu_du = zl / dl, zu / du
-        # (C: 283 -> 191 us on 9,677 samples)
+        # the lower triangle of hess + J^T diag(sig) J + the bounds' diagonal, in C where the kernels are
+        # available (364 -> 142 us on 9,675 samples)
         band, top = (_band_np(lay, jac_s, hess_s, sig, zl_dl, zu_du, L, U) if K is None
                      else K.band(lay.n, lay.p, jac_s, hess_s, sig, zl_dl, zu_du, ml, mu_))
         ctx = (K, lay, jac_s, L, U, ml, mu_)  # of _rhs and _step this iteration
