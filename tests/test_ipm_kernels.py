@@ -102,17 +102,21 @@ def test_the_fused_passes_are_numpys_bit_for_bit(K, n, p, ms, masks, poison):
 
 @needs_cc
 def test_the_smallest_ratio_is_max_step_s():
-    # _step_np's ratios give _max_step's steps (the function the loop called before)
+    # _step_np's ratios (_min_ratio) give _max_step's steps, and both the fraction to the boundary
+    # written out: tau / max(-dv / v) over the entries that decrease (where the mask holds; NaN
+    # entries ignored), at most 1
     rng = np.random.default_rng(3)
     for _ in range(50):
         v, dv = rng.random(40) + 0.01, rng.normal(size=40)
         if rng.random() < 0.3:
             dv[rng.integers(40)] = np.nan
         mask = rng.random(40) < 0.5 if rng.random() < 0.5 else None
-        q = dv / v
-        m = ipm._fmin(q if mask is None else np.where(mask, q, 0.0))
-        assert ipm._to_boundary(m) == ipm._max_step(v, dv, mask)
-    assert ipm._to_boundary(ipm._fmin(np.full(3, np.nan))) == ipm._max_step(np.ones(3), np.full(3, np.nan)) == 1.0
+        dec = (dv < 0) & (np.ones(40, bool) if mask is None else mask)
+        want = min(1.0, ipm.TAU / float(np.max(-dv[dec] / v[dec]))) if dec.any() else 1.0
+        assert ipm._to_boundary(ipm._min_ratio(dv, v, mask)) == ipm._max_step(v, dv, mask) == want
+    nan = np.full(3, np.nan)
+    assert ipm._to_boundary(ipm._min_ratio(nan, np.ones(3))) == ipm._max_step(np.ones(3), nan) == 1.0
+    assert ipm._max_step(np.ones(0), np.ones(0)) == 1.0
 
 
 @needs_cc

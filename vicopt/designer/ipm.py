@@ -257,9 +257,11 @@ def _rhs_np(lay: "_Layout", jac_s, grad, mu: float, cs, s, sig, r, cl, cu, dl, d
     return rhs, mcs, mcl, mcu
 
 
-def _fmin(q) -> float:
-    """The smallest entry of q, NaN ignored (+inf where there is none)."""
-    return float(np.fmin.reduce(q, axis=None, initial=np.inf))
+def _min_ratio(dv: np.ndarray, v: np.ndarray, mask: Optional[np.ndarray] = None) -> float:
+    """The smallest ratio dv / v (0 where ``mask`` is False, NaN ignored; +inf where there is
+    none): :func:`_to_boundary`'s argument."""
+    q = dv / v
+    return float(np.fmin.reduce(q if mask is None else np.where(mask, q, 0.0), axis=None, initial=np.inf))
 
 
 def _step_np(lay: "_Layout", jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, L, U,
@@ -274,13 +276,8 @@ def _step_np(lay: "_Layout", jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, 
     dz = (-z if mcs is None else mcs - z) - sig * ds
     dzl = L((-zl if mcl is None else mcl - zl) - zl_dl * dx, 0.0)
     dzu = U((-zu if mcu is None else mcu - zu) + zu_du * dx, 0.0)
-
-    def ratio(dv, v, mask):
-        q = dv / v
-        return _fmin(q if mask is None else np.where(mask, q, 0.0))
-
-    mins = np.array([ratio(ds, s, None), ratio(dx, dl, ml), ratio(-dx, du, mu_), ratio(dz, z, None),
-                     ratio(dzl, zl, ml), ratio(dzu, zu, mu_)])
+    mins = np.array([_min_ratio(ds, s), _min_ratio(dx, dl, ml), _min_ratio(-dx, du, mu_), _min_ratio(dz, z),
+                     _min_ratio(dzl, zl, ml), _min_ratio(dzu, zu, mu_)])
     return Jdx, ds, dz, dzl, dzu, mins
 
 
@@ -321,14 +318,8 @@ def _max_step(v: np.ndarray, dv: np.ndarray, mask: Optional[np.ndarray] = None, 
 
     tau / max(-dv / v) over the entries where dv < 0 (NaN entries ignored): one division and
     one reduction over the arrays, no boolean indexing (85 us a call on 10,000 samples)."""
-    if v.size == 0:
-        return 1.0
-    q = dv / v
-    # fmin ignores NaN entries (as the comparison dv < 0 did)
-    worst = -float(np.fmin.reduce(q if mask is None else np.where(mask, q, 0.0), axis=None))
-    if not worst > 0.0:  # no entry decreases
-        return 1.0
-    return min(1.0, tau / worst)
+    # fmin ignores NaN entries (as the comparison dv < 0 did); no entry: +inf, a full step
+    return _to_boundary(_min_ratio(dv, v, mask), tau)
 
 
 def _extent(c: np.ndarray) -> tuple:
