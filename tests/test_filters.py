@@ -165,6 +165,7 @@ class _NoFixedPoint:
     so :func:`run` steps every sample)."""
 
     _fixed = property(lambda self: False, lambda self, value: None)
+    _shortcut = False
     hold = None
 
 
@@ -206,10 +207,10 @@ def test_run_holds_the_paper_problems_plateaus(paper_problem):
     des = paper_problem.desired_axis("x")
     st = make_stepper(paper_problem, "x", "v4-smooth")
     calls = []
-    step = st.step
-    st.step = lambda kb, db: calls.append(1) or step(kb, db)
+    steps = st.steps
+    st.steps = lambda kb, db: calls.extend(kb) or steps(kb, db)
     k, _ = run(st, des.k, des.d)
-    assert st.n == len(des.k) and len(calls) < len(des.k) // 2
+    assert st.n == len(des.k) and 0 < len(calls) < len(des.k) // 2
     assert np.all(k[-100:] == k[-1])
 
 

@@ -190,7 +190,8 @@ HOLD_BLOCK = 32
 
 
 def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    """Batch form: apply a stepper over whole desired arrays, one :meth:`step` per sample.
+    """Batch form: apply a stepper over whole desired arrays, one :meth:`step` per sample (the
+    smooth V4 filter's ``steps``, that loop over a run of samples, where the stepper has one).
 
     The outputs are those of the sample-by-sample loop bit for bit: where the desired input is
     constant for at least HOLD_RUN samples and the stepper has a ``hold`` method (the smooth V4
@@ -212,13 +213,17 @@ def run(stepper, k_des: np.ndarray, d_des: np.ndarray) -> Tuple[np.ndarray, np.n
         Filtered stiffness [N/m] and damping [N s/m].
     """
     step = stepper.step
+    many = getattr(stepper, "steps", None)  # the smooth V4 filter's loop over samples
     hold = getattr(stepper, "hold", None)
     k_list, d_list = k_des.tolist(), d_des.tolist()
     if len(k_list) != len(d_list):
         raise ValueError(f"k_des and d_des differ in length ({len(k_list)} and {len(d_list)})")
 
     def steps(lo: int, hi: int) -> np.ndarray:
-        out = [step(kb, db) for kb, db in zip(k_list[lo:hi], d_list[lo:hi], strict=True)]
+        if many is not None:
+            out = many(k_list[lo:hi], d_list[lo:hi])
+        else:
+            out = [step(kb, db) for kb, db in zip(k_list[lo:hi], d_list[lo:hi], strict=True)]
         return np.array(out, dtype=float).reshape(-1, 2)
 
     n1 = len(k_list)

@@ -58,7 +58,7 @@ paper's straight transitions except for the samples where step 3 lets d run ahea
 from __future__ import annotations
 
 import math
-from typing import Optional, Tuple
+from typing import List, Optional, Sequence, Tuple
 
 from ..formulas import v3_held_forward, v4_coefficients, v4_forward
 from ..sampled import HELD_MARGIN, held_bounds
@@ -89,6 +89,10 @@ class SmoothV4Filter:
         Samples where no admissible pair of rates was found (none expected; the checker would
         report the sample).
     """
+
+    #: return a fixed point's output without computing the step again (``_fixed``); False
+    #: computes every step (tests/test_filters.py compares the two bit for bit)
+    _shortcut = True
 
     def __init__(self, mass: float, beta: float, dt: float, k_init: float, d_init: float,
                  k_max: Optional[float] = None, d_max: Optional[float] = None):
@@ -125,37 +129,6 @@ class SmoothV4Filter:
         self._tol = 256.0 * _EPS * (4.0 * dmax / (dt * dt) + 2.0 * kmax / dt + 2.0 * dmax * kmax / m
                                     + 2.0 * dmax * dmax / (m * dt))
 
-    def _u_brake(self, k: float, d: float, ek: float, ed: float) -> float:
-        """Largest rate [1/s, in units of the line from (k, d) to the target] from which
-        (31)-limited braking stops at the target (ed > 0)."""
-        _, a2, a3, a4, a5, a6 = v4_coefficients(k, d, ek, ed, self.m)
-        if a2 > 0.0:
-            h3 = a6 / a2
-            den = a2 + 0.5 * a3
-            if den > 0.0:
-                h3 = min(h3, (0.5 * a4 + 0.25 * a5 + a6) / den)
-            den = a2 + a3
-            if den > 0.0:
-                h3 = min(h3, (a4 + a5 + a6) / den)
-            if h3 <= 0.0:  # e.g. k = d = 0: (29) allows no rise of d, so no rate can brake in time
-                return 0.0
-            tau = 1.1 * ed / a2 + self.dt
-            return (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
-        # a2 <= 0: the braking deceleration is at least a6 / a1
-        return math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
-
-    def _held_w_lo(self, k: float, d: float, v_p: float, w_p: float) -> float:
-        """Smallest w = (d[n+1] - d[n]) / dt for which (27) of the held storage holds over period
-        n-1 with margin HELD_MARGIN, for every epsilon in [0, eps_max] [N/m].
-
-        With beta = 1 - epsilon, 2 X = beta (a0 + c_w w) - v_p (:func:`vicopt.formulas.v3_held_forward`):
-        affine in beta, so the two ends of the interval suffice, and only one matters:
-        beta = 1 - eps_max when the stiffness rose (v_p > 0), else beta = 1.
-        """
-        s, a0, c_w = v3_held_forward(k, d, v_p, w_p, self.m, self.dt)
-        beta = 1.0 - self.eps_max if v_p > 0.0 else 1.0
-        return (HELD_MARGIN * s + v_p / beta - a0) / c_w + self._tol / c_w
-
     def hold(self, k_des: float, d_des: float, count: int) -> Optional[Tuple[float, float]]:
         """``count`` steps with the desired level (k_des, d_des) at once, where the state is a
         fixed point of :meth:`step` for that level; None (nothing done) where it is not.
@@ -188,80 +161,139 @@ class SmoothV4Filter:
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
         """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n])."""
-        k, d, v_p, w_p = self.k, self.d, self.kdot, self.ddot
-        self.n += 1
-        if k_des != self.k1 or d_des != self.d1:
-            self._set_target(float(k_des), float(d_des))
-            self._fixed = False
-        elif self._fixed:  # a fixed point of the step (settled one rounding short of the target)
-            return k, d
-        conflicts = self.conflicts
-        ek, ed = self.k1 - k, self.d1 - d
-        if ek == 0.0 and ed == 0.0 and v_p == 0.0 and w_p == 0.0:
-            return k, d
-        dt, m = self.dt, self.m
-        # 2. desired rate along the line to the target
-        u = self.beta
-        if ed > 0.0:
-            ub = self._u_brake(k, d, ek, ed)
-            if ub < u:
-                u = ub
-            ub = 0.99 * min(k, self.k1) / ed
-            if ub < u:
-                u = ub
-        v, w = u * ek, u * ed
-        # 3. exact (29) and (30) at sample n (formulas.v4_forward: (30) = c_d w - v/2 + c0)
-        w_29, c_d, _, c0 = v4_forward(k, d, v_p, w_p, m, dt)
-        w_hi = w_29 * (1.0 - 1e-12)
-        if w > w_hi:
-            if w_hi > 0.0:
-                v, w = v * w_hi / w, w_hi
-            else:
-                v, w = 0.0, w_hi
-        c0 = c0 - self._tol
-        if c_d * w - 0.5 * v + c0 < 0.0:
-            a_line = c_d * ed - 0.5 * ek
-            if a_line < 0.0 and u > 0.0:
-                # slowing along the line helps: largest admissible fraction of the line rate
-                s = c0 / (-a_line * u)
-                s = 0.0 if s < 0.0 else s
-                v, w = v * s, w * s
-                if c_d * w - 0.5 * v + c0 < 0.0:
-                    w = (0.5 * v - c0) / c_d
-            elif c_d > 0.0:
-                w = (0.5 * v - c0) / c_d  # damping rate raised to the (30) limit
-            if w > w_hi:
-                w = w_hi
-                v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
-            if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > w_29:
-                self.conflicts += 1
-        # 4. the held V3 storage (docs/sampled.md): (27) over period n-1 on the held profile's
-        # stencil for every epsilon in [0, eps_max] (a lower bound on w), the storage at n
-        # positive definite and the damping's rise per period at most rise_cap (upper bounds)
-        w_lo = self._held_w_lo(k, d, v_p, w_p) if self.eps_max is not None else -math.inf
-        w_top = w_hi
-        if d > 0.0 and self.eps_max is not None:
-            # the storage bound with twice the margin: where d rises at the (29) limit while k
-            # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
-            w_top = min(w_top, min(k * (1.0 - dt * d / m) * (1.0 - 2.0 * HELD_MARGIN),
-                                   2.0 * self.rise_cap * d / ((1.0 - self.rise_cap) * dt)) * (1.0 - 1e-12))
-        if w < w_lo:
-            w = w_lo
-        if w > w_top:
-            w = w_top
-            if w < w_lo:
-                self.conflicts += 1
-            if c_d * w - 0.5 * v + c0 < 0.0:
-                v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
-        if k + dt * v < 0.0:  # the rounding margin must not push k (or d) below 0 (a level k = 0)
-            v = -k / dt
-        if d + dt * w < 0.0:
-            w = -d / dt
-        self.k, self.d = k + dt * v, d + dt * w
-        self.kdot, self.ddot = v, w
-        # the same state bit for bit (the sign of a zero rate included) and no conflict counted
+        return self.steps((k_des,), (d_des,))[0]
+
+    def steps(self, k_des: Sequence[float], d_des: Sequence[float]) -> List[Tuple[float, float]]:
+        """:meth:`step` for each sample of ``k_des``, ``d_des`` in turn: the outputs
+        [(k[n], d[n]), ...], bit for bit those of one :meth:`step` call per sample (it is that
+        loop: :meth:`step` is this method on one sample). The state lives in local variables
+        during the loop and is written back after the last sample [N/m, N s/m, rates as
+        :attr:`kdot`, :attr:`ddot`], which keeps the per-sample cost of the batch form
+        (:func:`vicopt.filters.run`) at the arithmetic of the step.
+        """
+        if len(k_des) != len(d_des):
+            raise ValueError(f"k_des and d_des differ in length ({len(k_des)} and {len(d_des)})")
+        out: List[Tuple[float, float]] = []
+        append = out.append
         sign = math.copysign
-        self._fixed = (self.k == k and self.d == d and v == v_p and w == w_p and self.conflicts == conflicts
-                       and sign(1.0, v) == sign(1.0, v_p) and sign(1.0, w) == sign(1.0, w_p)
-                       and sign(1.0, self.k) == sign(1.0, k) and sign(1.0, self.d) == sign(1.0, d))
-        return k, d
+        coefficients, forward, held_forward = v4_coefficients, v4_forward, v3_held_forward
+        shortcut = self._shortcut
+        k, d, v_p, w_p = self.k, self.d, self.kdot, self.ddot
+        fixed, conflicts, n = self._fixed, self.conflicts, self.n
+        dt, m, beta_u = self.dt, self.m, self.beta
+        k1, d1, tol, eps_max, rise_cap = self.k1, self.d1, self._tol, self.eps_max, self.rise_cap
+        try:
+            for k_in, d_in in zip(k_des, d_des, strict=True):
+                n += 1
+                if k_in != k1 or d_in != d1:
+                    self.k, self.d = k, d  # _set_target reads the current point
+                    self._set_target(float(k_in), float(d_in))
+                    k1, d1, tol, eps_max, rise_cap = self.k1, self.d1, self._tol, self.eps_max, self.rise_cap
+                    fixed = False
+                elif fixed and shortcut:  # a fixed point of the step (settled one rounding short of the target)
+                    append((k, d))
+                    continue
+                conflicts_in = conflicts
+                ek, ed = k1 - k, d1 - d
+                if ek == 0.0 and ed == 0.0 and v_p == 0.0 and w_p == 0.0:
+                    append((k, d))
+                    continue
+                # 2. desired rate along the line to the target
+                u = beta_u
+                if ed > 0.0:
+                    # u_brake: the largest rate [1/s, in units of the line from (k, d) to the target]
+                    # from which (31)-limited braking stops at the target
+                    _, a2, a3, a4, a5, a6 = coefficients(k, d, ek, ed, m)
+                    if a2 > 0.0:
+                        h3 = a6 / a2
+                        den = a2 + 0.5 * a3
+                        if den > 0.0:
+                            x = (0.5 * a4 + 0.25 * a5 + a6) / den
+                            h3 = x if x < h3 else h3
+                        den = a2 + a3
+                        if den > 0.0:
+                            x = (a4 + a5 + a6) / den
+                            h3 = x if x < h3 else h3
+                        if h3 <= 0.0:  # e.g. k = d = 0: (29) allows no rise of d, so no rate can brake in time
+                            ub = 0.0
+                        else:
+                            tau = 1.1 * ed / a2 + dt
+                            ub = (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
+                    else:  # a2 <= 0: the braking deceleration is at least a6 / a1
+                        ub = math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
+                    if ub < u:
+                        u = ub
+                    ub = 0.99 * (k1 if k1 < k else k) / ed
+                    if ub < u:
+                        u = ub
+                v, w = u * ek, u * ed
+                # 3. exact (29) and (30) at sample n (formulas.v4_forward: (30) = c_d w - v/2 + c0)
+                w_29, c_d, _, c0 = forward(k, d, v_p, w_p, m, dt)
+                w_hi = w_29 * (1.0 - 1e-12)
+                if w > w_hi:
+                    if w_hi > 0.0:
+                        v, w = v * w_hi / w, w_hi
+                    else:
+                        v, w = 0.0, w_hi
+                c0 = c0 - tol
+                if c_d * w - 0.5 * v + c0 < 0.0:
+                    a_line = c_d * ed - 0.5 * ek
+                    if a_line < 0.0 and u > 0.0:
+                        # slowing along the line helps: largest admissible fraction of the line rate
+                        s = c0 / (-a_line * u)
+                        s = 0.0 if s < 0.0 else s
+                        v, w = v * s, w * s
+                        if c_d * w - 0.5 * v + c0 < 0.0:
+                            w = (0.5 * v - c0) / c_d
+                    elif c_d > 0.0:
+                        w = (0.5 * v - c0) / c_d  # damping rate raised to the (30) limit
+                    if w > w_hi:
+                        w = w_hi
+                        v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
+                    if c_d * w - 0.5 * v + c0 < -1e-9 * abs(c0) or w > w_29:
+                        conflicts += 1
+                # 4. the held V3 storage (docs/sampled.md): (27) over period n-1 on the held profile's
+                # stencil for every epsilon in [0, eps_max] (a lower bound on w), the storage at n
+                # positive definite and the damping's rise per period at most rise_cap (upper bounds)
+                w_top = w_hi
+                if eps_max is not None:
+                    # smallest w for which (27) of the held storage holds over period n-1 with margin
+                    # HELD_MARGIN for every epsilon in [0, eps_max]: with beta = 1 - epsilon,
+                    # 2 X = beta (a0 + c_w w) - v_p (formulas.v3_held_forward), affine in beta, so the
+                    # two ends of the interval suffice, and only one matters: beta = 1 - eps_max when
+                    # the stiffness rose (v_p > 0), else beta = 1
+                    s, a0, c_w = held_forward(k, d, v_p, w_p, m, dt)
+                    beta = 1.0 - eps_max if v_p > 0.0 else 1.0
+                    w_lo = (HELD_MARGIN * s + v_p / beta - a0) / c_w + tol / c_w
+                    if d > 0.0:
+                        # the storage bound with twice the margin: where d rises at the (29) limit while k
+                        # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
+                        x = k * (1.0 - dt * d / m) * (1.0 - 2.0 * HELD_MARGIN)
+                        y = 2.0 * rise_cap * d / ((1.0 - rise_cap) * dt)
+                        x = (y if y < x else x) * (1.0 - 1e-12)
+                        w_top = x if x < w_top else w_top
+                else:
+                    w_lo = -math.inf
+                if w < w_lo:
+                    w = w_lo
+                if w > w_top:
+                    w = w_top
+                    if w < w_lo:
+                        conflicts += 1
+                    if c_d * w - 0.5 * v + c0 < 0.0:
+                        v = 2.0 * (c_d * w + c0)  # stiffness rate lowered until (30) holds
+                if k + dt * v < 0.0:  # the rounding margin must not push k (or d) below 0 (a level k = 0)
+                    v = -k / dt
+                if d + dt * w < 0.0:
+                    w = -d / dt
+                append((k, d))
+                k_new, d_new = k + dt * v, d + dt * w
+                # the same state bit for bit (the sign of a zero rate included) and no conflict counted
+                fixed = (k_new == k and d_new == d and v == v_p and w == w_p and conflicts == conflicts_in
+                         and sign(1.0, v) == sign(1.0, v_p) and sign(1.0, w) == sign(1.0, w_p)
+                         and sign(1.0, k_new) == sign(1.0, k) and sign(1.0, d_new) == sign(1.0, d))
+                k, d, v_p, w_p = k_new, d_new, v, w
+        finally:  # the state of the last sample stepped, also when one raised
+            self.k, self.d, self.kdot, self.ddot = k, d, v_p, w_p
+            self._fixed, self.conflicts, self.n = fixed, conflicts, n
+        return out
