@@ -13,7 +13,6 @@ from dataclasses import replace
 from typing import Callable, Dict, FrozenSet, List, Optional, Tuple
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
 from ..conditions import check, profile_alpha
 from ..errors import InputError
@@ -23,6 +22,7 @@ from ..sampled import check_sampled
 from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile, Profile
 from .axis import design_axis, objective_value
+from .blas import one_blas_thread
 from .v3_plan import v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .bounds import objective_floor, v2_objective_bound, window_floor
@@ -372,7 +372,8 @@ def design(problem: Problem, opts: DesignOptions, progress: Optional[Callable] =
     # OpenBLAS threads a dot product above 10,000 entries, and on a shared machine its waiting
     # threads cost more than the product (r9-024 of the random suite, 12,000-sample windows:
     # 2.24 s CPU with OpenBLAS's 2 threads, 0.90 s with 1)
-    with threadpool_limits(limits=1, user_api="blas"):
+    # (:func:`.blas.one_blas_thread`: threadpoolctl's limit without its ~1 ms library scan per design)
+    with one_blas_thread():
         return _design(problem, opts, progress)
 
 
