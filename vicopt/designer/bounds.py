@@ -24,7 +24,7 @@ the test's reference (``tests/test_designer_v3_skips.py``).
 
 from __future__ import annotations
 
-from typing import Callable, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
@@ -33,13 +33,15 @@ from ..problem import DesignOptions, Problem
 from ..profile import AxisProfile
 from .axis import objective_span
 
-def _pivot_minimum(parts: Callable, hi: float, points: int = 65, rounds: int = 6) -> float:
+def _pivot_minimum(parts: Callable, hi: float, points: int = 65, rounds: int = 6, enough: float = np.inf) -> float:
     """A lower bound of min over v in [0, hi] of A(v) + B(v), ``parts(v) -> (A, B)`` for an array v,
     A non-increasing and B non-decreasing in v (see :func:`v2_objective_bound`): on a grid v_0 <
     ... < v_M of the interval, A(v) + B(v) >= A(v_{i+1}) + B(v_i) on [v_i, v_{i+1}]; the interval
     that gives the smallest of these is refined the same way (its sub-interval bounds are no
     smaller), ``rounds`` times at most, until that bound is within 1e-3 of a value A + B attains
-    or an interval not refined gives less; the bound is the smallest over the intervals."""
+    or an interval not refined gives less; the bound is the smallest over the intervals. After
+    each round that smallest is a lower bound already (refining raises it only): it is returned
+    once it reaches ``enough`` (the caller compares the bound with that value only)."""
     lo, best, others = 0.0, np.inf, np.inf
     for _ in range(rounds):
         v = np.linspace(lo, hi, points)
@@ -47,6 +49,8 @@ def _pivot_minimum(parts: Callable, hi: float, points: int = 65, rounds: int = 6
         bounds = A[1:] + B[:-1]
         i = int(np.argmin(bounds))
         others = min(others, float(np.min(np.delete(bounds, i))))  # intervals not refined
+        if min(float(bounds[i]), others) >= enough:
+            return min(float(bounds[i]), others)
         best = min(best, float(np.min(A + B)))
         lo, hi = float(v[i]), float(v[i + 1])
         if best - bounds[i] <= 1e-3 * best or others <= bounds[i]:
@@ -155,7 +159,7 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
     if not problem.desired_is_steps(name):
         pivots = dt * _continuous_v2_bound(kbar, g, lam, k_of) / (sk * sk)
     else:
-        pivots = _steps_v2_bound(problem, name, kbar, g, lam, k_of, sk)
+        pivots = _steps_v2_bound(problem, name, kbar, g, lam, k_of, sk, enough)
     if pivots >= enough:
         return pivots
     return max(pivots, _v2_rate_floor(kbar, problem.dt, opts, lam, sk, enough))
@@ -173,13 +177,16 @@ def _v2_rate_floor(kbar: np.ndarray, dt: float, opts: DesignOptions, lam: float,
 
 
 def _steps_v2_bound(problem: Problem, name: str, kbar: np.ndarray, g: float, lam: float, k_of: Callable,
-                    sk: float) -> float:
-    """The step-schedule pivots of :func:`v2_objective_bound` [s] (one pivot at each rising switch)."""
+                    sk: float, enough: float = np.inf) -> float:
+    """The step-schedule pivots of :func:`v2_objective_bound` [s] (one pivot at each rising switch).
+    With one pivot and a finite ``enough`` [s], :func:`_pivot_minimum` stops refining once its
+    bound reaches ``enough`` (random suite r9-087 axis y: 0.37 s against an ``enough`` of 0.018
+    s, 64 ms with every round); where it does not, the bound is the one without ``enough``."""
     dt = problem.dt
     N = len(kbar) - 1
     sw = [int(s) for s in problem.desired_switches(name)]
     edges = [0] + sw + [N + 1]
-    total = 0.0
+    pivots = []
     for j, s in enumerate(sw):
         a, c = float(kbar[s - 1]), float(kbar[s])
         if c <= a:
@@ -189,8 +196,14 @@ def _steps_v2_bound(problem: Problem, name: str, kbar: np.ndarray, g: float, lam
         before = np.arange(max(edges[j], 1), s) if not prev_rise else np.arange(0)
         ga = lam ** (after - s + 1.0)
         gb = lam ** -(s - 1.0 - before)
-        total += _pivot_minimum(_error_parts(c, ga, a, gb, k_of), c + g * np.sqrt(c))
-    return dt * total / (sk * sk)
+        pivots.append((_error_parts(c, ga, a, gb, k_of), c + g * np.sqrt(c)))
+    scale = dt / (sk * sk)
+    if len(pivots) == 1:
+        return scale * _pivot_minimum(*pivots[0], enough=enough / scale)
+    total = 0.0
+    for parts, hi in pivots:
+        total += _pivot_minimum(parts, hi)
+    return scale * total
 
 
 def _continuous_v2_bound(kbar: np.ndarray, g: float, lam: float, k_of: Callable) -> float:
@@ -325,7 +338,17 @@ BOX_MAX_ITER = 60
 
 def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
                            enough: float = np.inf, nl: int = 1, nr: int = 0) -> float:
-    """A lower bound, within BOX_GAP_RTOL of it where the iterations converge, of the minimum of
+    """The lower bound of :func:`_box_smoothing_bracket` [s]."""
+    return _box_smoothing_bracket(target, dt, rho, lo, hi, enough, nl, nr)[0]
+
+
+def _box_smoothing_bracket(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
+                           enough: float = np.inf, nl: int = 1, nr: int = 0) -> Tuple[float, float]:
+    """(lower, upper) [s]: lower as below; upper the objective at a point in the box (the last
+    iterate clipped into it, the smallest such value seen; inf where none is evaluated), at least
+    the minimum.
+
+    A lower bound, within BOX_GAP_RTOL of it where the iterations converge, of the minimum of
     :func:`_smoothing_minimum`'s objective [s] over lo <= x_n <= hi (n = 1 .. N; lo <= target_0
     <= hi), by a primal-dual interior point on the box-constrained quadratic (Mehrotra's
     predictor-corrector, one banded Cholesky factorisation of 2 H + diag(z / s) an iteration,
@@ -341,7 +364,7 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
     samples only)."""
     N = len(target) - 1
     if rho <= 0 or N < 2:
-        return 0.0
+        return 0.0, np.inf
     ab, rhs, c = _smoothing_system(target, dt, rho, nl, nr)
     factor = cholesky_banded(ab)
     nfree = len(rhs)  # free samples
@@ -349,10 +372,10 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
     best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0, nl, nr)
     width = hi - lo
     if not width > 0:
-        return max(dt * best, 0.0)
+        return max(dt * best, 0.0), np.inf
     y = cho_solve_banded((factor, False), rhs)
     if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
-        return max(dt * best, 0.0)
+        return max(dt * best, 0.0), dt * _smoothing_value(target, c, y, nl, nr)[0]
     y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
     _, g = _smoothing_value(target, c, y, nl, nr)
     mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
@@ -363,13 +386,16 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
         neg = dx < 0
         return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
 
+    upper = np.inf  # the objective at the iterate clipped into the box, where evaluated
     for _ in range(BOX_MAX_ITER):
         value, g = _smoothing_value(target, c, y, nl, nr)
         gap = float(zl @ sl + zu @ su)
         if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value) or dt * best >= enough:
             break
-        if np.isfinite(enough) and dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0] < enough:
-            break
+        if np.isfinite(enough):
+            upper = min(upper, dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0])
+            if upper < enough:
+                break
         rd = g - zl + zu
         M = 2.0 * ab
         M[2] += zl / sl + zu / su
@@ -403,7 +429,7 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
             q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi, nl, nr)
             if np.isfinite(q):
                 best = max(best, q)
-    return max(dt * best, 0.0)
+    return max(dt * best, 0.0), min(upper, dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0])
 
 
 def _dual_linear(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, q: np.ndarray,
@@ -537,7 +563,7 @@ FLOOR_BOX_WIDEN = 1e-7
 
 
 def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile,
-                    enough: float = np.inf) -> float:
+                    enough: float = np.inf, bracket: Optional[List[float]] = None) -> float:
     """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
     of axis ``name``: its minimum with no passivity condition and no window, every sample free
     but k within [min kbar, max kbar] (widened by FLOOR_BOX_WIDEN of that range), which V4's,
@@ -566,22 +592,40 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         [s] Where the bound is only compared with this value: the box minimum's iterations stop
         once the answer (bound >= enough or not) is known (:func:`_box_smoothing_minimum`), so
         the bound returned is tight only near ``enough``; default inf (as tight as they get).
+    bracket : list of two floats, optional
+        [s] [lower, upper] from earlier calls on the same axis and options (start: [0, inf]): a
+        lower bound of the minimum and the objective of a point in the box (at least the
+        minimum). Where it answers the question (lower >= enough, or upper < enough: then no
+        bound reaches ``enough``), its lower bound is returned without iterations (the answer
+        the iterations would give: they stop at the first bound >= enough, and none is where
+        the minimum is below it); else the bracket is narrowed by this call's. V3 asks twice per
+        axis, before and after the b-free solve (``run._v3_candidates``), with an ``enough``
+        lower by 4e-4 - 1e-2 relative, and the gap of the first answer is 1-60 % (seed 9 r9-087,
+        r9-127, r9-082).
 
     Returns
     -------
     float
         The bound [s].
     """
-    return _floor_of(des.k, des.d, des.k, problem.dt, opts, objective_span(des.k), objective_span(des.d), enough)
+    if bracket is not None:
+        if bracket[0] >= enough or bracket[1] < enough:
+            return bracket[0]
+    lower, upper = _floor_of(des.k, des.d, des.k, problem.dt, opts, objective_span(des.k), objective_span(des.d),
+                             enough, bracketed=True)
+    if bracket is not None:
+        bracket[0], bracket[1] = max(bracket[0], lower), min(bracket[1], upper)
+    return lower
 
 
 def _floor_of(kbar: np.ndarray, dbar: np.ndarray, kbox: np.ndarray, dt: float, opts: DesignOptions, sk: float,
-              sd: float, enough: float, nl: int = 1, nr: int = 0) -> float:
+              sd: float, enough: float, nl: int = 1, nr: int = 0, bracketed: bool = False):
     """The floor of :func:`objective_floor` and :func:`window_floor` [s]: the box minimum of the
     series kbar [N/m] (its first sample fixed) within [min kbox, max kbox] widened by
     FLOOR_BOX_WIDEN, plus with free damping w_d times the unbounded minimum of dbar [N s/m]; S_k =
     ``sk``, S_d = ``sd`` the spans of the whole axis's desired series; ``nl``, ``nr``: as
-    :func:`_smoothing_minimum`."""
+    :func:`_smoothing_minimum`. ``bracketed``: (that lower bound, the objective of a point in the
+    box, :func:`_box_smoothing_bracket`) instead."""
     rho = float(opts.regularisation)
     target = kbar / sk
     lo, hi = float(np.min(kbox)) / sk, float(np.max(kbox)) / sk
@@ -590,7 +634,8 @@ def _floor_of(kbar: np.ndarray, dbar: np.ndarray, kbox: np.ndarray, dt: float, o
     total = 0.0
     if opts.damping == "free":
         total = float(opts.damping_weight) * _smoothing_minimum(dbar / sd, dt, rho, nl, nr)
-    return total + _box_smoothing_minimum(target, dt, rho, lo - widen, hi + widen, enough - total, nl, nr)
+    lower, upper = _box_smoothing_bracket(target, dt, rho, lo - widen, hi + widen, enough - total, nl, nr)
+    return (total + lower, total + upper) if bracketed else total + lower
 
 
 def window_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisProfile, lo: int, hi: int,

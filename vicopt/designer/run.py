@@ -137,12 +137,16 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     # certificates and its objective is within V3_FLOOR_RTOL of the minimum with no condition
     # (objective_floor), below which no candidate's objective can be; the V2 solve not either
     # where the b-free optimum is at the floor
+    # per axis, [lower, upper] of the floor from the calls so far (objective_floor's ``bracket``):
+    # the second call, after the b-free solve, is mostly answered from the first one's
+    brackets = {n: [0.0, np.inf] for n in problem.axis_names}
+
     def at_floor(n):  # the best candidate so far holds the held certificate and is at the floor
         c = best(n)
         if c is None or c[0]:
             return False
         enough = c[1] / (1.0 + V3_FLOOR_RTOL)
-        return objective_floor(problem, n, opts, desired.axes[n], enough) >= enough
+        return objective_floor(problem, n, opts, desired.axes[n], enough, brackets[n]) >= enough
 
     floor = frozenset(n for n in problem.axis_names if at_floor(n))
     for n in floor:
