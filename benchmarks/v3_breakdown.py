@@ -6,7 +6,9 @@ on the axes where its objective bound does not exclude it. This prints, per rand
 problem, the CPU time (time.process_time) of a V4 design and of a V3 design split into those
 runs, with their interior-point iterations, and the load average.
 
-    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--names r9-087-end,...]
+    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9] [--names r9-087-end,r31-154,...]
+
+A name's seed is its own (r31-154-...: seed 31, index 154); --seed applies to --problems.
 """
 
 from __future__ import annotations
@@ -30,12 +32,13 @@ from vicopt.problem import problem_from_dict
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", default="0,1,5,6,10,11,12", help="comma-separated suite indices")
+    ap.add_argument("--seed", type=int, default=9, help="the suite's seed of --problems")
     ap.add_argument("--names", default="", help="comma-separated suite problem names (instead of --problems)")
     args = ap.parse_args()
-    if args.names:  # the suite's names are r9-NNN-class: NNN is the index
-        idx = [int(a.split("-")[1]) for a in args.names.split(",")]
+    if args.names:  # the suite's names are r<seed>-NNN-class: NNN is the index
+        want = [(int(a.split("-")[0][1:]), int(a.split("-")[1])) for a in args.names.split(",")]
     else:
-        idx = [int(a) for a in args.problems.split(",")]
+        want = [(args.seed, int(a)) for a in args.problems.split(",")]
     runs = []
     inner = run._run
 
@@ -46,10 +49,12 @@ def main() -> None:
         return out
 
     run._run = timed
-    problems = suite(tempfile.mkdtemp(), count=max(idx) + 1)
+    csv_dir = tempfile.mkdtemp()
+    suites = {seed: suite(csv_dir, seed=seed, count=max(i for s, i in want if s == seed) + 1)
+              for seed in sorted({s for s, _ in want})}
     print(f"load {os.getloadavg()[0]:.1f}; CPU seconds (time.process_time), wall in brackets")
-    for i in idx:
-        _, data = problems[i]
+    for seed, i in want:
+        _, data = suites[seed][i]
         p = problem_from_dict(data)
         cpu, wall = {}, {}
         parts = ""

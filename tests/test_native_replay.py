@@ -203,20 +203,22 @@ def test_the_banded_factorisation_and_solve_are_lapacks(fresh, kd, n):
 
 
 @needs_cc
-@pytest.mark.parametrize("n", [3, 4, 5, 17, 9675])
-def test_the_half_bandwidth_2_factorisation_and_solve_are_the_general_loops(fresh, n):
-    # kd = 2 runs its own loop (the running entries in registers): the same operations as the
-    # general one, which a band with a third, zero subdiagonal takes (x - 0 y = x), bit for bit
+@pytest.mark.parametrize("kd,n", [(2, 3), (2, 4), (2, 5), (2, 17), (2, 9675), (5, 6), (5, 7), (5, 11), (5, 16190),
+                                  (8, 9), (8, 10), (8, 25), (8, 3000)])
+def test_the_special_bandwidths_factorisation_and_solve_are_the_general_loops(fresh, kd, n):
+    # kd = 2 runs its own loops (the running entries in registers), the solve at kd = 5 and 8 its
+    # loops with the bandwidth a constant: the same operations as the general ones, which a band
+    # with one more, zero subdiagonal takes (x - 0 y = x), bit for bit
     factor, solve = native.banded()
-    rng = np.random.default_rng(n)
+    rng = np.random.default_rng(n + 1000 * kd)
     for pd in (True, False):
-        A = _band(rng, 2, n, 5.0)
+        A = _band(rng, kd, n, 2.0 * kd + 1.0)
         if not pd:
             A[0, n // 2] = -1.0
         A3 = np.vstack([A, np.zeros((1, n))])
         info, info3 = factor(A), factor(A3)
         assert info == info3 == (0 if pd else n // 2 + 1)
-        np.testing.assert_array_equal(A, A3[:3])
+        np.testing.assert_array_equal(A, A3[:kd + 1])
         if pd:
             b = rng.normal(size=n)
             x, x3 = b.copy(), b.copy()

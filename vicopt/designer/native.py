@@ -344,9 +344,45 @@ static void pbtrs2(long n, const double *ab, double *b) {
         x1 = x;
     }
 }
+/* kd = 5, 8 (p = 2, 3: V3's b-free windows, k and b per sample): the general loops below with the
+   bandwidth a constant where kn = kd (j < n - kd), the same operations in the same order, the inner
+   loops unrolled by the compiler (16,190 unknowns at kd = 5: 482 -> 304 us; the factorisation's
+   loop so specialised was not faster, 342 -> 335 us: its chain of sqrt and division bounds it). */
+#define PBTRS_FIXED(KD) \
+static void pbtrs_##KD(long n, const double *ab, double *b) { \
+    long jm = n - KD; \
+    for (long j = 0; j < jm; ++j) { \
+        double y = b[j] / ab[j]; \
+        b[j] = y; \
+        for (long k = 1; k <= KD; ++k) b[j + k] -= ab[k * n + j] * y; \
+    } \
+    for (long j = jm; j < n; ++j) { \
+        double y = b[j] / ab[j]; \
+        b[j] = y; \
+        long kn = n - 1 - j; \
+        for (long k = 1; k <= kn; ++k) b[j + k] -= ab[k * n + j] * y; \
+    } \
+    for (long j = n - 1; j >= jm; --j) { \
+        long kn = n - 1 - j; \
+        double dot = 0.0; \
+        for (long k = 1; k <= kn; ++k) dot += ab[k * n + j] * b[j + k]; \
+        b[j] = (b[j] - dot) / ab[j]; \
+    } \
+    for (long j = jm - 1; j >= 0; --j) { \
+        double dot = 0.0; \
+        for (long k = 1; k <= KD; ++k) dot += ab[k * n + j] * b[j + k]; \
+        b[j] = (b[j] - dot) / ab[j]; \
+    } \
+}
+PBTRS_FIXED(5)
+PBTRS_FIXED(8)
 void pbtrs(long n, long kd, const double *ab, double *b) {
     if (kd == 2 && n >= 3) {
         pbtrs2(n, ab, b);
+        return;
+    }
+    if ((kd == 5 || kd == 8) && n > kd) {
+        if (kd == 5) pbtrs_5(n, ab, b); else pbtrs_8(n, ab, b);
         return;
     }
     for (long j = 0; j < n; ++j) {
