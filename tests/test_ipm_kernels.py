@@ -64,7 +64,8 @@ def _same(a, b):
     np.testing.assert_array_equal(np.signbit(a), np.signbit(b))
 
 
-SHAPES = [(700, 1, 3), (9, 1, 3), (1, 1, 2), (2, 1, 1), (300, 2, 4), (7, 3, 2), (1, 2, 3), (5, 1, 0)]
+SHAPES = [(700, 1, 3), (9, 1, 3), (1, 1, 2), (2, 1, 1), (300, 2, 4), (7, 3, 2), (1, 2, 3), (5, 1, 0),
+          (300, 2, 5), (40, 2, 9), (6, 2, 1), (6, 2, 0)]  # p >= 2: the stage rows by 4, 3, 2 and 1 at once
 
 
 @needs_cc

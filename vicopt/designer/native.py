@@ -486,6 +486,57 @@ static double k_band1(long n, long ms, const double *J, long j0, long j1, const 
     return nan ? (0.0 / 0.0) : top;
 }
 
+/* e[i] for i in [lo, hi): the sum, from 0 and in the order r = 0 .. ms - 1, of S[r][i] X[r][i] Y[r][i]
+   (rows m apart in S, j0 in X and Y), the operations of the loop e[i] = S X Y + e[i] over r, in one
+   pass over the samples for up to four rows r (the sum in a register instead of a load and a store
+   of e per row): k_band's pairs (a, b) for p >= 2, V3's b-free windows (p = 2, ms = 5 on 8,095
+   samples 484 -> 444 us a band, best of 9 interleaved calls; the same for jt_scatter's J^T v was not
+   faster, 103 -> 103 us). */
+#define ROW_SUMS(NAME, TERM) \
+IPM_CLONES \
+static void NAME(long lo, long hi, long ms, long m, long j0, const double *restrict S, \
+                 const double *restrict X, const double *restrict Y, double *restrict e) { \
+    if (ms == 0) \
+        for (long i = lo; i < hi; ++i) e[i] = 0.0; \
+    for (long r = 0; r < ms; r += 4, S += 4 * m, X += 4 * j0, Y += 4 * j0) { \
+        long cnt = ms - r < 4 ? ms - r : 4; \
+        int first = r == 0; \
+        if (cnt == 4) \
+            for (long i = lo; i < hi; ++i) { \
+                double acc = first ? 0.0 : e[i]; \
+                acc = TERM(0) + acc; \
+                acc = TERM(1) + acc; \
+                acc = TERM(2) + acc; \
+                acc = TERM(3) + acc; \
+                e[i] = acc; \
+            } \
+        else if (cnt == 3) \
+            for (long i = lo; i < hi; ++i) { \
+                double acc = first ? 0.0 : e[i]; \
+                acc = TERM(0) + acc; \
+                acc = TERM(1) + acc; \
+                acc = TERM(2) + acc; \
+                e[i] = acc; \
+            } \
+        else if (cnt == 2) \
+            for (long i = lo; i < hi; ++i) { \
+                double acc = first ? 0.0 : e[i]; \
+                acc = TERM(0) + acc; \
+                acc = TERM(1) + acc; \
+                e[i] = acc; \
+            } \
+        else \
+            for (long i = lo; i < hi; ++i) { \
+                double acc = first ? 0.0 : e[i]; \
+                acc = TERM(0) + acc; \
+                e[i] = acc; \
+            } \
+    } \
+}
+#define SXY(q) (S[(q) * m + i] * X[(q) * j0 + i] * Y[(q) * j0 + i])
+ROW_SUMS(row_sums, SXY)
+#undef SXY
+
 IPM_CLONES
 static double k_band(long n, long p, long ms, const double *J, long j0, long j1, const double *H, long h0,
                 long h1, const double *sig, const double *zl_dl, const double *zu_du,
@@ -497,11 +548,7 @@ static double k_band(long n, long p, long ms, const double *J, long j0, long j1,
         for (long b = 0; b <= a; ++b) {
             long lo, hi;
             stage_range(m, p, size, a, b, &lo, &hi);
-            for (long i = lo; i < hi; ++i) e[i] = 0.0;
-            for (long r = 0; r < ms; ++r) {
-                const double *sr = sig + r * m, *ja = J + r * j0 + a * j1, *jb = J + r * j0 + b * j1;
-                for (long i = lo; i < hi; ++i) e[i] = sr[i] * ja[i] * jb[i] + e[i];
-            }
+            row_sums(lo, hi, ms, m, j0, sig, J + a * j1, J + b * j1, e);  /* sum_r sig J[r][a] J[r][b] */
             const double *h = H + a * h0 + b * h1;
             double *row = band + (a - b) * size + b - 2 * p;
             if (p == 1)
