@@ -6,7 +6,8 @@ on the axes where its objective bound does not exclude it. This prints, per rand
 problem, the CPU time (time.process_time) of a V4 design and of a V3 design split into those
 runs, with their interior-point iterations, and the load average.
 
-    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9] [--names r9-087-end,r31-154,...]
+    PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9]
+        [--names r9-087-end,r31-154,...]
 
 A name's seed is its own (r31-154-...: seed 31, index 154); --seed applies to --problems.
 """
