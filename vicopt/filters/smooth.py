@@ -129,6 +129,13 @@ class SmoothV4Filter:
         self._tol = 256.0 * _EPS * (4.0 * dmax / (dt * dt) + 2.0 * kmax / dt + 2.0 * dmax * kmax / m
                                     + 2.0 * dmax * dmax / (m * dt))
 
+    def _target_constants(self) -> Tuple[float, ...]:
+        """The target and what :meth:`steps` computes of it once per target: k1 [N/m], d1 [N s/m],
+        the (30) margin [N/(m s)], eps_max, 1 - eps_max and the rise cap's 2 rise_cap [-] and
+        (1 - rise_cap) dt [s] (the same products the step's expressions form first)."""
+        e, r = self.eps_max, self.rise_cap
+        return (self.k1, self.d1, self._tol, e, None if e is None else 1.0 - e, 2.0 * r, (1.0 - r) * self.dt)
+
     def hold(self, k_des: float, d_des: float, count: int) -> Optional[Tuple[float, float]]:
         """``count`` steps with the desired level (k_des, d_des) at once, where the state is a
         fixed point of :meth:`step` for that level; None (nothing done) where it is not.
@@ -181,14 +188,15 @@ class SmoothV4Filter:
         k, d, v_p, w_p = self.k, self.d, self.kdot, self.ddot
         fixed, conflicts, n = self._fixed, self.conflicts, self.n
         dt, m, beta_u = self.dt, self.m, self.beta
-        k1, d1, tol, eps_max, rise_cap = self.k1, self.d1, self._tol, self.eps_max, self.rise_cap
+        k1, d1, tol, eps_max, beta_rose, cap2, cap_den = self._target_constants()
+        margin, store_q, sqrt = HELD_MARGIN, 1.0 - 2.0 * HELD_MARGIN, math.sqrt
         try:
             for k_in, d_in in zip(k_des, d_des, strict=True):
                 n += 1
                 if k_in != k1 or d_in != d1:
                     self.k, self.d = k, d  # _set_target reads the current point
                     self._set_target(float(k_in), float(d_in))
-                    k1, d1, tol, eps_max, rise_cap = self.k1, self.d1, self._tol, self.eps_max, self.rise_cap
+                    k1, d1, tol, eps_max, beta_rose, cap2, cap_den = self._target_constants()
                     fixed = False
                 elif fixed and shortcut:  # a fixed point of the step (settled one rounding short of the target)
                     append((k, d))
@@ -218,9 +226,9 @@ class SmoothV4Filter:
                             ub = 0.0
                         else:
                             tau = 1.1 * ed / a2 + dt
-                            ub = (math.sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
+                            ub = (sqrt(1.0 + 2.0 * tau * h3) - 1.0) / tau
                     else:  # a2 <= 0: the braking deceleration is at least a6 / a1
-                        ub = math.sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
+                        ub = sqrt(2.0 * a6 / ed) / 1.1 if a6 > 0.0 else 0.0
                     if ub < u:
                         u = ub
                     ub = 0.99 * (k1 if k1 < k else k) / ed
@@ -263,13 +271,13 @@ class SmoothV4Filter:
                     # two ends of the interval suffice, and only one matters: beta = 1 - eps_max when
                     # the stiffness rose (v_p > 0), else beta = 1
                     s, a0, c_w = held_forward(k, d, v_p, w_p, m, dt)
-                    beta = 1.0 - eps_max if v_p > 0.0 else 1.0
-                    w_lo = (HELD_MARGIN * s + v_p / beta - a0) / c_w + tol / c_w
+                    beta = beta_rose if v_p > 0.0 else 1.0
+                    w_lo = (margin * s + v_p / beta - a0) / c_w + tol / c_w
                     if d > 0.0:
                         # the storage bound with twice the margin: where d rises at the (29) limit while k
                         # rises, (27) over the next period needs dddot >= kdot + (2d/m)(ddot - k) + margin
-                        x = k * (1.0 - dt * d / m) * (1.0 - 2.0 * HELD_MARGIN)
-                        y = 2.0 * rise_cap * d / ((1.0 - rise_cap) * dt)
+                        x = k * (1.0 - dt * d / m) * store_q
+                        y = cap2 * d / cap_den  # 2 rise_cap d / ((1 - rise_cap) dt)
                         x = (y if y < x else x) * (1.0 - 1e-12)
                         w_top = x if x < w_top else w_top
                 else:
