@@ -7,9 +7,14 @@ problem, the CPU time (time.process_time) of a V4 design and of a V3 design spli
 runs, with their interior-point iterations, and the load average.
 
     PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9]
-        [--names r9-087-end,r31-154,...]
+        [--names r9-087-end,r31-154,...] [--attempts]
 
 A name's seed is its own (r31-154-...: seed 31, index 154); --seed applies to --problems.
+--attempts also prints every interior-point run of the V3 design (ipm.solve: its window's
+samples, mu0, bound push, iterations, termination, objective f = sum of stage costs in the
+window's normalised units, the iterations spent at each barrier parameter, the iterations that
+needed an inertia correction and the last correction delta, relative to the Newton matrix's
+largest diagonal entry).
 """
 
 from __future__ import annotations
@@ -20,10 +25,13 @@ import sys
 import tempfile
 import time
 
+import numpy as np
+
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from random_problems import suite
 
+import vicopt.designer.ipm as ipm
 import vicopt.designer.run as run
 from vicopt.designer import design, resolve
 from vicopt.errors import InputError
@@ -35,7 +43,10 @@ def main() -> None:
     ap.add_argument("--problems", default="0,1,5,6,10,11,12", help="comma-separated suite indices")
     ap.add_argument("--seed", type=int, default=9, help="the suite's seed of --problems")
     ap.add_argument("--names", default="", help="comma-separated suite problem names (instead of --problems)")
+    ap.add_argument("--attempts", action="store_true", help="print every interior-point run of the V3 design")
     args = ap.parse_args()
+    if args.attempts:
+        _trace_attempts()
     if args.names:  # the suite's names are r<seed>-NNN-class: NNN is the index
         want = [(int(a.split("-")[0][1:]), int(a.split("-")[1])) for a in args.names.split(",")]
     else:
@@ -61,6 +72,8 @@ def main() -> None:
         parts = ""
         for storage in ("v4", "v3"):
             runs.clear()
+            if args.attempts:
+                _trace_attempts.state["on"] = storage == "v3"
             c0, w0 = time.process_time(), time.perf_counter()
             try:
                 design(p, resolve(p, {"storage": storage}))
@@ -78,6 +91,50 @@ def main() -> None:
         print(f"{data['name']} (load {os.getloadavg()[0]:.1f}): V4 {cpu.get('v4', nan):.2f} s "
               f"(wall {wall.get('v4', nan):.2f}), V3 {cpu.get('v3', nan):.2f} s (wall {wall.get('v3', nan):.2f}), "
               f"ratio {ratio}; {parts}")
+
+
+def _trace_attempts() -> None:
+    """Wrap ipm.solve (and its Cholesky factorisation) to print one line per interior-point run
+    while a V3 design runs (``--attempts``)."""
+    solve, cholesky = ipm.solve, ipm._cholesky
+    state = {"on": False, "tries": 0, "first": None, "delta": 0.0}
+
+    def counted(band):
+        if not state["on"]:
+            return cholesky(band)
+        state["tries"] += 1
+        if state["tries"] == 1:
+            state["first"] = band[0].copy()
+        else:  # a retry: the band plus delta I
+            state["delta"] = float(np.max(band[0] - state["first"])) / max(1.0, float(np.max(state["first"])))
+        return cholesky(band)
+
+    def traced(nlp, x0, *a, **k):
+        if not state["on"]:
+            return solve(nlp, x0, *a, **k)
+        per_mu: dict = {}
+        corrected = [0]
+        inner = k.get("progress")
+
+        def progress(it, mu, kkt):
+            per_mu[f"{mu:.2g}"] = per_mu.get(f"{mu:.2g}", 0) + 1
+            corrected[0] += state["tries"] > 1
+            state["tries"] = 0
+            if inner is not None:
+                inner(it, mu, kkt)
+
+        state["tries"], state["delta"] = 0, 0.0
+        c0 = time.process_time()
+        res = solve(nlp, x0, *a, **{**k, "progress": progress})
+        print(f"    ipm.solve {nlp.n} samples, mu0 {k.get('mu0', 0.1):.3g}, push {k.get('bound_push', 1e-2):g}: "
+              f"{res.iterations} it, {res.termination.name}, f {res.f:.9g}, KKT {res.kkt_error:.2g}, "
+              f"{time.process_time() - c0:.2f} s; it per mu {per_mu}; corrected {corrected[0]} "
+              f"(last delta / max diag {state['delta']:.1e})", flush=True)
+        return res
+
+    ipm._cholesky = counted
+    ipm.solve = traced
+    _trace_attempts.state = state
 
 
 if __name__ == "__main__":
