@@ -492,49 +492,47 @@ static double k_band1(long n, long ms, const double *J, long j0, long j1, const 
    of e per row): k_band's pairs (a, b) for p >= 2, V3's b-free windows (p = 2, ms = 5 on 8,095
    samples 484 -> 444 us a band, best of 9 interleaved calls; the same for jt_scatter's J^T v was not
    faster, 103 -> 103 us). */
-#define ROW_SUMS(NAME, TERM) \
-IPM_CLONES \
-static void NAME(long lo, long hi, long ms, long m, long j0, const double *restrict S, \
-                 const double *restrict X, const double *restrict Y, double *restrict e) { \
-    if (ms == 0) \
-        for (long i = lo; i < hi; ++i) e[i] = 0.0; \
-    for (long r = 0; r < ms; r += 4, S += 4 * m, X += 4 * j0, Y += 4 * j0) { \
-        long cnt = ms - r < 4 ? ms - r : 4; \
-        int first = r == 0; \
-        if (cnt == 4) \
-            for (long i = lo; i < hi; ++i) { \
-                double acc = first ? 0.0 : e[i]; \
-                acc = TERM(0) + acc; \
-                acc = TERM(1) + acc; \
-                acc = TERM(2) + acc; \
-                acc = TERM(3) + acc; \
-                e[i] = acc; \
-            } \
-        else if (cnt == 3) \
-            for (long i = lo; i < hi; ++i) { \
-                double acc = first ? 0.0 : e[i]; \
-                acc = TERM(0) + acc; \
-                acc = TERM(1) + acc; \
-                acc = TERM(2) + acc; \
-                e[i] = acc; \
-            } \
-        else if (cnt == 2) \
-            for (long i = lo; i < hi; ++i) { \
-                double acc = first ? 0.0 : e[i]; \
-                acc = TERM(0) + acc; \
-                acc = TERM(1) + acc; \
-                e[i] = acc; \
-            } \
-        else \
-            for (long i = lo; i < hi; ++i) { \
-                double acc = first ? 0.0 : e[i]; \
-                acc = TERM(0) + acc; \
-                e[i] = acc; \
-            } \
-    } \
-}
 #define SXY(q) (S[(q) * m + i] * X[(q) * j0 + i] * Y[(q) * j0 + i])
-ROW_SUMS(row_sums, SXY)
+IPM_CLONES
+static void row_sums(long lo, long hi, long ms, long m, long j0, const double *restrict S,
+                     const double *restrict X, const double *restrict Y, double *restrict e) {
+    if (ms == 0)
+        for (long i = lo; i < hi; ++i) e[i] = 0.0;
+    for (long r = 0; r < ms; r += 4, S += 4 * m, X += 4 * j0, Y += 4 * j0) {
+        long cnt = ms - r < 4 ? ms - r : 4;  /* rows in this pass: one loop per count, unrolled */
+        int first = r == 0;
+        if (cnt == 4)
+            for (long i = lo; i < hi; ++i) {
+                double acc = first ? 0.0 : e[i];
+                acc = SXY(0) + acc;
+                acc = SXY(1) + acc;
+                acc = SXY(2) + acc;
+                acc = SXY(3) + acc;
+                e[i] = acc;
+            }
+        else if (cnt == 3)
+            for (long i = lo; i < hi; ++i) {
+                double acc = first ? 0.0 : e[i];
+                acc = SXY(0) + acc;
+                acc = SXY(1) + acc;
+                acc = SXY(2) + acc;
+                e[i] = acc;
+            }
+        else if (cnt == 2)
+            for (long i = lo; i < hi; ++i) {
+                double acc = first ? 0.0 : e[i];
+                acc = SXY(0) + acc;
+                acc = SXY(1) + acc;
+                e[i] = acc;
+            }
+        else
+            for (long i = lo; i < hi; ++i) {
+                double acc = first ? 0.0 : e[i];
+                acc = SXY(0) + acc;
+                e[i] = acc;
+            }
+    }
+}
 #undef SXY
 
 IPM_CLONES
