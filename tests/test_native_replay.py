@@ -157,6 +157,20 @@ def test_a_design_is_the_same_bit_for_bit_with_either_replay(fresh):
         np.testing.assert_array_equal(got.profile.axes[name].d, ax.d)
 
 
+@pytest.fixture(scope="module")
+def banded(tmp_path_factory):
+    """native.banded()'s (factor, solve), built afresh into a new cache once for the module (the
+    banded tests check the loops, not the cache: each building its own library cost 10-20 s)."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(native, "_LOADED", {})
+        mp.setattr(native, "_FAILED", set())
+        mp.setenv("VICOPT_CACHE_DIR", str(tmp_path_factory.mktemp("banded")))
+        mp.delenv("VICOPT_REPLAY", raising=False)
+        kernels = native.banded()
+    assert kernels is not None
+    return kernels
+
+
 def _band(rng, kd, n, shift):
     """A random symmetric band (LAPACK lower storage, C order), diagonal raised by shift."""
     A = rng.normal(size=(kd + 1, n))
@@ -168,10 +182,10 @@ def _band(rng, kd, n, shift):
 
 @needs_cc
 @pytest.mark.parametrize("kd,n", [(2, 9675), (2, 1), (2, 2), (5, 700), (0, 50), (8, 40)])
-def test_the_banded_factorisation_and_solve_are_lapacks(fresh, kd, n):
+def test_the_banded_factorisation_and_solve_are_lapacks(banded, kd, n):
     from scipy.linalg.lapack import dpbtrf, dpbtrs
 
-    factor, solve = native.banded()
+    factor, solve = banded
     rng = np.random.default_rng(kd * 1000 + n)
     for pd in (True, False):
         A = _band(rng, kd, n, 2.0 * kd + 1.0)
@@ -205,11 +219,11 @@ def test_the_banded_factorisation_and_solve_are_lapacks(fresh, kd, n):
 @needs_cc
 @pytest.mark.parametrize("kd,n", [(2, 3), (2, 4), (2, 5), (2, 17), (2, 9675), (5, 6), (5, 7), (5, 11), (5, 16190),
                                   (8, 9), (8, 10), (8, 25), (8, 3000)])
-def test_the_special_bandwidths_factorisation_and_solve_are_the_general_loops(fresh, kd, n):
+def test_the_special_bandwidths_factorisation_and_solve_are_the_general_loops(banded, kd, n):
     # kd = 2 runs its own loops (the running entries in registers), the solve at kd = 5 and 8 its
     # loops with the bandwidth a constant: the same operations as the general ones, which a band
     # with one more, zero subdiagonal takes (x - 0 y = x), bit for bit
-    factor, solve = native.banded()
+    factor, solve = banded
     rng = np.random.default_rng(n + 1000 * kd)
     for pd in (True, False):
         A = _band(rng, kd, n, 2.0 * kd + 1.0)
