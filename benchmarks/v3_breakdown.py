@@ -7,9 +7,15 @@ problem, the CPU time (time.process_time) of a V4 design and of a V3 design spli
 runs, with their interior-point iterations, and the load average.
 
     PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9]
-        [--names r9-087-end,r31-154,...] [--attempts]
+        [--names r9-087-end,r31-154,...] [--problem problems/paper_1d.yaml ...] [--attempts]
+        [--restart 0.1,2.8284e-3,1.5e-4,1.8e-6]
 
 A name's seed is its own (r31-154-...: seed 31, index 154); --seed applies to --problems.
+--problem (repeatable) designs a problem file instead of suite problems.
+--restart MU0S solves every b-free window of the V3 design once more from that solve's own result
+(the V3 optimum it found: no start can be closer) at each barrier parameter mu0 listed, with the
+window's bound push and barrier rule, and prints the iterations beside the design's: what is left
+to gain by a better start of the b-free solve (a start at V3's optimum still needs those).
 --attempts also prints every interior-point run of the V3 design (ipm.solve: its window's
 samples, mu0, bound push, iterations, termination, objective f = sum of stage costs in the
 window's normalised units, the iterations spent at each barrier parameter, the iterations that
@@ -33,9 +39,10 @@ from random_problems import suite
 
 import vicopt.designer.ipm as ipm
 import vicopt.designer.run as run
+import vicopt.designer.window_solve as window_solve
 from vicopt.designer import design, resolve
 from vicopt.errors import InputError
-from vicopt.problem import problem_from_dict
+from vicopt.problem import load_problem, problem_from_dict
 
 
 def main() -> None:
@@ -43,11 +50,18 @@ def main() -> None:
     ap.add_argument("--problems", default="0,1,5,6,10,11,12", help="comma-separated suite indices")
     ap.add_argument("--seed", type=int, default=9, help="the suite's seed of --problems")
     ap.add_argument("--names", default="", help="comma-separated suite problem names (instead of --problems)")
+    ap.add_argument("--problem", action="append", default=[], help="a problem file (YAML; repeatable), instead of "
+                    "suite problems")
     ap.add_argument("--attempts", action="store_true", help="print every interior-point run of the V3 design")
+    ap.add_argument("--restart", default="", help="comma-separated mu0: re-solve each b-free window from its result")
     args = ap.parse_args()
     if args.attempts:
         _trace_attempts()
-    if args.names:  # the suite's names are r<seed>-NNN-class: NNN is the index
+    restarts = [float(v) for v in args.restart.split(",")] if args.restart else []
+    windows = _capture_b_free() if restarts else []
+    if args.problem:
+        want = [(None, path) for path in args.problem]
+    elif args.names:  # the suite's names are r<seed>-NNN-class: NNN is the index
         want = [(int(a.split("-")[0][1:]), int(a.split("-")[1])) for a in args.names.split(",")]
     else:
         want = [(args.seed, int(a)) for a in args.problems.split(",")]
@@ -63,15 +77,20 @@ def main() -> None:
     run._run = timed
     csv_dir = tempfile.mkdtemp()
     suites = {seed: suite(csv_dir, seed=seed, count=max(i for s, i in want if s == seed) + 1)
-              for seed in sorted({s for s, _ in want})}
+              for seed in sorted({s for s, _ in want if s is not None})}
     print(f"load {os.getloadavg()[0]:.1f}; CPU seconds (time.process_time), wall in brackets")
     for seed, i in want:
-        _, data = suites[seed][i]
-        p = problem_from_dict(data)
+        if seed is None:  # a problem file
+            p = load_problem(i)
+            data = {"name": p.name}
+        else:
+            _, data = suites[seed][i]
+            p = problem_from_dict(data)
         cpu, wall = {}, {}
         parts = ""
         for storage in ("v4", "v3"):
             runs.clear()
+            windows.clear()
             if args.attempts:
                 _trace_attempts.state["on"] = storage == "v3"
             c0, w0 = time.process_time(), time.perf_counter()
@@ -91,6 +110,38 @@ def main() -> None:
         print(f"{data['name']} (load {os.getloadavg()[0]:.1f}): V4 {cpu.get('v4', nan):.2f} s "
               f"(wall {wall.get('v4', nan):.2f}), V3 {cpu.get('v3', nan):.2f} s (wall {wall.get('v3', nan):.2f}), "
               f"ratio {ratio}; {parts}")
+        for nlp, _, kw, res in list(windows):
+            line = [f"  b-free window {nlp.n} samples (mu0 {kw.get('mu0', 0.1):.3g}, push {kw['bound_push']:g}): "
+                    f"design {res.iterations} it, {res.termination.name}, f {res.f:.9g}; from that result:"]
+            for mu0 in restarts:
+                c0 = time.process_time()
+                r = ipm.solve(nlp, res.x, **{**kw, "mu0": mu0, "progress": None})
+                where = "" if window_solve._feasible(r) else " (last iterate infeasible)"
+                line.append(f"mu0 {mu0:.3g} {r.iterations} it {r.termination.name} f {r.f:.9g}{where} "
+                            f"{time.process_time() - c0:.2f} s")
+            print(line[0] + " " + "; ".join(line[1:]), flush=True)
+
+
+def _capture_b_free() -> list:
+    """Wrap window_solve._solve_nlp to record every V3 window solve that ends on a feasible
+    iterate, as (nlp, x0, ipm.solve's keywords of its first run, result) (``--restart``)."""
+    inner = window_solve._solve_nlp
+    seen: list = []
+
+    def recorded(nlp, x0, storage, free, opts, arrive, max_iter, progress, fallback=True, bound_push=1e-2,
+                 mu0=None, barrier="monotone", *a, **k):
+        out = inner(nlp, x0, storage, free, opts, arrive, max_iter, progress, fallback, bound_push, mu0, barrier,
+                    *a, **k)
+        res = out[0]
+        if storage == "v3" and res.solver == "ipm" and window_solve._feasible(res):
+            mu_min = window_solve.IPM_MU_MIN_V3_FREE
+            kw = {"tol": window_solve.SOLVER_TOL, "max_iter": max_iter, "mu_min": mu_min, "bound_push": bound_push,
+                  "barrier": barrier, **({} if mu0 is None else {"mu0": mu0})}
+            seen.append((nlp, np.asarray(x0, float).copy(), kw, res))
+        return out
+
+    window_solve._solve_nlp = recorded
+    return seen
 
 
 def _trace_attempts() -> None:
