@@ -196,3 +196,57 @@ def test_the_interior_point_takes_the_same_iterates_with_the_fused_passes(monkey
     np.testing.assert_array_equal(a.x, b.x)
     np.testing.assert_array_equal(a.z, b.z)
     assert a.kkt_error == b.kkt_error and a.mu == b.mu
+
+
+@needs_cc
+@pytest.mark.parametrize("poison", [False, True])
+@pytest.mark.parametrize("masks", [False, True])
+@pytest.mark.parametrize("n,p,ms", SHAPES)
+def test_the_multipliers_update_is_numpys_bit_for_bit(K, n, p, ms, masks, poison):
+    """K.update (the dual step, the kappa_sigma safeguard, the new bound distances) against
+    ipm._update_np: entries clipped from below and from above, NaN and inf ones, infinite bounds."""
+    d, (L, U) = _case(n, p, ms, n * 100 + p * 10 + ms + 1, masks, poison)
+    rng = np.random.default_rng(n + 7 * ms)
+    size, m = n * p, n + 2
+    dz = rng.normal(size=(ms, m)) * 10.0 ** rng.integers(-12, 12, size=(ms, m))  # clipped both ways
+    dzl, dzu = (rng.normal(size=size) * 10.0 ** rng.integers(-12, 12, size=size) for _ in range(2))
+    x = rng.normal(size=size)
+    lb, ub = x - rng.random(size) - 1e-3, x + rng.random(size) + 1e-3
+    if masks:
+        lb, ub = np.where(d["hl"], lb, -np.inf), np.where(d["hu"], ub, np.inf)
+    if poison and size and ms:
+        dz[0, rng.integers(m)] = np.nan
+        dzl[rng.integers(size)], dzu[rng.integers(size)] = np.inf, np.nan
+    for ad, mu in ((0.0, 0.1), (0.37, 1e-9), (1.0, 2.5e-3)):
+        got = K.update(n, p, ad, mu, ipm.KAPPA_SIGMA, d["z"], dz, d["s"], d["zl"], dzl, d["zu"], dzu, x, lb, ub,
+                       d["hl"], d["hu"])
+        want = ipm._update_np(ad, mu, ipm.KAPPA_SIGMA, d["z"], dz, d["s"], d["zl"], dzl, d["zu"], dzu, x, lb, ub,
+                              L, U)
+        for g, w_ in zip(got, want, strict=True):
+            _same(g, w_)
+    with pytest.raises(ValueError, match="update"):
+        K.update(n, p, 1.0, 0.1, ipm.KAPPA_SIGMA, d["z"], dz, d["s"], d["zl"], dzl, d["zu"], dzu, x,
+                 lb.astype(np.float32), ub, d["hl"], d["hu"])
+
+
+@needs_cc
+@pytest.mark.parametrize("poison", [False, True])
+@pytest.mark.parametrize("masks", [False, True])
+@pytest.mark.parametrize("n,p,ms", SHAPES)
+def test_the_convergence_tests_passes_are_numpys_bit_for_bit(K, n, p, ms, masks, poison):
+    """K.kkt and K.comp_mu (the products s z, the bounds' ones, the residuals' and complementarity's
+    largest entries) against ipm._kkt_np and ipm._comp_mu_np, with NaN and inf entries."""
+    d, (L, U) = _case(n, p, ms, n * 100 + p * 10 + ms + 2, masks, poison)
+    jtz = np.random.default_rng(n).normal(size=n * p)
+    for rp in (None, d["r"]):
+        got = K.kkt(n, p, d["grad"], jtz, d["zl"], d["zu"], d["s"], d["z"], rp, d["dl"], d["du"], d["hl"], d["hu"])
+        want = ipm._kkt_np(d["grad"], jtz, d["zl"], d["zu"], d["s"], d["z"], rp, d["dl"], d["du"], L, U)
+        for g, w_ in zip(got[:3], want[:3], strict=True):
+            _same(g, w_)
+        np.testing.assert_array_equal(got[3], want[3])  # NaN where NaN (the maxima feed comparisons only)
+        for mu in (0.1, 1e-9):
+            np.testing.assert_array_equal(
+                K.comp_mu(n, p, mu, got[0], d["zl"], d["zu"], d["dl"], d["du"], d["hl"], d["hu"]),
+                ipm._comp_mu_np(mu, want[0], d["zl"], d["zu"], d["dl"], d["du"], L, U))
+    if poison and ms:
+        assert np.isnan(got[3][0])  # s holds a NaN: so does max s z

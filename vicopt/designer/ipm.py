@@ -263,6 +263,43 @@ def _rhs_np(lay: "_Layout", jac_s, grad, mu: float, cs, s, sig, r, cl, cu, dl, d
     return rhs, mcs, mcl, mcu
 
 
+def _kkt_np(grad, jtz, zl, zu, s, z, rp, dl, du, L, U) -> tuple:
+    """(sz, dlzl, duzu, maxima) of the convergence test: s z, L(dl zl, 0), U(du zu, 0) and [max sz, max
+    dlzl, max duzu, max |grad - jtz - zl + zu| (the dual residual), max(0, max |rp|) (the primal
+    residual c - s; None: 0)], each NaN where an entry is NaN (numpy's max; an empty max is not
+    taken)."""
+    sz, dlzl, duzu = s * z, L(dl * zl, 0.0), U(du * zu, 0.0)
+    big = [float(np.max(v)) if v.size else -np.inf for v in (sz, dlzl, duzu, np.abs(grad - jtz - zl + zu))]
+    big.append(0.0 if rp is None else float(np.max(np.abs(rp), initial=0.0)))
+    return sz, dlzl, duzu, big
+
+
+def _comp_mu_np(mu: float, sz, zl, zu, dl, du, L, U) -> list:
+    """The barrier error's complementarity terms: the largest |sz - mu|, |L(dl zl - mu, 0)|, |U(du zu -
+    mu, 0)| (from 0; NaN where an entry is NaN)."""
+    return [float(np.max(np.abs(sz - mu), initial=0.0)), float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
+            float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0))]
+
+
+#: The multipliers' safeguard (IPOPT's kappa_sigma): z within [mu / (ks s), ks mu / s] after each step.
+KAPPA_SIGMA = 1e10
+
+
+def _update_np(ad: float, mu: float, ks: float, z, dz, s, zl, dzl, zu, dzu, x, lb, ub, L, U) -> tuple:
+    """(z, zl, zu, dl, du) after the dual step ad: z + ad dz within [mu / (ks s), ks mu / s], zl + ad dzl
+    within [mu / (ks dl), ks mu / dl] with dl = L(x - lb, 1) the new x's distance (0 where the bound
+    is infinite), zu likewise with du = U(ub - x, 1) (s, x the new iterate's; normalised units)."""
+    z = z + ad * dz
+    zl = zl + ad * dzl
+    zu = zu + ad * dzu
+    z = np.minimum(np.maximum(z, mu / (ks * s)), ks * mu / s)
+    dl = L(x - lb, 1.0)
+    du = U(ub - x, 1.0)
+    zl = L(np.minimum(np.maximum(zl, mu / (ks * dl)), ks * mu / dl), 0.0)
+    zu = U(np.minimum(np.maximum(zu, mu / (ks * du)), ks * mu / du), 0.0)
+    return z, zl, zu, dl, du
+
+
 def _min_ratio(dv: np.ndarray, v: np.ndarray, mask: Optional[np.ndarray] = None) -> float:
     """The smallest ratio dv / v (0 where ``mask`` is False, NaN ignored; +inf where there is
     none): :func:`_to_boundary`'s argument."""
@@ -494,6 +531,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     dl, du = L(x - lb, 1.0), U(ub - x, 1.0)  # the bound distances of x, throughout
     no_resid = np.zeros_like(c)  # r_prim where s is c itself (feasible: s = c(x))
     K = _kernels()
+    lbc, ubc = np.ascontiguousarray(lb, dtype=np.float64), np.ascontiguousarray(ub, dtype=np.float64)  # K.update's
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -501,19 +539,19 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         grad = lay.scatter_vec(grad_s)
         jtz = lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, z)) if K is None else K.jt(lay.n, lay.p, jac_s, z)
         # ---------------------------------------------------------- convergence test
-        r_dual = grad - jtz - zl + zu
         # once feasible s is c itself (the slack reset): c - s is 0 exactly
         r_prim = no_resid if s is c else c - s
-        sz, dlzl, duzu = s * z, L(dl * zl, 0.0), U(du * zu, 0.0)
+        # s z, the bounds' products and the largest entries (_kkt_np; in C where the kernels are)
+        sz, dlzl, duzu, mx = (_kkt_np(grad, jtz, zl, zu, s, z, None if s is c else r_prim, dl, du, L, U)
+                              if K is None or not x.size else
+                              K.kkt(lay.n, lay.p, grad, jtz, zl, zu, s, z, None if s is c else r_prim, dl, du, ml, mu_))
         # s, z, zl, zu, x - lb, ub - x are >= 0 at every iterate (the start's z = mu / s, s >= 0.01,
         # then the fraction to the boundary and the multipliers' clipping onto [mu / (ks s),
         # ks mu / s] with s > 0): |s z| = s z etc., so no absolute values are taken
-        comp = max(np.max(sz) if s.size else 0.0,
-                   float(np.max(dlzl)) if x.size else 0.0,
-                   float(np.max(duzu)) if x.size else 0.0)
+        comp = max(np.float64(mx[0]) if s.size else 0.0, mx[1] if x.size else 0.0, mx[2] if x.size else 0.0)
         sd = max(1.0, (np.sum(z) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
-        e_dual = float(np.max(np.abs(r_dual)))
-        e_prim = 0.0 if s is c else float(np.max(np.abs(r_prim), initial=0.0))
+        e_dual = mx[3]
+        e_prim = 0.0 if s is c else mx[4]
         kkt0 = max(e_dual / sd, e_prim, comp / sd)
         kkt_prev, kkt = kkt, kkt0
         if progress is not None:
@@ -592,9 +630,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             # once; the iterate then sat at mu = 1.8e-6 until the iteration limit (random suite
             # seed 31, r31-031: 298 of 300 iterations there, 1.1 s of a window that was grown
             # and solved again; the design 3.65 -> 0.72 s CPU)
-            comp_mu = max(np.max(np.abs(sz - mu), initial=0.0),
-                          float(np.max(np.abs(L(dl * zl - mu, 0.0)), initial=0.0)),
-                          float(np.max(np.abs(U(du * zu - mu, 0.0)), initial=0.0)))
+            comp_mu = max(*(_comp_mu_np(mu, sz, zl, zu, dl, du, L, U) if K is None or not x.size else
+                            K.comp_mu(lay.n, lay.p, mu, sz, zl, zu, dl, du, ml, mu_)))
             e_mu = max(e_dual / sd, e_prim, comp_mu / sd)
             # ... or, once feasible, when the barrier error sits at the rounding floor of the
             # dual residual above 10 mu (module docstring, FLOOR_STALL)
@@ -783,16 +820,12 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         if mu_next is not None:
             mu, mu_next = mu_next, None
         ad = min(a_d, 1.0) if accepted else 0.0
-        z = z + ad * dz
-        zl = zl + ad * dzl
-        zu = zu + ad * dzu
-        # keep the multipliers within kappa_sigma of the primal-dual centre (IPOPT (16))
-        ks = 1e10
-        z = np.minimum(np.maximum(z, mu / (ks * s)), ks * mu / s)
-        dl = L(x - lb, 1.0)
-        du = U(ub - x, 1.0)
-        zl = L(np.minimum(np.maximum(zl, mu / (ks * dl)), ks * mu / dl), 0.0)
-        zu = U(np.minimum(np.maximum(zu, mu / (ks * du)), ks * mu / du), 0.0)
+        # the dual step, the multipliers kept within kappa_sigma of the primal-dual centre (IPOPT
+        # (16)) and the new bound distances, in C where the kernels are available (_update_np)
+        z, zl, zu, dl, du = (_update_np(ad, mu, KAPPA_SIGMA, z, dz, s, zl, dzl, zu, dzu, x, lb, ub, L, U)
+                             if K is None else
+                             K.update(lay.n, lay.p, ad, mu, KAPPA_SIGMA, z, dz, s, zl, dzl, zu, dzu, x, lbc, ubc,
+                                      ml, mu_))
     # the best feasible iterate instead of the last one: after a failure, when it meets the
     # acceptable tolerance; after a success, when the last one does not (or after the stop on
     # BEST_STALL). Otherwise an acceptable last iterate stands (it is at the smallest barrier

@@ -725,6 +725,107 @@ static void k_step(long n, long p, long ms, const double *J, long j0, long j1, c
     for (int k = 0; k < 6; ++k) mins[k] = mn[k];
 }
 
+/* The multipliers' step and safeguard at the end of an iteration (ipm._update_np), in one pass over
+   the stages and one over the variables instead of 7 and 16 numpy passes (each a new array): z' =
+   min(max(z + ad dz, mu / (ks s)), ks mu / s); dl = L(x - lb, 1), du = U(ub - x, 1); zl' = L(min(max(zl
+   + ad dzl, mu / (ks dl)), ks mu / dl), 0), zu' likewise (ksmu = ks mu, the caller's product). numpy's
+   maximum / minimum return the first operand where it is NaN, else the second where the first is
+   not larger / smaller (its SIMD loops' choice, a NaN second operand or equal values): the same
+   values bit for bit (the bounds mu / (ks s) are positive, so no +0 / -0 tie arises). */
+#define MAXN(a, b) ((a) != (a) ? (a) : ((a) > (b) ? (a) : (b)))
+#define MINN(a, b) ((a) != (a) ? (a) : ((a) < (b) ? (a) : (b)))
+IPM_CLONES
+static void k_update(long nm, long size, double ad, double mu, double ks, double ksmu, const double *z,
+                     const double *dz, const double *s, const double *zl, const double *dzl, const double *zu,
+                     const double *dzu, const double *x, const double *lb, const double *ub,
+                     const unsigned char *hl, const unsigned char *hu, double *zo, double *zlo, double *zuo,
+                     double *dl, double *du) {
+    for (long q = 0; q < nm; ++q) {
+        double t = z[q] + ad * dz[q], lo = mu / (ks * s[q]), hi = ksmu / s[q];
+        t = MAXN(t, lo);
+        zo[q] = MINN(t, hi);
+    }
+    for (long j = 0; j < size; ++j) {
+        double d = x[j] - lb[j], e = ub[j] - x[j];
+        if (hl) d = hl[j] ? d : 1.0;
+        if (hu) e = hu[j] ? e : 1.0;
+        dl[j] = d;
+        du[j] = e;
+        double t = zl[j] + ad * dzl[j], lo = mu / (ks * d), hi = ksmu / d;
+        t = MAXN(t, lo);
+        t = MINN(t, hi);
+        zlo[j] = hl ? (hl[j] ? t : 0.0) : t;
+        t = zu[j] + ad * dzu[j];
+        lo = mu / (ks * e);
+        hi = ksmu / e;
+        t = MAXN(t, lo);
+        t = MINN(t, hi);
+        zuo[j] = hu ? (hu[j] ? t : 0.0) : t;
+    }
+}
+#undef MAXN
+#undef MINN
+
+/* The convergence test's passes (ipm._kkt_np) in one pass over the stages and one over the variables
+   instead of 10 numpy passes: sz = s z, dlzl = L(dl zl, 0), duzu = U(du zu, 0) and the largest sz,
+   dlzl, duzu, |((grad - jtz) - zl) + zu| (the dual residual) and max(0, |rp|) (the primal residual rp,
+   NULL: 0) into out[0 .. 4], NaN where an entry is NaN (numpy's max); -inf for an empty max. With
+   mu >= 0 (mu_out not NULL): out[5 .. 7] the largest |sz - mu|, |L(dl zl - mu, 0)|, |U(du zu - mu, 0)|
+   (from 0), the barrier error's complementarity (ipm._comp_mu_np). */
+#define TRACK(m, nan, v) do { double v_ = (v); nan |= v_ != v_; m = v_ > m ? v_ : m; } while (0)
+IPM_CLONES
+static void k_kkt(long nm, long size, const double *grad, const double *jtz, const double *zl, const double *zu,
+                  const double *s, const double *z, const double *rp, const double *dl, const double *du,
+                  const unsigned char *hl, const unsigned char *hu, double *sz, double *dlzl, double *duzu,
+                  double *out) {
+    double ninf = -1.0 / 0.0, m0 = ninf, m1 = ninf, m2 = ninf, m3 = ninf, m4 = 0.0;
+    int n0 = 0, n1 = 0, n2 = 0, n3 = 0, n4 = 0;
+    for (long q = 0; q < nm; ++q) {
+        double v = s[q] * z[q];
+        sz[q] = v;
+        TRACK(m0, n0, v);
+    }
+    if (rp)
+        for (long q = 0; q < nm; ++q) TRACK(m4, n4, fabs(rp[q]));
+    for (long j = 0; j < size; ++j) {
+        double a = dl[j] * zl[j], b = du[j] * zu[j];
+        if (hl) a = hl[j] ? a : 0.0;
+        if (hu) b = hu[j] ? b : 0.0;
+        dlzl[j] = a;
+        duzu[j] = b;
+        TRACK(m1, n1, a);
+        TRACK(m2, n2, b);
+        TRACK(m3, n3, fabs(((grad[j] - jtz[j]) - zl[j]) + zu[j]));
+    }
+    double nan = NAN;  /* positive, as numpy's nan */
+    out[0] = n0 ? nan : m0;
+    out[1] = n1 ? nan : m1;
+    out[2] = n2 ? nan : m2;
+    out[3] = n3 ? nan : m3;
+    out[4] = n4 ? nan : m4;
+}
+
+IPM_CLONES
+static void k_comp_mu(long nm, long size, double mu, const double *sz, const double *zl, const double *zu,
+                      const double *dl, const double *du, const unsigned char *hl, const unsigned char *hu,
+                      double *out) {
+    double m0 = 0.0, m1 = 0.0, m2 = 0.0;
+    int n0 = 0, n1 = 0, n2 = 0;
+    for (long q = 0; q < nm; ++q) TRACK(m0, n0, fabs(sz[q] - mu));
+    for (long j = 0; j < size; ++j) {
+        double a = dl[j] * zl[j] - mu, b = du[j] * zu[j] - mu;
+        if (hl) a = hl[j] ? a : 0.0;
+        if (hu) b = hu[j] ? b : 0.0;
+        TRACK(m1, n1, fabs(a));
+        TRACK(m2, n2, fabs(b));
+    }
+    double nan = NAN;  /* positive, as numpy's nan */
+    out[0] = n0 ? nan : m0;
+    out[1] = n1 ? nan : m1;
+    out[2] = n2 ? nan : m2;
+}
+#undef TRACK
+
 /* The exported functions take the numpy arrays themselves (ctypes.py_object: no conversion, where
    ndarray.ctypes.data costs 1-4 us an array) and check them here: an exact numpy.ndarray (its type
    object, given once to ipm_init with None's), float64 in the native byte order (bool for the
@@ -910,6 +1011,80 @@ long ipm_step(long n, long p, long ms, const void *oJ, const void *odx, const vo
     free(dpad);
     return 0;
 }
+
+long ipm_update(long n, long p, long ms, double ad, double mu, double ks, double ksmu, const void *oz,
+                const void *odz, const void *os, const void *ozl, const void *odzl, const void *ozu,
+                const void *odzu, const void *ox, const void *olb, const void *oub, const void *ohl,
+                const void *ohu, const void *ozo, const void *ozlo, const void *ozuo, const void *odl,
+                const void *odu) {
+    long m = n + 2, size = n * p;
+    double *z, *dz, *s, *zl, *dzl, *zu, *dzu, *x, *lb, *ub, *zo, *zlo, *zuo, *dl, *du;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, dense(oz, ms, m, 0, 0, &z));
+    NEED(3, dense(odz, ms, m, 0, 0, &dz));
+    NEED(4, dense(os, ms, m, 0, 0, &s));
+    NEED(5, dense(ozl, size, -1, 0, 0, &zl));
+    NEED(6, dense(odzl, size, -1, 0, 0, &dzl));
+    NEED(7, dense(ozu, size, -1, 0, 0, &zu));
+    NEED(8, dense(odzu, size, -1, 0, 0, &dzu));
+    NEED(9, dense(ox, size, -1, 0, 0, &x));
+    NEED(10, dense(olb, size, -1, 0, 0, &lb));
+    NEED(11, dense(oub, size, -1, 0, 0, &ub));
+    NEED(12, bmask(ohl, size, &hl));
+    NEED(13, bmask(ohu, size, &hu));
+    NEED(14, dense(ozo, ms, m, 0, 1, &zo));
+    NEED(15, dense(ozlo, size, -1, 0, 1, &zlo));
+    NEED(16, dense(ozuo, size, -1, 0, 1, &zuo));
+    NEED(17, dense(odl, size, -1, 0, 1, &dl));
+    NEED(18, dense(odu, size, -1, 0, 1, &du));
+    k_update(ms * m, size, ad, mu, ks, ksmu, z, dz, s, zl, dzl, zu, dzu, x, lb, ub, hl, hu, zo, zlo, zuo, dl, du);
+    return 0;
+}
+
+long ipm_kkt(long n, long p, long ms, const void *ograd, const void *ojtz, const void *ozl, const void *ozu,
+             const void *os, const void *oz, const void *orp, const void *odl, const void *odu, const void *ohl,
+             const void *ohu, const void *osz, const void *odlzl, const void *oduzu, const void *oout) {
+    long m = n + 2, size = n * p;
+    double *grad, *jtz, *zl, *zu, *s, *z, *rp, *dl, *du, *sz, *dlzl, *duzu, *out;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, dense(ograd, size, -1, 0, 0, &grad));
+    NEED(3, dense(ojtz, size, -1, 0, 0, &jtz));
+    NEED(4, dense(ozl, size, -1, 0, 0, &zl));
+    NEED(5, dense(ozu, size, -1, 0, 0, &zu));
+    NEED(6, dense(os, ms, m, 0, 0, &s));
+    NEED(7, dense(oz, ms, m, 0, 0, &z));
+    NEED(8, dense(orp, ms, m, 1, 0, &rp));
+    NEED(9, dense(odl, size, -1, 0, 0, &dl));
+    NEED(10, dense(odu, size, -1, 0, 0, &du));
+    NEED(11, bmask(ohl, size, &hl));
+    NEED(12, bmask(ohu, size, &hu));
+    NEED(13, dense(osz, ms, m, 0, 1, &sz));
+    NEED(14, dense(odlzl, size, -1, 0, 1, &dlzl));
+    NEED(15, dense(oduzu, size, -1, 0, 1, &duzu));
+    NEED(16, dense(oout, 5, -1, 0, 1, &out));
+    k_kkt(ms * m, size, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, out);
+    return 0;
+}
+
+long ipm_comp_mu(long n, long p, long ms, double mu, const void *osz, const void *ozl, const void *ozu,
+                 const void *odl, const void *odu, const void *ohl, const void *ohu, const void *oout) {
+    long m = n + 2, size = n * p;
+    double *sz, *zl, *zu, *dl, *du, *out;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, dense(osz, ms, m, 0, 0, &sz));
+    NEED(3, dense(ozl, size, -1, 0, 0, &zl));
+    NEED(4, dense(ozu, size, -1, 0, 0, &zu));
+    NEED(5, dense(odl, size, -1, 0, 0, &dl));
+    NEED(6, dense(odu, size, -1, 0, 0, &du));
+    NEED(7, bmask(ohl, size, &hl));
+    NEED(8, bmask(ohu, size, &hu));
+    NEED(9, dense(oout, 3, -1, 0, 1, &out));
+    k_comp_mu(ms * m, size, mu, sz, zl, zu, dl, du, hl, hu, out);
+    return 0;
+}
 """
 
 
@@ -944,8 +1119,9 @@ def banded() -> Optional[tuple]:
 
 class Kernels:
     """The interior point's fused elementwise passes (:data:`_BANDED_SRC`'s ipm_band, ipm_jt,
-    ipm_rhs, ipm_step): each the numpy function of :mod:`vicopt.designer.ipm` it replaces
-    (``_band_np``, ``_rhs_np``, ``_step_np``, the J^T v scatter), with the same operations in the
+    ipm_rhs, ipm_step, ipm_update, ipm_kkt, ipm_comp_mu): each the numpy function of
+    :mod:`vicopt.designer.ipm` it replaces (``_band_np``, ``_rhs_np``, ``_step_np``, the J^T v
+    scatter, ``_update_np``, ``_kkt_np``, ``_comp_mu_np``), with the same operations in the
     same order (tested bit for bit against them). The stage arrays J (ms, 3p, n + 2) and H (3p, 3p,
     n + 2) may have any strides but a unit one along the samples (the stage derivatives' are
     transposed views); the other arrays are C-contiguous float64 ((ms, n + 2) per stage, (n p,)
@@ -962,8 +1138,10 @@ class Kernels:
         lib.ipm_init(None, np.ndarray)
         self._lib = lib
         self._band, self._jt, self._rhs, self._step = lib.ipm_band, lib.ipm_jt, lib.ipm_rhs, lib.ipm_step
+        self._update, self._kkt, self._comp_mu = lib.ipm_update, lib.ipm_kkt, lib.ipm_comp_mu
         for f, args in ((self._band, [obj] * 9), (self._jt, [obj] * 3), (self._rhs, [obj, obj, d] + [obj] * 15),
-                        (self._step, [obj] * 23)):
+                        (self._step, [obj] * 23), (self._update, [d] * 4 + [obj] * 17), (self._kkt, [obj] * 15),
+                        (self._comp_mu, [d] + [obj] * 8)):
             f.restype = L_
             f.argtypes = [L_, L_, L_] + args
 
@@ -1085,6 +1263,78 @@ class Kernels:
         self._ok(self._step(n, p, ms, J, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du,
                             hl, hu, Jdx, ds, dz, dzl, dzu, mins), "step")
         return Jdx, ds, dz, dzl, dzu, mins
+
+    def update(self, n: int, p: int, ad: float, mu: float, ks: float, z, dz, s, zl, dzl, zu, dzu, x, lb, ub,
+               hl, hu) -> tuple:
+        """(z, zl, zu, dl, du) of ``ipm._update_np``: the multipliers after the step ad (dz, dzl, dzu)
+        kept within [mu / (ks s), ks mu / s] (likewise zl, zu with the bound distances), and the
+        distances dl = x - lb, du = ub - x (1 where the bound is infinite) of the new x.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        ad : float
+            The dual step length.
+        mu, ks : float
+            Barrier parameter and the safeguard's factor kappa_sigma.
+        z, dz, s : ndarray, (ms, n + 2)
+            Multipliers, their step and the new slacks.
+        zl, dzl, zu, dzu, x, lb, ub : ndarray, (n p,)
+            Bound multipliers and their steps, the new x and the bounds (normalised units).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(s)
+        zo = np.empty((max(ms, 0), n + 2))
+        zlo, zuo, dl, du = (np.empty(n * p) for _ in range(4))
+        self._ok(self._update(n, p, ms, float(ad), float(mu), float(ks), float(ks * mu), z, dz, s, zl, dzl, zu,
+                              dzu, x, lb, ub, hl, hu, zo, zlo, zuo, dl, du), "update")
+        return zo, zlo, zuo, dl, du
+
+    def kkt(self, n: int, p: int, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu) -> tuple:
+        """(sz, dlzl, duzu, maxima) of ``ipm._kkt_np``: s z, L(dl zl, 0), U(du zu, 0) and the largest
+        entries of those three, of |grad - jtz - zl + zu| and max(0, |rp|) (NaN where one is NaN).
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        grad, jtz, zl, zu, dl, du : ndarray, (n p,)
+            The objective's gradient, J^T z, bound multipliers and distances (normalised units).
+        s, z : ndarray, (ms, n + 2)
+            Slacks and multipliers.
+        rp : ndarray, (ms, n + 2), or None
+            The primal residual c - s (None: 0).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(s)
+        sz, dlzl, duzu, out = np.empty((max(ms, 0), n + 2)), np.empty(n * p), np.empty(n * p), np.empty(5)
+        self._ok(self._kkt(n, p, ms, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, out), "kkt")
+        return sz, dlzl, duzu, out.tolist()
+
+    def comp_mu(self, n: int, p: int, mu: float, sz, zl, zu, dl, du, hl, hu) -> list:
+        """The largest |sz - mu|, |L(dl zl - mu, 0)|, |U(du zu - mu, 0)| (from 0; NaN where one is NaN):
+        ``ipm._comp_mu_np``'s three maxima.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        mu : float
+            Barrier parameter.
+        sz : ndarray, (ms, n + 2)
+            The products s z.
+        zl, zu, dl, du : ndarray, (n p,)
+            Bound multipliers and distances (normalised units).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(sz)
+        out = np.empty(3)
+        self._ok(self._comp_mu(n, p, ms, float(mu), sz, zl, zu, dl, du, hl, hu, out), "comp_mu")
+        return out.tolist()
 
 
 def kernels() -> Optional[Kernels]:
