@@ -24,7 +24,7 @@ over a whole profile (the batch form); it calls the same ``step`` and so agrees 
 
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -132,6 +132,7 @@ class MultiLevelFilter:
         self.n = 0
         self.r_prev = 0.0  # V2: kdot + alpha ddot of the previous forward step [N/(m s)]
         self.guarded = 0   # V2: samples where the central-difference guard below slowed the step
+        self._fixed = False  # the last step left the state (seg, gamma, r_prev, guarded) unchanged
 
     def step(self, k_des: float, d_des: float) -> Tuple[float, float]:
         """Return (k[n], d[n]); advance to t_{n+1} with the desired level (kbar[n], dbar[n]).
@@ -145,9 +146,11 @@ class MultiLevelFilter:
         stencil. On the paper's transitions (one level change, damping moving with stiffness)
         the cap is above (19)'s own bound and never binds."""
         seg, g = self.seg, self.gamma
+        g_in, r_in, guarded_in = g, self.r_prev, self.guarded
         k = seg.k0 + g * seg.delta_k
         d = seg.d0 + g * seg.delta_d
-        if k_des != seg.k1 or d_des != seg.d1:
+        fresh = k_des != seg.k1 or d_des != seg.d1
+        if fresh:
             seg = self.seg = Segment(k, d, float(k_des), float(d_des), self.m, self.alpha)
             g = 0.0
         if seg.moving:
@@ -166,7 +169,38 @@ class MultiLevelFilter:
             self.r_prev = 0.0
         self.gamma = g
         self.n += 1
+        self._fixed = not fresh and g == g_in and self.r_prev == r_in and self.guarded == guarded_in
         return k, d
+
+    def hold(self, k_des: float, d_des: float, count: int) -> Optional[Tuple[float, float]]:
+        """``count`` steps with the desired level (k_des, d_des) at once, where the state is a
+        fixed point of :meth:`step` for that level; None (nothing done) where it is not.
+
+        The state is a fixed point when the target is (k_des, d_des) already (no re-anchoring)
+        and the last step, with that target, left gamma, the previous rate and the guard's counter
+        unchanged bit for bit: :meth:`step` is a function of that state and its input alone (the
+        sample counter only counts), so each of the ``count`` steps would return the same (k, d)
+        and change nothing but the counter. (:func:`run` uses it on long runs of constant input,
+        as for the smooth V4 filter.)
+
+        Parameters
+        ----------
+        k_des, d_des : float
+            The desired level [N/m], [N s/m] of the ``count`` samples.
+        count : int
+            Number of samples.
+
+        Returns
+        -------
+        (float, float) or None
+            The output (k [N/m], d [N s/m]) of each of those samples, with the sample counter
+            advanced by ``count``; None when the state is not a fixed point for that level.
+        """
+        seg = self.seg
+        if not self._fixed or k_des != seg.k1 or d_des != seg.d1:
+            return None
+        self.n += count
+        return seg.k0 + self.gamma * seg.delta_k, seg.d0 + self.gamma * seg.delta_d
 
 
     def _period_cap(self, seg: Segment, k: float, step: float) -> float:
