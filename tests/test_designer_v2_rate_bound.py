@@ -95,7 +95,7 @@ def test_the_rate_floor_excludes_the_v2_candidate(problem, monkeypatch):
     v3_certified_no_worse(problem, skipped)
     assert check_sampled(skipped.profile, "v3").holds
     runs.clear()
-    monkeypatch.setattr(run, "v2_objective_bound", lambda *a: 0.0)  # the V2 candidate solved
+    monkeypatch.setattr(run, "v2_objective_bound", lambda *a, **k: 0.0)  # the V2 candidate solved
     full = design(problem, opts)
     assert [s for s, _ in runs] == ["v4", "v3", "v2"]
     v2 = runs[2][1]

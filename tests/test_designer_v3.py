@@ -84,7 +84,7 @@ def test_v2_bound_is_a_lower_bound_and_skipping_v2_keeps_the_v3_result(suite, i,
     assert max(bounds[n] / objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts)
                for n in problem.axis_names) > 0.5  # not a trivial bound
     skipped = design(problem, opts)
-    monkeypatch.setattr(run, "v2_objective_bound", lambda *a: 0.0)  # every candidate solved
+    monkeypatch.setattr(run, "v2_objective_bound", lambda *a, **k: 0.0)  # every candidate solved
     full = design(problem, opts)
     assert any("V2" not in r.note for r in full.axes.values())
     for n in problem.axis_names:

@@ -233,7 +233,7 @@ def test_skipping_v2_on_a_continuous_profile_keeps_the_v3_result(problems, monke
     opts = resolve(problem, {"storage": "v3"})
     t = problem.times()
     skipped = design(problem, opts)
-    monkeypatch.setattr(run, "v2_objective_bound", lambda *a: 0.0)  # the V2 candidate solved
+    monkeypatch.setattr(run, "v2_objective_bound", lambda *a, **k: 0.0)  # the V2 candidate solved
     full = design(problem, opts)
     for n in problem.axis_names:
         a = objective_value(problem, Profile(t=t, axes={n: skipped.profile.axes[n]}), opts)

@@ -24,7 +24,7 @@ the test's reference (``tests/test_designer_v3_skips.py``).
 
 from __future__ import annotations
 
-from typing import Callable, List, Optional, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
 from scipy.linalg import cho_solve_banded, cholesky_banded
@@ -79,7 +79,7 @@ V2_ASCENT_MIN = 1e-3
 
 
 def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: float, des: AxisProfile,
-                       enough: float = np.inf) -> float:
+                       enough: float = np.inf, points: Sequence[np.ndarray] = ()) -> float:
     """A lower bound of the ``track`` objective [s] (:func:`.axis.objective_value`) of any profile
     of axis ``name`` that V3's V2 candidate can return; 0 where none is derived.
 
@@ -138,6 +138,12 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         [s] Where the bound is only compared with this value: the rate floor is not computed
         where the pivots reach it, and its iterations stop once the answer is known (as
         :func:`objective_floor`'s); default inf.
+    points : sequence of ndarray, optional
+        Stiffness series k[n] [N/m] of the axis (V3's other candidates): where one is a feasible
+        point of the rate floor's quadratic program with an objective below ``enough``
+        (:func:`_rate_feasible_below`), that program's minimum, hence its dual bound, is below
+        ``enough`` too, and the rate floor is not computed: the pivots' bound is returned, below
+        ``enough`` as the larger of the two would be (the same answer to bound < enough).
 
     Returns
     -------
@@ -162,7 +168,40 @@ def v2_objective_bound(problem: Problem, name: str, opts: DesignOptions, alpha: 
         pivots = _steps_v2_bound(problem, name, kbar, g, lam, k_of, sk, enough)
     if pivots >= enough:
         return pivots
+    if np.isfinite(enough) and any(_rate_feasible_below(kbar, k, problem.dt, opts, lam, sk, enough) for k in points):
+        return pivots
     return max(pivots, _v2_rate_floor(kbar, problem.dt, opts, lam, sk, enough))
+
+
+#: Relative margin below ``enough`` that :func:`_rate_feasible_below` requires of a point's value
+#: (the rate floor's dual bound is its program's minimum to rounding, ~1e-12 relative).
+RATE_POINT_RTOL = 1e-9
+
+
+def _rate_box(kbar: np.ndarray, sk: float) -> Tuple[np.ndarray, float, float]:
+    """The rate floor's normalised target kbar / S_k and its box [lo, hi] (that of
+    :func:`objective_floor`, widened alike)."""
+    target = kbar / sk
+    lo, hi = float(np.min(kbar)) / sk, float(np.max(kbar)) / sk
+    widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
+    return target, lo - widen, hi + widen
+
+
+def _rate_feasible_below(kbar: np.ndarray, k: np.ndarray, dt: float, opts: DesignOptions, lam: float, sk: float,
+                         enough: float) -> bool:
+    """Whether the stiffness series ``k`` [N/m] is a feasible point of :func:`_v2_rate_floor`'s
+    quadratic program (x = k / S_k: x_0 = kbar_0 / S_k, every x_n in its box, x_{n+1} <= lam x_n
+    over every period) whose objective there (the program's own, :func:`_smoothing_value` [s])
+    is below ``enough`` / (1 + RATE_POINT_RTOL). Then the program's minimum is below it, and so
+    is its dual bound (weak duality): the rate floor cannot reach ``enough``."""
+    x = np.asarray(k, float) / sk
+    target, lo, hi = _rate_box(kbar, sk)
+    if x.shape != target.shape or len(x) < 3 or x[0] != target[0] or not np.all(np.isfinite(x)):
+        return False
+    if float(np.min(x[1:])) < lo or float(np.max(x[1:])) > hi or not np.all(x[1:] <= lam * x[:-1]):
+        return False
+    value, _ = _smoothing_value(target, float(opts.regularisation) / dt ** 4, x[1:])
+    return dt * value < enough / (1.0 + RATE_POINT_RTOL)
 
 
 def _v2_rate_floor(kbar: np.ndarray, dt: float, opts: DesignOptions, lam: float, sk: float, enough: float) -> float:
@@ -170,10 +209,8 @@ def _v2_rate_floor(kbar: np.ndarray, dt: float, opts: DesignOptions, lam: float,
     curvature terms, k_0 = kbar_0) over k within the stiffness box of :func:`objective_floor`
     (widened alike) and k_{n+1} <= lam k_n over every period, by
     :func:`_rate_box_smoothing_minimum` on kbar / S_k (the rate condition is homogeneous)."""
-    target = kbar / sk
-    lo, hi = float(np.min(kbar)) / sk, float(np.max(kbar)) / sk
-    widen = FLOOR_BOX_WIDEN * (hi - lo) + 1e-9 * max(abs(hi), 1.0 / sk)
-    return _rate_box_smoothing_minimum(target, dt, float(opts.regularisation), lo - widen, hi + widen, lam, enough)
+    target, lo, hi = _rate_box(kbar, sk)
+    return _rate_box_smoothing_minimum(target, dt, float(opts.regularisation), lo, hi, lam, enough)
 
 
 def _steps_v2_bound(problem: Problem, name: str, kbar: np.ndarray, g: float, lam: float, k_of: Callable,

@@ -214,8 +214,11 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     # (v2_objective_bound) is below the best candidate's so far, or no candidate holds the
     # held certificate
     def v2_can_win(n):  # a lower bound of the V2 candidate's objective is below the best so far
+        # (the candidates so far as points: where one is feasible for the bound's rate floor
+        # below ``enough``, that floor is not computed, the answer the same)
         enough = best(n)[1] * (1.0 + V2_BOUND_RTOL)
-        return v2_objective_bound(problem, n, opts, alpha, desired.axes[n], enough) < enough
+        return v2_objective_bound(problem, n, opts, alpha, desired.axes[n], enough,
+                                  points=[c[2].k for c in cands[n]]) < enough
 
     need = [n for n in problem.axis_names if n not in floor and not at_floor(n)
             and (best(n) is None or best(n)[0] or v2_can_win(n))]
