@@ -278,6 +278,8 @@ def never_worse(problem: Problem, storage: str, opts: DesignOptions, alpha: floa
                     reason, tracks_worse = f"ISE {e_ax:.6g} s above the filter's {e_f:.6g} s", True
         if not reason:
             continue
+        if storage == "v3":  # its b, where the filter's output is needed as a V3 profile
+            fax = filter_axis_b(problem, name, fax)
         fcert = axis_certificate(t, name, fax, storage, alpha)
         f_held = held_failure(t, name, fax, storage, desired.axes[name])
         f_ok = fcert.holds and not f_held
@@ -396,17 +398,25 @@ def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile
     return best[1], best[2]
 
 
-def filter_profile(problem: Problem, storage: str) -> Profile:
+def filter_profile(problem: Problem, storage: str, with_b: bool = True) -> Profile:
     """The online filter whose output is a feasible point of the design: smooth V4 (V4, V3, free
     damping), filter (19) (V2). For V3 its b is that of the held V3 storage, (1 - epsilon) d,
     where the output holds V3's sample certificate and the held one with it (the smooth filter
-    plans for v3-held, docs/sampled.md), else d (:func:`v3_held_b`)."""
+    plans for v3-held, docs/sampled.md), else d (:func:`v3_held_b`); with ``with_b`` False the
+    axes carry no b, to be derived (:func:`filter_axis_b`) only where the output is used as a
+    V3 profile (the V3 design: its candidate or its fallback, a few axes at most)."""
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
-    if storage == "v3":
-        t = filt.t
-        alpha = problem.alpha()
-        filt = Profile(t=t, axes={n: replace(a, extra={"b": v3_held_b(t, n, a, problem.desired_axis(n), alpha)})
-                                  for n, a in filt.axes.items()}, meta=filt.meta)
+    if storage == "v3" and with_b:
+        filt = Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()}, meta=filt.meta)
     return filt
+
+
+def filter_axis_b(problem: Problem, name: str, ax: AxisProfile) -> AxisProfile:
+    """The smooth filter's output on axis ``name`` as a V3 profile: with the b of
+    :func:`filter_profile` (:func:`v3_held_b` with the problem's alpha), unless it carries one."""
+    if "b" in ax.extra:
+        return ax
+    b = v3_held_b(problem.times(), name, ax, problem.desired_axis(name), problem.alpha())
+    return replace(ax, extra={**ax.extra, "b": b})
 
 

@@ -26,8 +26,8 @@ from .blas import one_blas_thread
 from .v3_plan import v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .bounds import objective_floor, v2_objective_bound, window_floor
-from .certify import (axis_certificate, failed_rows, filter_admissible, filter_profile, held_failure, held_verdict,
-                      never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
+from .certify import (axis_certificate, failed_rows, filter_admissible, filter_axis_b, filter_profile, held_failure,
+                      held_verdict, never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
@@ -233,7 +233,7 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
                         detail="no V3 design holds the held certificate with its own b: " + best(n)[4]
                         if best(n) is not None else "no V3 design holds its certificate")
              for n in problem.axis_names}
-    add(filt, freps, "the smooth V4 filter's output", lambda n, a: (a.extra["b"], False),
+    add(filt, freps, "the smooth V4 filter's output", lambda n, a: (filter_axis_b(problem, n, a).extra["b"], False),
         only=[n for n in problem.axis_names if best(n) is None or best(n)[0]])
     axes, reps = {}, {}
     for n in problem.axis_names:
@@ -462,7 +462,8 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
         alpha *= 1.0 - SAMPLED_ALPHA
     if storage == "v3" and alpha <= 0:
         raise InputError("storage", "v3", _v3_refusal(problem, desired))
-    filt = filter_profile(problem, storage)
+    # V3: the filter's b only on the axes where its output is used as a V3 profile (filter_axis_b)
+    filt = filter_profile(problem, storage, with_b=storage != "v3")
     prof, reports, iters, b_s, s_s = _pipeline(problem, storage, opts, alpha, filt, progress, desired)
     if storage == "v2":
         prof, reports, alpha, it2, b2, s2 = _v2_sampled_retry(problem, opts, alpha, filt, progress, desired, prof,
@@ -474,6 +475,9 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
     replaced = False  # the whole profile replaced by the filter's output after never_worse
     if not cert.holds:  # every axis holds on its own: not expected
         reason = "certificate fails: " + failed_rows(cert)
+        if storage == "v3":
+            filt = Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()},
+                           meta=filt.meta)
         if check(filt, storage, alpha=cert_alpha).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
                                                                     for n, a in filt.axes.items()):
             prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
