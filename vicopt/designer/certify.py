@@ -404,7 +404,22 @@ def filter_profile(problem: Problem, storage: str, with_b: bool = True) -> Profi
     where the output holds V3's sample certificate and the held one with it (the smooth filter
     plans for v3-held, docs/sampled.md), else d (:func:`v3_held_b`); with ``with_b`` False the
     axes carry no b, to be derived (:func:`filter_axis_b`) only where the output is used as a
-    V3 profile (the V3 design: its candidate or its fallback, a few axes at most)."""
+    V3 profile (the V3 design: its candidate or its fallback, a few axes at most).
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid, beta [1/s], masses [kg], desired profile.
+    storage : {"v4", "v2", "v3"}
+        The design's storage.
+    with_b : bool, optional
+        V3: derive each axis's b (default); False leaves it to :func:`filter_axis_b`.
+
+    Returns
+    -------
+    Profile
+        k [N/m], d [N s/m] per axis (V3 with ``with_b``: and b [N s/m]).
+    """
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
     if storage == "v3" and with_b:
         filt = Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()}, meta=filt.meta)
@@ -413,7 +428,22 @@ def filter_profile(problem: Problem, storage: str, with_b: bool = True) -> Profi
 
 def filter_axis_b(problem: Problem, name: str, ax: AxisProfile) -> AxisProfile:
     """The smooth filter's output on axis ``name`` as a V3 profile: with the b of
-    :func:`filter_profile` (:func:`v3_held_b` with the problem's alpha), unless it carries one."""
+    :func:`filter_profile` (:func:`v3_held_b` with the problem's alpha), unless it carries one.
+
+    Parameters
+    ----------
+    problem : Problem
+        Grid and the axis's desired profile.
+    name : str
+        Axis name.
+    ax : AxisProfile
+        The filter's output on the axis (k [N/m], d [N s/m]).
+
+    Returns
+    -------
+    AxisProfile
+        ``ax`` with ``extra["b"]`` [N s/m].
+    """
     if "b" in ax.extra:
         return ax
     b = v3_held_b(problem.times(), name, ax, problem.desired_axis(name), problem.alpha())
