@@ -16,7 +16,8 @@ The problem is :class:`vicopt.designer.nlp.StageNLP` (stage i couples samples i-
 Method (after Wächter and Biegler, "On the implementation of an interior-point filter
 line-search algorithm", Math. Prog. 106, 2006, simplified): slacks s for c(x) - s = 0, bound
 multipliers zl, zu; the Newton step is condensed onto x; inertia is corrected by adding
-delta I until the Cholesky factorisation succeeds; fraction-to-the-boundary rule with
+delta I until the Cholesky factorisation succeeds (first, once, ROUNDING_SHIFT of each diagonal
+entry: the factorisation's rounding near the largest entries); fraction-to-the-boundary rule with
 tau = 0.995; Armijo backtracking on an l1 merit function while infeasible (with the trial
 slacks raised onto the constraint values where those are larger while the violation exceeds
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
@@ -184,6 +185,20 @@ MONOTONE_RESTART = 0.8
 
 #: Fraction-to-the-boundary parameter.
 TAU = 0.995
+
+#: Where the Newton matrix's Cholesky factorisation fails, it is first tried once more with each
+#: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
+#: factorisation, local to the rows of the largest entries, before the global correction delta I
+#: (delta from 1e-12 of the largest diagonal entry up). An active condition whose Jacobian row
+#: couples several samples (the held (27) on b: second differences with entries ~4e5 in the
+#: normalised variables) puts sig J^T J ~ 1.6e16 into the matrix; rounding there (1e-16 of it,
+#: ~2) fails the factorisation of a matrix that is positive definite block by block, and the
+#: global floor (1.6e4 on every diagonal entry) then dominated the curvature of b's slow modes
+#: elsewhere (eigenvalues 0.1 .. 1e2 on the window's last 1,000 samples): every step a short
+#: proximal step, the dual residual falling by 0.3-1 % an iteration at mu = 1.8e-6 until the
+#: iteration limit (random suite r31-154, r73-129; docs/designer.md, "V3: candidates per axis").
+#: Where the matrix is indefinite this try fails and the global correction follows as before.
+ROUNDING_SHIFT = 1e-16
 
 
 #: The banded factorisation and solve in C (:func:`vicopt.designer.native.banded`: LAPACK's
@@ -656,12 +671,19 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         scale_d = max(1.0, top)
         delta = 0.0
         factor = None
-        for _ in range(40):
+        relative = False  # the rounding correction (ROUNDING_SHIFT) tried
+        for _ in range(41):
             trial = band.copy()
-            trial[0] += delta
+            if relative and delta == 0.0:
+                trial[0] += ROUNDING_SHIFT * np.maximum(np.abs(band[0]), 1.0)
+            else:
+                trial[0] += delta
             factor = _cholesky(trial)
             if factor is not None:
                 break
+            if not relative:
+                relative = True
+                continue
             if delta == 0.0:
                 delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
             else:
