@@ -16,8 +16,8 @@ The problem is :class:`vicopt.designer.nlp.StageNLP` (stage i couples samples i-
 Method (after Wächter and Biegler, "On the implementation of an interior-point filter
 line-search algorithm", Math. Prog. 106, 2006, simplified): slacks s for c(x) - s = 0, bound
 multipliers zl, zu; the Newton step is condensed onto x; inertia is corrected by adding
-delta I until the Cholesky factorisation succeeds (first, once, ROUNDING_SHIFT of each diagonal
-entry: the factorisation's rounding near the largest entries); fraction-to-the-boundary rule with
+delta I until the Cholesky factorisation succeeds (at feasible iterates first, once, ROUNDING_SHIFT
+of each diagonal entry: the factorisation's rounding near the largest entries); fraction-to-the-boundary rule with
 tau = 0.995; Armijo backtracking on an l1 merit function while infeasible (with the trial
 slacks raised onto the constraint values where those are larger while the violation exceeds
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
@@ -198,6 +198,10 @@ TAU = 0.995
 #: proximal step, the dual residual falling by 0.3-1 % an iteration at mu = 1.8e-6 until the
 #: iteration limit (random suite r31-154, r73-129; docs/designer.md, "V3: candidates per axis").
 #: Where the matrix is indefinite this try fails and the global correction follows as before.
+#: Only at feasible iterates (c(x) > 0): in the l1 phase it let r9-008's wide V4 window (1,725
+#: samples) become feasible and end acceptable at its iteration limit (1,000) instead of
+#: "infeasible" after 203, and that design tracked worse than the filter (ISE 1.49999 s, the
+#: axis kept the filter's) where IPOPT's fallback had reached 1.49975 s.
 ROUNDING_SHIFT = 1e-16
 
 
@@ -671,18 +675,17 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         scale_d = max(1.0, top)
         delta = 0.0
         factor = None
-        relative = False  # the rounding correction (ROUNDING_SHIFT) tried
-        for _ in range(41):
+        rounding = feasible_it  # the rounding try (ROUNDING_SHIFT) second, at feasible iterates only
+        for k in range(40 + rounding):
             trial = band.copy()
-            if relative and delta == 0.0:
+            if k == 1 and rounding:
                 trial[0] += ROUNDING_SHIFT * np.maximum(np.abs(band[0]), 1.0)
             else:
                 trial[0] += delta
             factor = _cholesky(trial)
             if factor is not None:
                 break
-            if not relative:
-                relative = True
+            if k == 0 and rounding:
                 continue
             if delta == 0.0:
                 delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
