@@ -319,21 +319,44 @@ def test_v4_smooth_output_passes_v4_check(data):
 @given(random_problems())
 def test_smooth_filter_settles_on_the_last_level(data):
     """After the last switch, wherever filter (36) settles (within 0.1 % of the step) in the first
-    half of the hold, the smooth filter is within 1 % by its end: it neither stalls nor
-    oscillates (it may be slower: braking costs time on long h3-limited rises)."""
+    half of the hold and its output holds V4 on that axis, the smooth filter is within 1 % by its
+    end: it neither stalls nor oscillates (it may be slower: braking costs time on long h3-limited
+    rises). Where (36) leaves V4 it is no reference: on a fall of k while d rises far (the case
+    below) it rides (29) k - ddot >= 0 just past its limit, while the smooth filter, on the line
+    to the target, lets k fall only as fast as (29) lets d rise (docs/conditions-and-filters.md,
+    limitations)."""
     last = max(ax["stiffness"][-1][0] for ax in data["axes"].values())
     hold = 30.0 + 5.0 / data["beta"]
     data = {**data, "duration_s": float(np.round(last + hold, 3))}
     problem = make_problem(data)
     prof = filter_problem(problem, "v4-smooth")
     ref = filter_problem(problem, "v4")
+    ref_fails = {r["axis"] for r in check(ref, "v4").rows() if not r["holds"]}
     half = problem.times() <= last + 0.5 * hold
     for name in problem.axes:
+        if name in ref_fails:
+            continue
         des = problem.desired_axis(name)
         steps = np.flatnonzero(np.diff(des.k))
         size = abs(des.k[-1] - des.k[steps[-1]]) if steps.size else 1.0
         if abs(ref.axes[name].k[half][-1] - des.k[-1]) <= 1e-3 * size:
             assert abs(prof.axes[name].k[-1] - des.k[-1]) <= 0.01 * size
+
+
+def test_smooth_filter_is_slower_than_36_where_36_leaves_v4():
+    """The limitation the settling property excludes, pinned (Hypothesis found it): a fall of k
+    (54.598 -> 1 -> 2.718 N/m) while the damping rises 1 -> 148.413 N s/m. Filter (36) reaches
+    the last level within 0.1 % in the hold's first half but fails (29) and (30) (by < 1e-3
+    relative); the smooth filter holds V4 and is still 13 N/m above the level after 35 s."""
+    problem = make_problem({"name": "random", "rate_hz": 200, "duration_s": 36.0, "beta": 1.0,
+                            "axes": {"x": {"mass": 1.0, "stiffness": [[0.0, 54.598], [0.5, 1.0], [1.0, 2.718]],
+                                           "damping": [[0.0, 1.0], [0.5, 2.718], [1.0, 148.413]]}}})
+    prof, ref = filter_problem(problem, "v4-smooth"), filter_problem(problem, "v4")
+    assert check(prof, "v4").holds
+    failing = {r["condition"] for r in check(ref, "v4").rows() if not r["holds"]}
+    assert {"(29)", "(30)"} <= failing
+    assert abs(ref.axes["x"].k[problem.times() <= 18.5][-1] - 2.718) <= 1e-3 * 1.718
+    assert prof.axes["x"].k[-1] - 2.718 > 10.0
 
 
 @pytest.mark.parametrize("method", ["v2", "v4-smooth"])
