@@ -421,9 +421,12 @@ def filter_profile(problem: Problem, storage: str, with_b: bool = True) -> Profi
         k [N/m], d [N s/m] per axis (V3 with ``with_b``: and b [N s/m]).
     """
     filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth")
-    if storage == "v3" and with_b:
-        filt = Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()}, meta=filt.meta)
-    return filt
+    return filter_with_b(problem, filt) if storage == "v3" and with_b else filt
+
+
+def filter_with_b(problem: Problem, filt: Profile) -> Profile:
+    """The smooth filter's output ``filt`` as a V3 profile: :func:`filter_axis_b` on every axis."""
+    return Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()}, meta=filt.meta)
 
 
 def filter_axis_b(problem: Problem, name: str, ax: AxisProfile) -> AxisProfile:

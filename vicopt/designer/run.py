@@ -26,8 +26,9 @@ from .blas import one_blas_thread
 from .v3_plan import v3_b_start, v3_held_plan
 from .mintime import design_min_time
 from .bounds import objective_floor, v2_objective_bound, window_floor
-from .certify import (axis_certificate, failed_rows, filter_admissible, filter_axis_b, filter_profile, held_failure,
-                      held_verdict, never_worse, single, v2_best_lead, v2_start_profile, v3_held_b_checked)
+from .certify import (axis_certificate, failed_rows, filter_admissible, filter_axis_b, filter_profile, filter_with_b,
+                      held_failure, held_verdict, never_worse, single, v2_best_lead, v2_start_profile,
+                      v3_held_b_checked)
 from .result import AxisReport, DesignResult, SolveStatus, worst_kkt
 from .storages import SAMPLED_ALPHA, SAMPLED_ALPHA_RETRY
 from .windows import Window
@@ -476,8 +477,7 @@ def _design(problem: Problem, opts: DesignOptions, progress: Optional[Callable])
     if not cert.holds:  # every axis holds on its own: not expected
         reason = "certificate fails: " + failed_rows(cert)
         if storage == "v3":
-            filt = Profile(t=filt.t, axes={n: filter_axis_b(problem, n, a) for n, a in filt.axes.items()},
-                           meta=filt.meta)
+            filt = filter_with_b(problem, filt)
         if check(filt, storage, alpha=cert_alpha).holds and not any(filter_admissible(opts, a, desired.axes[n].k)
                                                                     for n, a in filt.axes.items()):
             prof = Profile(t=prof.t, axes=dict(filt.axes), meta=prof.meta)
