@@ -234,6 +234,14 @@ def _cholesky(band: np.ndarray) -> Optional[np.ndarray]:
     return factor if info == 0 else None
 
 
+def _shifted_cholesky(band: np.ndarray, shift):
+    """:func:`_cholesky` of ``band`` with ``shift`` (a scalar or one value per unknown) added to its
+    diagonal, on a copy (``band`` is kept for the next try); None where it fails."""
+    trial = band.copy()
+    trial[0] += shift
+    return _cholesky(trial)
+
+
 def _cho_solve(factor: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve with the factor of :func:`_cholesky` (C, else LAPACK ``dpbtrs``, as ``cho_solve_banded``)."""
     if rhs.size == 0:
@@ -674,23 +682,17 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         at = (c, s, z, sig, zl, zu, dl, du, zl_dl, zu_du)
         scale_d = max(1.0, top)
         delta = 0.0
-        factor = None
-        rounding = feasible_it  # the rounding try (ROUNDING_SHIFT) second, at feasible iterates only
-        for k in range(40 + rounding):
-            trial = band.copy()
-            if k == 1 and rounding:
-                trial[0] += ROUNDING_SHIFT * np.maximum(np.abs(band[0]), 1.0)
-            else:
-                trial[0] += delta
-            factor = _cholesky(trial)
+        factor = _shifted_cholesky(band, 0.0)
+        if factor is None and feasible_it:  # the rounding try, at feasible iterates only (ROUNDING_SHIFT)
+            factor = _shifted_cholesky(band, ROUNDING_SHIFT * np.maximum(np.abs(band[0]), 1.0))
+        for _ in range(39):  # then delta I, 40 factorisations in all
             if factor is not None:
                 break
-            if k == 0 and rounding:
-                continue
             if delta == 0.0:
                 delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
             else:
                 delta *= 10.0 if delta_prev == 0 else 8.0
+            factor = _shifted_cholesky(band, delta)
         if factor is None:
             status, term = "inertia correction failed", Termination.INERTIA
             break
