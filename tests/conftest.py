@@ -21,6 +21,22 @@ settings.register_profile("vicopt", derandomize=True, database=None, deadline=No
 settings.load_profile("vicopt")
 
 
+def native_built_afresh(tmp_path_factory, build):
+    """``build()`` (:func:`vicopt.designer.native.kernels` or ``banded``) with no library loaded
+    yet and a new private cache, so its C library is compiled afresh (module fixtures: once per
+    test module); the loaded libraries and the environment are restored after."""
+    from vicopt.designer import native
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(native, "_LOADED", {})
+        mp.setattr(native, "_FAILED", set())
+        mp.setenv("VICOPT_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+        mp.delenv("VICOPT_REPLAY", raising=False)
+        built = build()
+    assert built is not None
+    return built
+
+
 @pytest.fixture(scope="session")
 def paper_problem():
     from vicopt.problem import load_problem

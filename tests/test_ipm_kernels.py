@@ -10,6 +10,7 @@ import pytest
 
 from vicopt import compile_cache
 from vicopt.designer import ipm, native
+from conftest import native_built_afresh
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the numpy references on NaN and inf
 needs_cc = pytest.mark.skipif(compile_cache._compiler() is None, reason="no C compiler")
@@ -18,14 +19,7 @@ needs_cc = pytest.mark.skipif(compile_cache._compiler() is None, reason="no C co
 @pytest.fixture(scope="module")
 def K(tmp_path_factory):
     """The kernels built afresh into a new cache (once for the module)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(native, "_LOADED", {})
-        mp.setattr(native, "_FAILED", set())
-        mp.setenv("VICOPT_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-        mp.delenv("VICOPT_REPLAY", raising=False)
-        k = native.kernels()
-    assert k is not None
-    return k
+    return native_built_afresh(tmp_path_factory, native.kernels)
 
 
 def _case(n, p, ms, seed, masks, poison=False):

@@ -11,7 +11,7 @@ import pytest
 from vicopt import compile_cache
 from vicopt.designer import native
 from vicopt.designer import vectorize as vz
-from conftest import window_model
+from conftest import native_built_afresh, window_model
 
 pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the numpy replay on NaN and inf
 needs_cc = pytest.mark.skipif(compile_cache._compiler() is None, reason="no C compiler")
@@ -161,14 +161,7 @@ def test_a_design_is_the_same_bit_for_bit_with_either_replay(fresh):
 def banded(tmp_path_factory):
     """native.banded()'s (factor, solve), built afresh into a new cache once for the module (the
     banded tests check the loops, not the cache: each building its own library cost 10-20 s)."""
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(native, "_LOADED", {})
-        mp.setattr(native, "_FAILED", set())
-        mp.setenv("VICOPT_CACHE_DIR", str(tmp_path_factory.mktemp("banded")))
-        mp.delenv("VICOPT_REPLAY", raising=False)
-        kernels = native.banded()
-    assert kernels is not None
-    return kernels
+    return native_built_afresh(tmp_path_factory, native.banded)
 
 
 def _band(rng, kd, n, shift):
