@@ -205,8 +205,9 @@ def test_v3_keeps_the_v4_candidate_of_a_single_step_at_the_box_floor(problems, m
     assert value == pytest.approx(objective_value(problem, full.profile, opts, desired), rel=run.V3_FLOOR_RTOL)
 
 
-# r9-054 (x: damping ratio 0.993), r9-074 (y), r9-174 (x; y has explicit damping, bound 0): the
-# desired stiffness rises faster than V2's u_{n+1} <= (1 + 2 alpha dt) u_n allows
+# r9-054 (x: damping ratio 0.993), r9-074 (y), r9-174 (x; y has explicit damping, whose
+# cumulative rate floor is small, 1.2e-7): the desired stiffness rises faster than V2's
+# u_{n+1} <= (1 + 2 alpha dt) u_n allows
 @pytest.mark.parametrize("pid", ["r9-054", "r9-074", "r9-174"])
 def test_v2_bound_on_a_continuous_profile_is_below_the_v2_candidate(problems, pid):
     problem = problem_from_dict(problems[pid])
@@ -220,8 +221,8 @@ def test_v2_bound_on_a_continuous_profile_is_below_the_v2_candidate(problems, pi
         bound = bounds.v2_objective_bound(problem, n, opts, alpha, desired.axes[n])
         value = objective_value(problem, Profile(t=t, axes={n: v2.axes[n]}), opts, desired)
         assert 0.0 <= bound <= value, (n, bound, value)
-        if problem.axes[n].damping_ratio is None:
-            assert bound == 0.0
+        if problem.axes[n].damping_ratio is None:  # the explicit bound (test_designer_v2_explicit_bound.py)
+            assert bound > 0.0
         ratios.append(bound / value)
     assert max(ratios) > 0.15  # not a trivial bound (0.20, 0.39, 0.84)
 
