@@ -10,6 +10,12 @@
   stopped and tried with the smaller bound push: on r9-096's free-damping window it ran 150
   iterations infeasible, then 28 with the smaller push.
 
+- a warm attempt that stalls under inertia corrections (``window_solve.V3_WARM_STALL_ITER``) is
+  stopped and the window solved from ipm's default start at once: r73-055's 582-sample window
+  (axis x, damping ratio 0.069) sat at mu0 for 150 iterations with a correction in 136, then
+  its continuation took 49 (199 in all); now 13 + 44. Where the warm start is the better one
+  (r9-009, a continuous profile) no attempt is stopped so and the design is the same.
+
 Each design is judged by the checker and the online filter (every axis no worse).
 """
 
@@ -48,8 +54,9 @@ def test_stop_ends_the_run_at_the_callers_iterate_and_says_so():
     nlp = _floor_nlp(a, np.full(n, 0.2))
     seen = []
 
-    def stop(it, kkt, f):
+    def stop(it, kkt, f, mu, delta):
         seen.append((it, kkt, f))
+        assert mu > 0.0 and delta >= 0.0
         return f is not None and sum(s[2] is not None for s in seen) == 3
 
     res = ipm.solve(nlp, np.zeros(n), stop=stop)  # x = 0 violates x >= 0.2: infeasible iterates first
@@ -117,3 +124,38 @@ def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_p
         assert nxt.success
     # the free-damping window took 150 infeasible warm iterations, then 28: now 31 + 28
     assert sum(r.iterations for _, r in runs) < 150, [(kw.get("bound_push"), r.iterations) for kw, r in runs]
+
+
+@pytest.fixture(scope="module")
+def stall_problems(tmp_path_factory):
+    out = by_id(tmp_path_factory.mktemp("suite_csv_73"), 56, ("r73-055",), seed=73)
+    out.update(by_id(tmp_path_factory.mktemp("suite_csv_9"), 10, ("r9-009",)))
+    return out
+
+
+def test_warm_attempt_stalled_under_inertia_corrections_goes_to_the_default_start(stall_problems, monkeypatch):
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(stall_problems["r73-055"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    v3_certified_no_worse(problem, res)
+    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    stalled = [(i, r) for i, (_, r) in enumerate(runs)
+               if r.termination is Termination.STOPPED and r.primal_infeasibility == 0.0]
+    assert len(stalled) == 1, [(kw, r.status) for kw, r in runs]
+    i, r = stalled[0]
+    assert window_solve.V3_WARM_STALL_ITER < r.iterations < window_solve.V3_WARM_MAX_ITER
+    kw, nxt = runs[i + 1]  # the same window from ipm's default start: no continuation, no smaller push
+    assert "mu0" not in kw and kw["bound_push"] == 1e-2 and nxt.success
+    # that window's runs took 150 + 49 iterations (warm attempt at its limit, continued); now 13 + 44
+    assert r.iterations + nxt.iterations < 100
+    # the same V3 result as before (ISE 0.0936932 s against V4's 0.817 s)
+    assert res.ise == pytest.approx(0.0936931977, rel=1e-6)
+
+
+def test_warm_attempt_that_converges_is_not_stopped(stall_problems, monkeypatch):
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(stall_problems["r9-009"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    v3_certified_no_worse(problem, res)
+    assert runs and all("mu0" in kw and r.success for kw, r in runs), [(kw, r.status) for kw, r in runs]
+    assert res.ise == pytest.approx(2.64033064e-07, rel=1e-6)

@@ -467,7 +467,7 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x):
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
           bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1,
-          stop: Optional[Callable[[int, float, Optional[float]], bool]] = None) -> SolverResult:
+          stop: Optional[Callable[[int, float, Optional[float], float, float], bool]] = None) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -495,11 +495,14 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         Second-order corrections tried, once feasible, when the full step leaves c(x) > 0
         (module docstring); 0: plain backtracking.
     stop : callable, optional
-        Called at every iterate that has not converged, as ``stop(iteration, kkt, f)`` with its
-        scaled KKT error and f = sum f(x) where it is feasible (c(x) > 0), else None; True ends
-        the run there with termination ``STOPPED`` (not a success; that iterate and its KKT
-        error are returned, status "stopped by the caller"; ``window_solve``: V3's warm start
-        still infeasible after V3_WARM_INFEASIBLE_ITER iterations).
+        Called at every iterate that has not converged, as ``stop(iteration, kkt, f, mu, delta)``
+        with its scaled KKT error, f = sum f(x) where it is feasible (c(x) > 0), else None, the
+        barrier parameter of the iteration and the inertia correction delta of the previous
+        iteration's Newton matrix (0 where it factorised without, or with the rounding try
+        alone; normalised units); True ends the run there with termination ``STOPPED`` (not a
+        success; that iterate and its KKT error are returned, status "stopped by the caller";
+        ``window_solve``: V3's warm start still infeasible after V3_WARM_INFEASIBLE_ITER
+        iterations, or stalled under inertia corrections, V3_WARM_STALL_ITER).
     """
     if barrier not in ("monotone", "adaptive"):
         raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
@@ -605,7 +608,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= ROUNDING_KKT):
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
-        if stop is not None and stop(it, kkt0, float(np.sum(f_s)) if feasible_it else None):
+        if stop is not None and stop(it, kkt0, float(np.sum(f_s)) if feasible_it else None, mu, delta_prev):
             status, term = f"stopped by the caller (KKT error {kkt0:.2g})", Termination.STOPPED
             break
         # give up (not a success) when a large KKT error no longer decreases near the final mu

@@ -133,6 +133,25 @@ V3_WARM_CONTINUE_PUSH = 1e-8
 #: iterations with 1e-2 from an infeasible pushed start, 105 with 1e-4).
 V3_WARM_INFEASIBLE_ITER = 30
 
+#: V3's first warm attempt that stalls under inertia corrections is stopped (ipm.solve's
+#: ``stop``; termination STOPPED) and the window goes on to ipm's default start (mu0 0.1) at once,
+#: without the continuation or the attempt with the smaller bound push: at a feasible iterate, its
+#: KKT error has not halved in V3_WARM_STALL_ITER iterations at one barrier parameter, and the
+#: previous iteration's Newton matrix needed the inertia correction (delta I) in at least
+#: V3_WARM_STALL_CORRECTED of them. That is negative curvature on the barrier path from the V4
+#: optimum (a start far from V3's optimum), not a crawl. Random suite r73-055 (damping ratio
+#: 0.069, axis x, a 582-sample window): the warm attempt sat at mu0 for its 150 iterations with
+#: an inertia correction in 136 (KKT error 605 -> 159), its continuation took 49; ipm's default
+#: start 44 (the same objective to 1e-9); now 13 + 44. Of 419 warm first attempts of seeds 9,
+#: 31, 73 the rule stops that one alone (with 8-20 iterations and a fraction 0.5 or 0.75 the
+#: same); without the corrections' condition (the KKT error alone) it stopped 6-70 warm
+#: attempts that converged, and the crawls at mu 1.5e-4 (V3_WARM_CONTINUE: r9-067, r31-067,
+#: r73-182's 62-104-sample windows; no corrections) are better continued late than stopped:
+#: stopped at iterations 21-39 and continued 150 + (or from ipm's default start 295, 300: the
+#: default start crawls too).
+V3_WARM_STALL_ITER = 12
+V3_WARM_STALL_CORRECTED = 0.5
+
 #: Initial barrier parameter of the solve of a grown window with the monotone barrier update
 #: (free damping, V2; not wide) where every window it grew from has a solution: it starts from
 #: those solutions (the filter's output on the added samples), and from ipm's default mu0 = 0.1
@@ -255,9 +274,11 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         mu_min = IPM_MU_MIN_COUPLED if (storage != "v3" and not free) else IPM_MU_MIN_V3_FREE
         warm_iter = max_iter if mu0 is None else min(max_iter, warm_max_iter)
         v3_warm = mu0 is not None and storage == "v3"
+        watch = _WarmWatch() if v3_warm and bound_push > V3_WARM_RETRY_PUSH else None
         res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
-                        **({"stop": _still_infeasible} if v3_warm and bound_push > V3_WARM_RETRY_PUSH else {}))
+                        **({} if watch is None else {"stop": watch}))
+        stalled = watch is not None and watch.reason == "stalled"
         if v3_warm and res.termination is Termination.MAX_ITER and _feasible(res) and V3_WARM_CONTINUE > 0:
             # the warm start ran out of iterations at a feasible iterate: continued from there
             # at its barrier parameter (V3_WARM_CONTINUE) before any new start
@@ -265,7 +286,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             res = ipm.solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
                             bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
             res = _second_try(warm, res)
-        if v3_warm and not res.success and bound_push > V3_WARM_RETRY_PUSH:
+        if v3_warm and not res.success and bound_push > V3_WARM_RETRY_PUSH and not stalled:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
@@ -356,10 +377,32 @@ def _stencils(nlp, x: np.ndarray) -> np.ndarray:
     return np.concatenate([X[:-2].T, X[1:-1].T, X[2:].T], axis=0)
 
 
-def _still_infeasible(iteration: int, kkt: float, f: Optional[float]) -> bool:
+class _WarmWatch:
     """``ipm.solve``'s ``stop`` for V3's first warm attempt: its iterate is still infeasible after
-    V3_WARM_INFEASIBLE_ITER iterations."""
-    return f is None and iteration > V3_WARM_INFEASIBLE_ITER
+    V3_WARM_INFEASIBLE_ITER iterations (``reason`` "infeasible"), or it stalls under inertia
+    corrections (V3_WARM_STALL_ITER; ``reason`` "stalled")."""
+
+    def __init__(self):
+        self.reason: Optional[str] = None
+        self._mu: Optional[float] = None  # the barrier parameter of the stretch counted
+        self._best = np.inf  # the stretch's KKT error it has not halved since
+        self._since, self._corrected = 0, 0
+
+    def __call__(self, iteration: int, kkt: float, f: Optional[float], mu: float, delta: float) -> bool:
+        if f is None:
+            if iteration > V3_WARM_INFEASIBLE_ITER:
+                self.reason = "infeasible"
+            return self.reason is not None
+        if mu != self._mu:
+            self._mu, self._best, self._since, self._corrected = mu, np.inf, 0, 0
+        if kkt < 0.5 * self._best:
+            self._best, self._since, self._corrected = kkt, 0, 0
+        else:
+            self._since += 1
+            self._corrected += delta > 0.0
+        if self._since >= V3_WARM_STALL_ITER and self._corrected >= V3_WARM_STALL_CORRECTED * self._since:
+            self.reason = "stalled"
+        return self.reason is not None
 
 
 def _violation(nlp, x: np.ndarray) -> float:
