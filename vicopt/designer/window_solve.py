@@ -142,13 +142,15 @@ V3_WARM_INFEASIBLE_ITER = 30
 #: optimum (a start far from V3's optimum), not a crawl. Random suite r73-055 (damping ratio
 #: 0.069, axis x, a 582-sample window): the warm attempt sat at mu0 for its 150 iterations with
 #: an inertia correction in 136 (KKT error 605 -> 159), its continuation took 49; ipm's default
-#: start 44 (the same objective to 1e-9); now 13 + 44. Of 419 warm first attempts of seeds 9,
-#: 31, 73 the rule stops that one alone (with 8-20 iterations and a fraction 0.5 or 0.75 the
-#: same); without the corrections' condition (the KKT error alone) it stopped 6-70 warm
-#: attempts that converged, and the crawls at mu 1.5e-4 (V3_WARM_CONTINUE: r9-067, r31-067,
-#: r73-182's 62-104-sample windows; no corrections) are better continued late than stopped:
-#: stopped at iterations 21-39 and continued 150 + (or from ipm's default start 295, 300: the
-#: default start crawls too).
+#: start 44 (the same objective to 1e-9); now 13 + 44. Of the 1,018 warm first attempts of the
+#: V3 designs of seeds 9, 31, 73 (200 problems each) the rule stops that one alone (with 8-20
+#: iterations and a fraction 0.5 or 0.75 the same; in the attempts that converged, no stretch of
+#: 12 such iterations had a correction, of 8 at most 1); without the corrections' condition (the
+#: KKT error alone, 8-25 iterations) it stopped 9-165 warm attempts that converged. The other
+#: warm attempts at their limit are crawls without corrections (V3_WARM_CONTINUE: r9-067,
+#: r31-067, r73-172, r73-182, 62-122 samples), better continued late than stopped: stopped at
+#: mu 1.5e-4 (iterations 21-39) and continued, 150 more to the limit; from ipm's default start
+#: 295 and 300 (r31-067, r73-182: that start crawls too).
 V3_WARM_STALL_ITER = 12
 V3_WARM_STALL_CORRECTED = 0.5
 
