@@ -500,6 +500,89 @@ def _dual_linear(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarr
     return value - float(q @ y) + const - 0.25 * float(G @ cho_solve_banded((factor, False), G))
 
 
+def _longest(x: np.ndarray, dx: np.ndarray) -> float:
+    """The largest step a in [0, 1] that keeps x + a dx >= 0 (x > 0)."""
+    neg = dx < 0
+    return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
+
+
+def _predictor_corrector(value_grad: Callable, v: np.ndarray, g0: np.ndarray, width: float, cons: Callable,
+                         rows: Callable, rows_t: Callable, matrix: Callable, dual: Callable, best: float, dt: float,
+                         enough: float) -> float:
+    """The primal-dual interior point of :func:`_rate_box_smoothing_minimum` and
+    :func:`_cumulative_rate_minimum`: a convex quadratic in v with three groups of linear
+    inequalities C v <= h (Mehrotra's predictor-corrector, one banded Cholesky factorisation an
+    iteration), returning the largest Lagrangian dual value ``dual(z)`` at its multipliers
+    (weak duality: a lower bound at every iterate) [s, times dt], at least ``best``.
+
+    Parameters
+    ----------
+    value_grad : callable
+        v -> (objective, its gradient in v).
+    v : numpy.ndarray
+        The start, inside the box; ``g0`` the objective's gradient there (in the unknowns it
+        sets the first barrier parameter with ``width``, the box's width).
+    cons : callable
+        v -> the three groups' h - C v; ``rows`` dv -> the groups' C dv, ``rows_t`` their C^T.
+    matrix : callable
+        d (the groups' z / s) -> the Newton matrix 2 H + C^T diag(d) C, upper banded.
+    dual : callable
+        z -> the Lagrangian dual value (``best`` at z = 0), unscaled (times ``dt`` returned).
+    enough : float
+        [s]: the iterations stop once the bound reaches it, or once the objective at an iterate
+        that satisfies every inequality exactly (a feasible point) is below it.
+    """
+    mu = max(1e-2 * float(np.mean(np.abs(g0))) * width, 1e-300)
+    s = [np.maximum(r, 1e-2 * width) for r in cons(v)]  # slacks (the rows' h - C v where that is larger)
+    z = [mu / si for si in s]
+    m = sum(len(si) for si in s)
+    for _ in range(BOX_MAX_ITER):
+        value, g = value_grad(v)
+        r = cons(v)
+        gap = float(sum(si @ zi for si, zi in zip(s, z, strict=True)))
+        if dt * best >= enough or not gap > 1e-15 * abs(value):
+            break
+        if all(float(np.min(ri)) >= 0.0 for ri in r):  # v is feasible: the minimum is at most its value
+            if value - best <= BOX_GAP_RTOL * abs(value) or (np.isfinite(enough) and dt * value < enough):
+                break
+        rd = g + rows_t(z)  # the Lagrangian's gradient
+        rp = [si - ri for si, ri in zip(s, r, strict=True)]  # C v + s - h
+        d = [zi / si for si, zi in zip(s, z, strict=True)]
+        try:
+            F = cholesky_banded(matrix(d))
+        except (np.linalg.LinAlgError, ValueError):
+            break
+
+        def newton(rc, F=F, rd=rd, rp=rp, s=s, z=z):
+            # (2 H + C^T D C) dv = -rd - C^T S^-1 (Z rp - rc); ds = -rp - C dv; dz = S^-1 (Z (rp + C dv) - rc)
+            w = [(zi * rpi - rci) / si for si, zi, rpi, rci in zip(s, z, rp, rc, strict=True)]
+            dv = cho_solve_banded((F, False), -rd - rows_t(w))
+            cd = rows(dv)
+            ds = [-rpi - cdi for rpi, cdi in zip(rp, cd, strict=True)]
+            dz = [(zi * (rpi + cdi) - rci) / si for si, zi, rpi, cdi, rci in zip(s, z, rp, cd, rc, strict=True)]
+            return dv, ds, dz
+
+        _, dsa, dza = newton([si * zi for si, zi in zip(s, z, strict=True)])  # predictor (affine scaling)
+        ap = min(_longest(si, dsi) for si, dsi in zip(s, dsa, strict=True))
+        ad = min(_longest(zi, dzi) for zi, dzi in zip(z, dza, strict=True))
+        gap_a = float(sum((si + ap * dsi) @ (zi + ad * dzi) for si, dsi, zi, dzi in zip(s, dsa, z, dza, strict=True)))
+        sig_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / m
+        dv, ds, dz = newton([si * zi + dsi * dzi - sig_mu for si, zi, dsi, dzi in zip(s, z, dsa, dza, strict=True)])
+        ap = 0.995 * min(_longest(si, dsi) for si, dsi in zip(s, ds, strict=True))
+        ad = 0.995 * min(_longest(zi, dzi) for zi, dzi in zip(z, dz, strict=True))
+        v_new = v + ap * dv
+        s_new = [si + ap * dsi for si, dsi in zip(s, ds, strict=True)]
+        z_new = [zi + ad * dzi for zi, dzi in zip(z, dz, strict=True)]
+        if not (np.all(np.isfinite(v_new)) and all(np.all(si > 0) for si in s_new)
+                and all(np.all(zi > 0) for zi in z_new)):
+            break
+        v, s, z = v_new, s_new, z_new
+        q = dual(z)
+        if np.isfinite(q):
+            best = max(best, q)
+    return max(dt * best, 0.0)
+
+
 def _rate_box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float, lam: float,
                                 enough: float = np.inf) -> float:
     """A lower bound [s] of the minimum of :func:`_smoothing_minimum`'s objective (x_0 = target_0
@@ -548,68 +631,26 @@ def _rate_box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: f
     width = hi - lo
     y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
     _, g = _smoothing_value(target, c, y)
-    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
-    s = [np.maximum(r, 1e-2 * width) for r in cons(y)]  # slacks (the rows' h - C y where that is larger)
-    z = [mu / si for si in s]
-    m = 3 * nf
 
-    def longest(x, dx):
-        neg = dx < 0
-        return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
+    def rows(dy):  # C dy
+        return dy, -dy, rate(dy)
 
     def c_t(v):  # C^T v for v = (v_hi, v_lo, v_rate)
         return v[0] - v[1] + rate_t(v[2])
 
-    for _ in range(BOX_MAX_ITER):
-        value, g = _smoothing_value(target, c, y)
-        r = cons(y)
-        gap = float(sum(si @ zi for si, zi in zip(s, z, strict=True)))
-        if dt * best >= enough or not gap > 1e-15 * abs(value):
-            break
-        if all(float(np.min(ri)) >= 0.0 for ri in r):  # y is feasible: the minimum is at most its value
-            if value - best <= BOX_GAP_RTOL * abs(value) or (np.isfinite(enough) and dt * value < enough):
-                break
-        rd = g + c_t(z)  # the Lagrangian's gradient
-        rp = [si - ri for si, ri in zip(s, r, strict=True)]  # C y + s - h
-        d = [zi / si for si, zi in zip(s, z, strict=True)]
+    def matrix(d):  # 2 H + C^T diag(d) C, upper banded as ab
         M = 2.0 * ab
         M[2] += d[0] + d[1] + d[2]
         M[2, :-1] += lam * lam * d[2][1:]
         M[1, 1:] -= lam * d[2][1:]
-        try:
-            F = cholesky_banded(M)
-        except (np.linalg.LinAlgError, ValueError):
-            break
+        return M
 
-        def newton(rc, F=F, rd=rd, rp=rp, s=s, z=z, d=d):
-            # (2 H + C^T D C) dy = -rd - C^T S^-1 (Z rp - rc); ds = -rp - C dy; dz = S^-1 (Z (rp + C dy) - rc)
-            w = [(zi * rpi - rci) / si for si, zi, rpi, rci in zip(s, z, rp, rc, strict=True)]
-            dy = cho_solve_banded((F, False), -rd - c_t(w))
-            cd = (dy, -dy, rate(dy))
-            ds = [-rpi - cdi for rpi, cdi in zip(rp, cd, strict=True)]
-            dz = [(zi * (rpi + cdi) - rci) / si for si, zi, rpi, cdi, rci in zip(s, z, rp, cd, rc, strict=True)]
-            return dy, ds, dz
+    def dual(z):
+        return _dual_linear(target, c, factor, rhs, -c_t(z),
+                            lo * float(np.sum(z[1])) - hi * float(np.sum(z[0])) - float(z[2] @ brate))
 
-        dya, dsa, dza = newton([si * zi for si, zi in zip(s, z, strict=True)])  # predictor (affine scaling)
-        ap = min(longest(si, dsi) for si, dsi in zip(s, dsa, strict=True))
-        ad = min(longest(zi, dzi) for zi, dzi in zip(z, dza, strict=True))
-        gap_a = float(sum((si + ap * dsi) @ (zi + ad * dzi) for si, dsi, zi, dzi in zip(s, dsa, z, dza, strict=True)))
-        sig_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / m
-        dy, ds, dz = newton([si * zi + dsi * dzi - sig_mu for si, zi, dsi, dzi in zip(s, z, dsa, dza, strict=True)])
-        ap = 0.995 * min(longest(si, dsi) for si, dsi in zip(s, ds, strict=True))
-        ad = 0.995 * min(longest(zi, dzi) for zi, dzi in zip(z, dz, strict=True))
-        y_new = y + ap * dy
-        s_new = [si + ap * dsi for si, dsi in zip(s, ds, strict=True)]
-        z_new = [zi + ad * dzi for zi, dzi in zip(z, dz, strict=True)]
-        if not (np.all(np.isfinite(y_new)) and all(np.all(si > 0) for si in s_new)
-                and all(np.all(zi > 0) for zi in z_new)):
-            break
-        y, s, z = y_new, s_new, z_new
-        q = _dual_linear(target, c, factor, rhs, -c_t(z),
-                         lo * float(np.sum(z[1])) - hi * float(np.sum(z[0])) - float(z[2] @ brate))
-        if np.isfinite(q):
-            best = max(best, q)
-    return max(dt * best, 0.0)
+    return _predictor_corrector(lambda v: _smoothing_value(target, c, v), y, g, width, cons, rows, c_t, matrix,
+                                dual, best, dt, enough)
 
 
 #: Relative margin by which :func:`_explicit_v2_floor` lowers its damping floor L [-] (of the
@@ -748,71 +789,28 @@ def _cumulative_rate_minimum(target: np.ndarray, dt: float, rho: float, lo: floa
 
     width = hi - lo
     x = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
-    P = np.cumsum(x)
     _, g = _smoothing_value(target, cc, x)
-    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
-    s = [np.maximum(r, 1e-2 * width) for r in cons(P)]
-    z = [mu / si for si in s]
-    m = 3 * nf
 
-    def longest(v, dv):
-        neg = dv < 0
-        return min(1.0, float(np.min(-v[neg] / dv[neg]))) if neg.any() else 1.0
-
-    for _ in range(BOX_MAX_ITER):
-        x = dif(P)
-        value, gx = _smoothing_value(target, cc, x)
-        r = cons(P)
-        gap = float(sum(si @ zi for si, zi in zip(s, z, strict=True)))
-        if dt * best >= enough or not gap > 1e-15 * abs(value):
-            break
-        if all(float(np.min(ri)) >= 0.0 for ri in r):  # P is feasible: the minimum is at most its value
-            if value - best <= BOX_GAP_RTOL * abs(value) or (np.isfinite(enough) and dt * value < enough):
-                break
-        rd = dif_t(gx) + c_t(z)  # the Lagrangian's gradient in P
-        rp = [si - ri for si, ri in zip(s, r, strict=True)]
-        d = [zi / si for si, zi in zip(s, z, strict=True)]
+    def matrix(d):  # 2 D^T H D + D^T diag(d_hi + d_lo) D + R^T diag(d_rate) R, upper banded (HP's rows)
         M = 2.0 * HP
-        e = d[0] + d[1]  # D^T diag(e) D
+        e = d[0] + d[1]
         M[3] += e
         M[3, :-1] += e[1:]
         M[2, 1:] -= e[1:]
-        M[3] += d[2]  # R^T diag(d2) R
+        M[3] += d[2]
         M[3, :-1] += lam * lam * d[2][1:]
         M[2, 1:] -= lam * d[2][1:]
-        try:
-            F = cholesky_banded(M)
-        except (np.linalg.LinAlgError, ValueError):
-            break
+        return M
 
-        def newton(rc, F=F, rd=rd, rp=rp, s=s, z=z):
-            w = [(zi * rpi - rci) / si for si, zi, rpi, rci in zip(s, z, rp, rc, strict=True)]
-            dP = cho_solve_banded((F, False), -rd - c_t(w))
-            dx = dif(dP)
-            cd = (dx, -dx, rate(dP))
-            ds = [-rpi - cdi for rpi, cdi in zip(rp, cd, strict=True)]
-            dz = [(zi * (rpi + cdi) - rci) / si for si, zi, rpi, cdi, rci in zip(s, z, rp, cd, rc, strict=True)]
-            return dP, ds, dz
+    def value_grad(P):  # the objective at x = D P, its gradient in P
+        value, gx = _smoothing_value(target, cc, dif(P))
+        return value, dif_t(gx)
 
-        _, dsa, dza = newton([si * zi for si, zi in zip(s, z, strict=True)])  # predictor (affine scaling)
-        ap = min(longest(si, dsi) for si, dsi in zip(s, dsa, strict=True))
-        ad = min(longest(zi, dzi) for zi, dzi in zip(z, dza, strict=True))
-        gap_a = float(sum((si + ap * dsi) @ (zi + ad * dzi) for si, dsi, zi, dzi in zip(s, dsa, z, dza, strict=True)))
-        sig_mu = (max(gap_a, 0.0) / gap) ** 3 * gap / m
-        dP, ds, dz = newton([si * zi + dsi * dzi - sig_mu for si, zi, dsi, dzi in zip(s, z, dsa, dza, strict=True)])
-        ap = 0.995 * min(longest(si, dsi) for si, dsi in zip(s, ds, strict=True))
-        ad = 0.995 * min(longest(zi, dzi) for zi, dzi in zip(z, dz, strict=True))
-        P_new = P + ap * dP
-        s_new = [si + ap * dsi for si, dsi in zip(s, ds, strict=True)]
-        z_new = [zi + ad * dzi for zi, dzi in zip(z, dz, strict=True)]
-        if not (np.all(np.isfinite(P_new)) and all(np.all(si > 0) for si in s_new)
-                and all(np.all(zi > 0) for zi in z_new)):
-            break
-        P, s, z = P_new, s_new, z_new
-        q = dual(z)
-        if np.isfinite(q):
-            best = max(best, q)
-    return max(dt * best, 0.0)
+    def rows(dP):  # C dP
+        dx = dif(dP)
+        return dx, -dx, rate(dP)
+
+    return _predictor_corrector(value_grad, np.cumsum(x), g, width, cons, rows, c_t, matrix, dual, best, dt, enough)
 
 
 #: Relative widening of the stiffness box [min kbar, max kbar] of :func:`objective_floor` (IPOPT,
