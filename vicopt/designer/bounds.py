@@ -583,6 +583,15 @@ def _predictor_corrector(value_grad: Callable, v: np.ndarray, g0: np.ndarray, wi
     return max(dt * best, 0.0)
 
 
+def _unconstrained(target: np.ndarray, dt: float, rho: float) -> tuple:
+    """The rate floors' common start: :func:`_smoothing_system`'s (ab, rhs, c), H's banded
+    Cholesky factor and the dual value at z = 0 (:func:`_smoothing_minimum`'s, unscaled)."""
+    ab, rhs, c = _smoothing_system(target, dt, rho)
+    factor = cholesky_banded(ab)
+    zero = np.zeros(len(rhs))
+    return ab, rhs, c, factor, _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
+
+
 def _rate_box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float, hi: float, lam: float,
                                 enough: float = np.inf) -> float:
     """A lower bound [s] of the minimum of :func:`_smoothing_minimum`'s objective (x_0 = target_0
@@ -598,14 +607,10 @@ def _rate_box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: f
     ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at an
     iterate that satisfies every inequality exactly (a feasible point: at least the minimum) is
     below it."""
-    N = len(target) - 1
-    if rho <= 0 or N < 2:
+    if rho <= 0 or len(target) < 3:
         return 0.0
-    ab, rhs, c = _smoothing_system(target, dt, rho)
-    factor = cholesky_banded(ab)
+    ab, rhs, c, factor, best = _unconstrained(target, dt, rho)
     nf = len(rhs)  # x_1 .. x_N
-    zero = np.zeros(nf)
-    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0)
     if not hi - lo > 0:
         return max(dt * best, 0.0)
     t0 = float(target[0])
@@ -721,14 +726,10 @@ def _cumulative_rate_minimum(target: np.ndarray, dt: float, rho: float, lo: floa
     (:func:`_dual_linear`: the rows' coefficients on x_j are the box's and z_j - c sum_{n>j}
     z_n), a proven lower bound at every iterate (weak duality); the largest is returned, at least
     :func:`_smoothing_minimum` (z = 0). ``enough`` [s]: as :func:`_rate_box_smoothing_minimum`."""
-    N = len(target) - 1
-    if rho <= 0 or N < 2:
+    if rho <= 0 or len(target) < 3:
         return 0.0
-    ab, rhs, cc = _smoothing_system(target, dt, rho)
-    factor = cholesky_banded(ab)
+    ab, rhs, cc, factor, best = _unconstrained(target, dt, rho)
     nf = len(rhs)  # x_1 .. x_N
-    zero = np.zeros(nf)
-    best = _dual_value(target, cc, factor, rhs, zero, zero, 0.0, 0.0)
     lam = 1.0 + c
     y = cho_solve_banded((factor, False), rhs)  # the unconstrained minimum, in x
     prior = np.concatenate(([0.0], np.cumsum(y)[:-1]))
