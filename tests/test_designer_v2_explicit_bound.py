@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import lsq_linear
 
 import vicopt.designer.bounds as bounds
 import vicopt.designer.run as run
@@ -24,6 +23,7 @@ from vicopt.designer import design, resolve
 from vicopt.designer.axis import objective_value
 from vicopt.problem import problem_from_dict
 from vicopt.profile import Profile
+from smoothing_util import bvls_smoothing_minimum
 from suite_util import by_id, v3_certified_no_worse
 
 
@@ -39,15 +39,7 @@ def _cumulative_minimum(target, dt, rho, c, h):
         x0[n] = h + c * np.sum(x0[1:n])
         G[n] = c * np.sum(G[1:n], axis=0)
         G[n, n - 1] += 1.0
-    D = np.zeros((N - 1, N + 1))
-    for i in range(1, N):
-        D[i - 1, i - 1:i + 2] = (1.0, -2.0, 1.0)
-    s = np.sqrt(rho) / dt ** 2
-    A = np.vstack([G[1:N], -s * D @ G])
-    b = np.concatenate([x0[1:N] - target[1:N], -s * D @ x0])
-    e = lsq_linear(A, b, bounds=(0.0, np.inf), method="bvls", tol=1e-15).x
-    x = x0 - G @ e
-    return dt * (np.sum((target[1:N] - x[1:N]) ** 2) + rho * np.sum(((x[2:] - 2 * x[1:-1] + x[:-2]) / dt ** 2) ** 2))
+    return bvls_smoothing_minimum(target, dt, rho, x0, G)
 
 
 @pytest.mark.parametrize("N, dt, rho, rate", [(40, 1e-2, 1e-6, 2.0), (80, 1e-3, 1e-6, 30.0),

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import lsq_linear
 
 import vicopt.designer.bounds as bounds
 import vicopt.designer.run as run
@@ -25,6 +24,7 @@ from vicopt.designer.axis import objective_value
 from vicopt.problem import problem_from_dict
 from vicopt.profile import Profile
 from vicopt.sampled import check_sampled
+from smoothing_util import bvls_smoothing_minimum
 from suite_util import by_id, v3_certified_no_worse
 
 
@@ -35,15 +35,7 @@ def _rate_minimum(target, dt, rho, lam):
     n = np.arange(N + 1)
     x0 = lam ** n * target[0]
     L = np.where(np.arange(N)[None, :] < n[:, None], lam ** n[:, None], 0.0)  # x = x0 - L e
-    D = np.zeros((N - 1, N + 1))
-    for i in range(1, N):
-        D[i - 1, i - 1:i + 2] = (1.0, -2.0, 1.0)
-    s = np.sqrt(rho) / dt ** 2
-    A = np.vstack([L[1:N], -s * D @ L])
-    b = np.concatenate([x0[1:N] - target[1:N], -s * D @ x0])
-    e = lsq_linear(A, b, bounds=(0.0, np.inf), method="bvls", tol=1e-15).x
-    x = x0 - L @ e
-    return dt * (np.sum((target[1:N] - x[1:N]) ** 2) + rho * np.sum(((x[2:] - 2 * x[1:-1] + x[:-2]) / dt ** 2) ** 2))
+    return bvls_smoothing_minimum(target, dt, rho, x0, L)
 
 
 @pytest.mark.parametrize("N, dt, rho, rate", [(40, 1e-2, 1e-6, 2.0), (80, 1e-3, 1e-6, 30.0),
