@@ -8,7 +8,7 @@ runs, with their interior-point iterations, and the load average.
 
     PYTHONPATH=. python benchmarks/v3_breakdown.py [--problems 0,1,5,6,10,11,12] [--seed 9]
         [--names r9-087-end,r31-154,...] [--problem problems/paper_1d.yaml ...] [--attempts]
-        [--restart 0.1,2.8284e-3,1.5e-4,1.8e-6]
+        [--restart 0.1,2.8284e-3,1.5e-4,1.8e-6] [--front]
 
 A name's seed is its own (r31-154-...: seed 31, index 154); --seed applies to --problems.
 --problem (repeatable) designs a problem file instead of suite problems.
@@ -21,11 +21,19 @@ samples, mu0, bound push, iterations, termination, objective f = sum of stage co
 window's normalised units, the iterations spent at each barrier parameter, the iterations that
 needed an inertia correction and the last correction delta, relative to the Newton matrix's
 largest diagonal entry).
+--front prints, for every iteration of a V3 interior-point run that starts at a feasible iterate
+(c(x) > 0) and whose first trial point (the full step) leaves c(x) > 0, the stages where that trial
+has c <= 0 (their range and count per constraint row, the rows in the stage functions' order; for
+the held V3 b-free window (25), "held b", (27), "(27) held b", "held storage b"): where the
+curved conditions stop the full step after each barrier decrease (docs/designer.md, "Where
+paper_1d's b-free iterations go"). It evaluates c once more at every iterate (a diagnostic: its
+CPU times are not the design's).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
 import tempfile
@@ -54,7 +62,11 @@ def main() -> None:
                     "suite problems")
     ap.add_argument("--attempts", action="store_true", help="print every interior-point run of the V3 design")
     ap.add_argument("--restart", default="", help="comma-separated mu0: re-solve each b-free window from its result")
+    ap.add_argument("--front", action="store_true", help="print where the full step of a feasible V3 iterate leaves "
+                    "c(x) > 0")
     args = ap.parse_args()
+    if args.front:
+        _trace_front()
     if args.attempts:
         _trace_attempts()
     restarts = [float(v) for v in args.restart.split(",")] if args.restart else []
@@ -93,6 +105,8 @@ def main() -> None:
             windows.clear()
             if args.attempts:
                 _trace_attempts.state["on"] = storage == "v3"
+            if args.front:
+                _trace_front.state["on"] = storage == "v3"
             c0, w0 = time.process_time(), time.perf_counter()
             try:
                 design(p, resolve(p, {"storage": storage}))
@@ -186,6 +200,55 @@ def _trace_attempts() -> None:
     ipm._cholesky = counted
     ipm.solve = traced
     _trace_attempts.state = state
+
+
+def _trace_front() -> None:
+    """Wrap ipm.solve to print, per V3 interior-point run, the stages where the first trial point
+    of an iteration at a feasible iterate has c <= 0 (``--front``): the run's StageNLP with its
+    ``derivatives`` (called once at every iterate) also evaluating c there, and its ``evaluate``
+    (the trial points) recording the first call after it."""
+    solve = ipm.solve
+    state = {"on": False}
+
+    def traced(nlp, x0, *a, **k):
+        if not state["on"]:
+            return solve(nlp, x0, *a, **k)
+        at = {"feasible": False, "first": False, "it": 0, "mu": 0.0}
+        lines = []
+        inner = k.get("progress")
+
+        def progress(it, mu, kkt):
+            at["it"], at["mu"] = it, mu
+            if inner is not None:
+                inner(it, mu, kkt)
+
+        def derivatives(Z, P, lam):
+            c = np.asarray(nlp.evaluate(Z, P)[1])
+            at["feasible"], at["first"] = bool(np.min(c, initial=np.inf) > 0), True
+            return nlp.derivatives(Z, P, lam)
+
+        def evaluate(Z, P):
+            f, c = nlp.evaluate(Z, P)
+            if at["first"] and at["feasible"]:
+                bad = np.asarray(c) <= 0
+                if bad.any():
+                    cols = np.nonzero(bad.any(axis=0))[0] - 1  # stage i is centred on free sample i - 1
+                    rows = {r: int(n) for r, n in enumerate(bad.sum(axis=1)) if n}
+                    lines.append(f"      it {at['it']} mu {at['mu']:.2g}: full step c <= 0 on {len(cols)} stages "
+                                 f"(samples {cols.min()}..{cols.max()}), per row {rows}")
+            at["first"] = False
+            return f, c
+
+        res = solve(dataclasses.replace(nlp, derivatives=derivatives, evaluate=evaluate), x0, *a,
+                    **{**k, "progress": progress})
+        print(f"    front of the {nlp.n}-sample run (mu0 {k.get('mu0', 0.1):.3g}, {res.iterations} it): "
+              f"{len(lines)} iterations at a feasible iterate whose full step left c > 0", flush=True)
+        for line in lines:
+            print(line, flush=True)
+        return res
+
+    ipm.solve = traced
+    _trace_front.state = state
 
 
 if __name__ == "__main__":

@@ -43,3 +43,35 @@ def test_restart_from_the_b_free_result_ends_at_the_same_objective(tmp_path):
         assert term in ("CONVERGED", "ACCEPTABLE") and term2 in ("CONVERGED", "ACCEPTABLE"), out.stdout
         assert not infeasible, out.stdout
         assert abs(float(f2) - float(f)) <= 1e-6 * abs(float(f)), (n, f, f2)
+
+
+def _design_line(stdout):
+    m = re.search(r"^paper-6s \(load .*\): V4 .* V4 candidate .* \((\d+) it\), V3 b-free .* \((\d+) it\)", stdout, re.M)
+    assert m, stdout
+    return m.groups()
+
+
+def test_front_lists_the_stages_where_the_full_step_leaves_the_feasible_set(tmp_path):
+    # --front: per V3 interior-point run, the iterations at a feasible iterate whose full step
+    # makes some c(x) <= 0, with the stages (within the window) and the count per constraint row;
+    # the diagnostic does not change the solves (the same iterations as without it)
+    path = tmp_path / "paper_6s.yaml"
+    path.write_text(PROBLEM)
+    runs = {}
+    for flag in ([], ["--front"]):
+        out = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "v3_breakdown.py"), "--problem", str(path),
+                              *flag], capture_output=True, text=True, cwd=ROOT, timeout=600)
+        assert out.returncode == 0, out.stderr
+        runs[bool(flag)] = out.stdout
+    assert _design_line(runs[True]) == _design_line(runs[False]), runs
+    heads = re.findall(r"^    front of the (\d+)-sample run \(mu0 ([0-9.e+-]+), (\d+) it\): (\d+) iterations",
+                       runs[True], re.M)
+    assert heads and any(float(mu0) < 0.1 and int(k) > 0 for _, mu0, _, k in heads), runs[True]
+    lines = re.findall(r"^      it (\d+) mu \S+: full step c <= 0 on (\d+) stages \(samples (-?\d+)\.\.(-?\d+)\), "
+                       r"per row \{([^}]*)\}", runs[True], re.M)
+    assert len(lines) == sum(int(k) for *_, k in heads), runs[True]
+    n_max = max(int(n) for n, *_ in heads)
+    for _, stages, lo, hi, rows in lines:
+        counts = [int(v.split(":")[1]) for v in rows.split(",")]
+        assert -1 <= int(lo) <= int(hi) <= n_max and int(stages) <= int(hi) - int(lo) + 1, (lo, hi, stages)
+        assert max(counts) <= int(stages) <= sum(counts), rows
