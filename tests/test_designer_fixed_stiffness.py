@@ -4,9 +4,11 @@ Where the desired stiffness is constant on a window (explicit damping that chang
 stiffness: the window's damping is free), the normalised stiffness g is held at its level by a
 box 0 <= g <= K_FIXED_BOX. With a box of 1e-12 the barrier's curvature of g, about 8 mu / W^2,
 reached 1e21, the Newton matrix did not factorise without the inertia correction's smallest shift
-(1e-12 of its largest diagonal entry), and the damping's steps became gradient steps: random-suite
-problem r53-046 (seed 53, explicit damping), axis x, a 6,871-sample window solved to the
-interior point's iteration limit (300). With 1e-6 it converges in about 40 iterations.
+(then 1e-12 of its largest diagonal entry, ~1e9 on every variable), and the damping's steps became
+gradient steps: random-suite problem r53-046 (seed 53, explicit damping), axis x, a 6,871-sample
+window solved to the interior point's iteration limit (300). With 1e-6 it converges in about 40
+iterations. With the smallest shift 1e-20 of that entry (``ipm.DELTA_MIN_FEASIBLE``) the box of
+1e-12 converges too, but in 274 iterations: the box 1e-6 stands on its own.
 """
 
 from __future__ import annotations
@@ -51,9 +53,11 @@ def test_damping_only_window_converges(problem, monkeypatch):
     assert window_solve.K_FIXED_BOX == 1e-6
     new, new_fixed = _design(problem, monkeypatch, 1e-6)
     old, old_fixed = _design(problem, monkeypatch, 1e-12)
-    # the first window of axis x (6,871 samples): the iteration limit before, converged now
-    assert old_fixed and old_fixed[0][0] > 5000 and old_fixed[0][1] >= 300 and not old_fixed[0][2]
-    assert new_fixed and new_fixed[0][0] == old_fixed[0][0] and new_fixed[0][1] < 100 and new_fixed[0][2]
+    # the first window of axis x (6,871 samples): with the box 1e-12 several times the iterations
+    # (274 at the floor 1e-20; the iteration limit, 300, at the former floor 1e-12), converged with 1e-6
+    assert old_fixed and old_fixed[0][0] > 5000 and old_fixed[0][1] >= 200, old_fixed
+    assert new_fixed and new_fixed[0][0] == old_fixed[0][0] and new_fixed[0][1] < 100 and new_fixed[0][2], new_fixed
+    assert new_fixed[0][1] < 0.4 * old_fixed[0][1], (new_fixed, old_fixed)
     floor = ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
     for res in (new, old):
         assert res.success

@@ -115,18 +115,24 @@ def test_zero_damping_design_whose_odd_samples_rise_once_is_designed():
     assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
 
 
-def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name):
-    # the 1 -> 1e6 N/m step r9-133: the interior point ends at its iteration limit on a feasible
+def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name, monkeypatch):
+    # the 1 -> 1e6 N/m step r9-133 at the inertia correction's former floor (1e-12 of the Newton
+    # matrix's largest diagonal entry): the interior point ends at its iteration limit on a feasible
     # iterate; IPOPT from the same start failed there too (200 iterations, ~4 s) and the axis kept
-    # the interior point's iterate: it is kept now without that run, certified, no worse
-    from vicopt.designer import design, resolve
+    # the interior point's iterate: it is kept now without that run, certified, no worse. At the
+    # floor 1e-20 (ipm.DELTA_MIN_FEASIBLE) the same window converges, acceptable, 1.5 % lower ISE
+    from vicopt.designer import design, ipm, resolve
     from vicopt.filters import filter_problem
     from vicopt.metrics import ise
     from vicopt.problem import problem_from_dict
 
     problem = problem_from_dict(by_name["r9-133-edge-edge-huge"])
+    floor = ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
+    now = design(problem, resolve(problem, {"storage": "v4"}))
+    assert now.status.value == "acceptable" and now.certificate.holds and now.ise <= floor
+    monkeypatch.setattr(ipm, "DELTA_MIN_FEASIBLE", 1e-12)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     (win,) = res.axes["x"].windows
     assert res.status.value == "feasible" and win.solver == "ipm" and "IPOPT not tried" in win.detail
     assert res.certificate.holds
-    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
+    assert now.ise < res.ise <= floor

@@ -372,7 +372,8 @@ def test_an_edge_off_by_the_barrier_bias_is_settled():
 def test_barrier_bias_in_k_when_the_variable_is_the_normalised_sqrt_k(k_lo, k_hi, target):
     # the designer's damping-ratio variable: s in [0, 1], k = (r_lo + dr s)^2, tracked in
     # g = (k - k_lo) / dk. At a target on a bound, g's offset from it is sqrt(mu / 2w) to first
-    # order (between sqrt(mu / 4w) and sqrt(mu / 2w) at k_lo = 0), at most ~sqrt(e / 2w)
+    # order (between sqrt(mu / 4w) and sqrt(mu / 2w) at k_lo = 0), at most ~sqrt(max(mu, c) / 2w)
+    # + r / 2w, c and r the returned iterate's largest complementarity product and dual residual
     # (window_solve._barrier_bias); w = 1 here
     from vicopt.designer.window_solve import _barrier_bias
 
@@ -393,7 +394,8 @@ def test_barrier_bias_in_k_when_the_variable_is_the_normalised_sqrt_k(k_lo, k_hi
     gap = np.abs(g - target)
     assert np.all(gap >= 0.5 * np.sqrt(res.mu / 2.0))
     bias = _barrier_bias(res, 1.0)
-    assert bias == pytest.approx(np.sqrt(max(res.mu, res.kkt_error) / 2.0))
+    assert np.isfinite(res.complementarity) and np.isfinite(res.dual_residual)
+    assert bias == pytest.approx(np.sqrt(max(res.mu, res.complementarity) / 2.0) + res.dual_residual / 2.0)
     assert np.all(gap <= 1.05 * bias)
 
 

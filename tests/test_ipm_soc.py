@@ -4,10 +4,13 @@ Once the iterate is feasible, the line search keeps c(x) > 0; where the full ste
 (the linearised constraints hold at the trial point, the curved ones do not), the step was
 halved until c(x) > 0 again: on the V3 b-free window of random-suite problem r9-108 (a
 1 -> 1e6 N/m step, a wide window) 5-7 halvings per iteration, steps of 1/128 accepted with a
-full fraction-to-the-boundary step, 321 iterations. Checked here on that window: with one
-correction per iteration (the default) the same window needs clearly fewer iterations than with
-plain backtracking (``max_soc=0``), both runs succeed at the same objective, and the design is
-certified and no worse than the smooth filter.
+full fraction-to-the-boundary step. Checked here on that window: with the inertia correction's
+former floor (``ipm.DELTA_MIN_FEASIBLE`` = 1e-12 of the largest diagonal entry, whose steps were
+short and curved) one correction per iteration (the default) needs clearly fewer iterations than
+plain backtracking (``max_soc=0``; 193 against 376); with the floor 1e-20 the plain steps are
+longer and the corrections save less (180 against 191 iterations, 546 against 572 trial
+points), and they must not cost iterations or trial points. Both runs succeed at the same
+objective, and the design is certified and no worse than the smooth filter.
 """
 
 from __future__ import annotations
@@ -45,7 +48,27 @@ def test_second_order_corrections_cut_the_iterations_of_a_wide_v3_window(problem
     assert windows, "the premise: a V3 window solved with b free"
     nlp, x0, kw, with_soc = max(windows, key=lambda w: w[3].iterations)
     kw.pop("progress", None)
-    plain = real(nlp, x0, **{**kw, "max_soc": 0})
-    assert with_soc.success and plain.success, (with_soc.status, plain.status)
-    assert with_soc.iterations <= 0.75 * plain.iterations, (with_soc.iterations, plain.iterations)
-    assert with_soc.f == pytest.approx(plain.f, rel=1e-5, abs=1e-8)
+    trials = []
+    real_parts = ipm._merit_parts
+
+    def counted(*args):  # every objective and constraint evaluation of a trial point (and the start's)
+        trials[-1] += 1
+        return real_parts(*args)
+
+    def run(floor, max_soc):
+        monkeypatch.setattr(ipm, "DELTA_MIN_FEASIBLE", floor)
+        monkeypatch.setattr(ipm, "_merit_parts", counted)
+        trials.append(0)
+        res = real(nlp, x0, **{**kw, "max_soc": max_soc})
+        monkeypatch.setattr(ipm, "_merit_parts", real_parts)
+        return res, trials[-1]
+
+    (soc, n_soc), (plain, n_plain) = run(ipm.DELTA_MIN_FEASIBLE, 1), run(ipm.DELTA_MIN_FEASIBLE, 0)
+    assert soc.iterations == with_soc.iterations  # the design's own run (its floor, its corrections)
+    assert soc.success and plain.success, (soc.status, plain.status)
+    assert soc.iterations <= plain.iterations and n_soc <= n_plain, (soc.iterations, plain.iterations, n_soc, n_plain)
+    assert soc.f == pytest.approx(plain.f, rel=1e-5, abs=1e-8)
+    (soc, _), (plain, _) = run(1e-12, 1), run(1e-12, 0)
+    assert soc.success and plain.success, (soc.status, plain.status)
+    assert soc.iterations <= 0.75 * plain.iterations, (soc.iterations, plain.iterations)
+    assert soc.f == pytest.approx(plain.f, rel=1e-5, abs=1e-8)

@@ -17,7 +17,9 @@ Method (after Wächter and Biegler, "On the implementation of an interior-point 
 line-search algorithm", Math. Prog. 106, 2006, simplified): slacks s for c(x) - s = 0, bound
 multipliers zl, zu; the Newton step is condensed onto x; inertia is corrected by adding
 delta I until the Cholesky factorisation succeeds (at feasible iterates first, once, ROUNDING_SHIFT
-of each diagonal entry: the factorisation's rounding near the largest entries); fraction-to-the-boundary rule with
+of each diagonal entry: the factorisation's rounding near the largest entries; delta from
+DELTA_MIN_FEASIBLE of the largest diagonal entry at feasible iterates, DELTA_MIN_L1 in the l1
+phase); fraction-to-the-boundary rule with
 tau = 0.995; Armijo backtracking on an l1 merit function while infeasible (with the trial
 slacks raised onto the constraint values where those are larger while the violation exceeds
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
@@ -189,7 +191,7 @@ TAU = 0.995
 #: Where the Newton matrix's Cholesky factorisation fails, it is first tried once more with each
 #: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
 #: factorisation, local to the rows of the largest entries, before the global correction delta I
-#: (delta from 1e-12 of the largest diagonal entry up). An active condition whose Jacobian row
+#: (delta from DELTA_MIN_FEASIBLE or DELTA_MIN_L1 of the largest diagonal entry up). An active condition whose Jacobian row
 #: couples several samples (the held (27) on b: second differences with entries ~4e5 in the
 #: normalised variables) puts sig J^T J ~ 1.6e16 into the matrix; rounding there (1e-16 of it,
 #: ~2) fails the factorisation of a matrix that is positive definite block by block, and the
@@ -203,6 +205,21 @@ TAU = 0.995
 #: "infeasible" after 203, and that design tracked worse than the filter (ISE 1.49999 s, the
 #: axis kept the filter's) where IPOPT's fallback had reached 1.49975 s.
 ROUNDING_SHIFT = 1e-16
+
+#: The global inertia correction delta I starts from this fraction of the Newton matrix's largest
+#: diagonal entry (dimensionless; delta in normalised units) at feasible iterates (c(x) > 0): IPOPT's
+#: delta_w_min (1e-20). That entry is the barrier's curvature of a few variables near a bound, or
+#: sig J^T J of held conditions, 1e17-1e22 on the wide windows; the former floor 1e-12 put 1e5-1e10
+#: on every variable where the matrix needed 1-2 (r31-008's V4 window, 1,725 samples: 900 steps of
+#: 1e-5 to its limit of 1,000; converged in 332 with 1e-20). Random suite, seeds 9 and 31, all four
+#: modes: V4 r9-133, r9-183, r31-008, r31-158 `feasible` -> `acceptable`, ISE 1.5-2.2 % lower, V3 CPU
+#: -3 to -4 % (docs/designer.md, "the inertia correction's floor").
+DELTA_MIN_FEASIBLE = 1e-20
+
+#: The same start in the l1 (infeasible) phase (dimensionless). 1e-20 there too made the
+#: free-damping windows of the 1 -> 1e6 N/m steps run to their iteration limit instead of stopping
+#: "infeasible" (r9-058 0.82 -> 8.62 s, r9-108 `feasible` -> `filter`).
+DELTA_MIN_L1 = 1e-12
 
 
 #: The banded factorisation and solve in C (:func:`vicopt.designer.native.banded`: LAPACK's
@@ -548,7 +565,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     status, term = "maximum iterations reached", Termination.MAX_ITER
     kkt = np.inf
     use_best = False
-    best = None  # (kkt, x, s, z, mu) of the feasible iterate with the smallest KKT error so far
+    best = None  # (kkt, x, s, z, mu, comp, e_dual) of the feasible iterate with the smallest KKT error so far
+    comp, e_dual = np.nan, np.nan  # the last evaluated iterate's largest complementarity product and dual residual
     monotone = False  # adaptive barrier: switched back to the monotone update for good
     mu_next = None  # adaptive barrier: the monotone mu after its switch within an iteration
     floor_mu, floor_best, floor_stall = None, np.inf, 0  # monotone update: the barrier error at one mu
@@ -588,7 +606,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             progress(it, mu, kkt0)
         feasible_it = bool(c_ext[0] > 0)  # c > 0; c is that of x for the whole iteration
         if feasible_it and (best is None or kkt0 < best[0]):
-            best = (kkt0, x, s, z, mu)  # no copies: the loop never writes an iterate's arrays
+            best = (kkt0, x, s, z, mu, comp, e_dual)  # no copies: the loop never writes an iterate's arrays
         # kkt0 includes the complementarity max(s z) itself: at kkt0 <= tol the iterate is a
         # solution to the tolerance whatever the barrier parameter it was computed for
         if kkt0 <= tol and e_prim <= tol:
@@ -692,7 +710,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if factor is not None:
                 break
             if delta == 0.0:
-                delta = max(1e-12 * scale_d, delta_prev / 3.0) if delta_prev > 0 else 1e-12 * scale_d
+                delta_min = (DELTA_MIN_FEASIBLE if feasible_it else DELTA_MIN_L1) * scale_d
+                delta = max(delta_min, delta_prev / 3.0) if delta_prev > 0 else delta_min
             else:
                 delta *= 10.0 if delta_prev == 0 else 8.0
             factor = _shifted_cholesky(band, delta)
@@ -865,11 +884,14 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         best = None
     f_val = float(np.sum(f_s))  # f_s, c: those of the last iterate x (or of the best, below)
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
-        kkt, x, s, z, mu = best
+        kkt, x, s, z, mu, comp, e_dual = best
         f_val, c = _merit_parts(nlp, lay, x)
         if not term.success or kkt > tol:
             status = "converged (acceptable)" if not term.success else status
             term = Termination.ACCEPTABLE
     viol = float(max(0.0, -np.min(c, initial=0.0)))
+    if term is Termination.MAX_ITER:  # x is then the step after the last evaluated iterate
+        comp, e_dual = np.nan, np.nan
     return SolverResult(x=x, z=z, f=f_val, termination=term, status=status, iterations=it,
-                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm", mu=float(mu))
+                        primal_infeasibility=viol, kkt_error=float(kkt), solver="ipm", mu=float(mu),
+                        complementarity=float(comp), dual_residual=float(e_dual))

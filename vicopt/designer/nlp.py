@@ -154,6 +154,13 @@ class SolverResult:
         ipm: the barrier parameter of the returned iterate (its distance from a bound that is
         also its target is about sqrt(mu / (2 w)), w the weight of the tracking term); 0 for
         the other solvers.
+    complementarity : float
+        ipm: the returned iterate's largest complementarity product, max(s z, (x - lb) zl,
+        (ub - x) zu) [normalised units, unscaled]; NaN for the other solvers and where unknown
+        (the iteration limit).
+    dual_residual : float
+        ipm: the returned iterate's largest dual residual |grad f - J^T z - zl + zu| [normalised
+        units, unscaled]; NaN as ``complementarity``.
     """
 
     x: np.ndarray
@@ -166,6 +173,8 @@ class SolverResult:
     kkt_error: float
     solver: str = "ipm"
     mu: float = 0.0
+    complementarity: float = float("nan")
+    dual_residual: float = float("nan")
 
     @property
     def success(self) -> bool:

@@ -463,13 +463,27 @@ def _barrier_bias(res: SolverResult, w: float) -> float:
     h = (k_lo / dk)(e^(L delta) - 1) at the lower bound, delta dh/ddelta = h L delta e^(L delta)
     / (e^(L delta) - 1) >= h, so h <= sqrt(mu / 2w); at the upper bound h = (k_hi / dk)(1 - e^(-L
     delta)), delta dh/ddelta = h (1 - L delta / 2 + ...), with L delta ~ h there.
-    The offset in g is sqrt(mu / 2w) in every variable to first order, and an iterate accepted
-    at KKT error e (complementarity 2 w h (delta dh/ddelta) <= e) is at most ~sqrt(e / 2w) off.
-    Returns sqrt(max(mu, e) / 2w) for a solution the interior point accepted, else 0 (a failed
-    window is grown as before).
+    The offset in g is sqrt(mu / 2w) in every variable to first order. An iterate that is not
+    centred on mu has, at a plateau held at its bound, stationarity 2 w h - z_b = r (r the dual
+    residual) and complementarity z_b h <= c (c the largest complementarity product), so
+    2 w h^2 <= c + r h and h <= sqrt(c / 2w) + r / 2w.
+
+    Returns sqrt(max(mu, c) / 2w) + r / 2w for a solution the interior point accepted, with c
+    and r those of the returned iterate (``res.complementarity``, ``res.dual_residual``,
+    unscaled); where those are not reported (NaN), sqrt(max(mu, e) / 2w) with e its KKT error;
+    0 for a failed window (grown as before) and for the other solvers. The allowance does not
+    hang on whether the run stopped converged or acceptable: r31-055-steps' window (axis z,
+    2,894 samples) stopped acceptable at KKT error 3.3e-6, all of it dual residual (c = mu =
+    1e-9), and sqrt(e / 2w) = 2.2e-3 counted its left edge, 2.5e-3 off (67 x sqrt(mu / 2w)), as
+    settled; sqrt(max(mu, c) / 2w) + r / 2w = 4.3e-5 grows it, as a converged run one
+    iteration later does (docs/designer.md, "the inertia correction's floor").
     """
-    ok = res.solver == "ipm" and res.success and np.isfinite(res.kkt_error)
-    return float(np.sqrt(max(res.mu, res.kkt_error) / (2.0 * w))) if ok else 0.0
+    if not (res.solver == "ipm" and res.success and np.isfinite(res.kkt_error)):
+        return 0.0
+    c, r = res.complementarity, res.dual_residual
+    if np.isfinite(c) and np.isfinite(r):
+        return float(np.sqrt(max(res.mu, c) / (2.0 * w)) + r / (2.0 * w))
+    return float(np.sqrt(max(res.mu, res.kkt_error) / (2.0 * w)))
 
 
 def _feasible(res: SolverResult) -> bool:
