@@ -10,6 +10,11 @@
   stopped and tried with the smaller bound push: on r9-096's free-damping window it ran 150
   iterations infeasible, then 28 with the smaller push.
 
+- up to ``window_solve.V3_MAX_SOC`` second-order corrections an iteration end the crawl of
+  r9-067's warm attempt (61 iterations, no continuation), and trial points that satisfy every
+  condition, judged on s = c while infeasible (``ipm.solve``'s ``feasible_trials``), the
+  infeasible phase of r9-015's (29 iterations instead of 31 stopped + 47).
+
 - a warm attempt that stalls under inertia corrections (``window_solve.V3_WARM_STALL_ITER``) is
   stopped and the window solved from ipm's default start at once: r73-055's 582-sample window
   (axis x, damping ratio 0.069) sat at mu0 for 150 iterations with a correction in 136, then
@@ -93,6 +98,9 @@ def _recorded(monkeypatch):
 
 
 def test_warm_attempt_at_its_iteration_limit_is_continued_not_restarted(problems, monkeypatch):
+    # the crawl to the limit needs one second-order correction per iteration (V3_MAX_SOC: with
+    # four the warm attempt succeeds, test_second_order_corrections_end_the_crawl_of_a_warm_attempt)
+    monkeypatch.setattr(window_solve, "V3_MAX_SOC", 1)
     runs = _recorded(monkeypatch)
     problem = problem_from_dict(problems["r9-067"])
     res = design(problem, resolve(problem, {"storage": "v3"}))
@@ -106,6 +114,23 @@ def test_warm_attempt_at_its_iteration_limit_is_continued_not_restarted(problems
     assert limit and cont and all(r.success for _, r in cont)
     assert cont[0][0]["mu0"] == pytest.approx(max(limit[0].mu, window_solve.IPM_MU_MIN_V3_FREE))
     # the same V3 result as with the default start (ISE 0.0622637 s; objective to 1e-6)
+    assert res.ise == pytest.approx(0.0622636946, rel=1e-6)
+
+
+def test_second_order_corrections_end_the_crawl_of_a_warm_attempt(problems, monkeypatch):
+    # r9-067's window 1279-1340 (axis y): with one correction per iteration the full step left
+    # the curved (27) and "(27) held b" negative on ~100 stages, halved 6-10 times, and the warm
+    # attempt crawled to its limit (150 iterations, then 27 continued); with V3_MAX_SOC (4) 61
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(problems["r9-067"])
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    v3_certified_no_worse(problem, res)
+    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    assert all(kw.get("max_soc") == window_solve.V3_MAX_SOC for kw, _ in runs)
+    assert all(r.success for _, r in runs), [(kw, r.status) for kw, r in runs]  # no limit, no retry
+    window = [r for _, r in runs if r.x.size == 2 * 62]  # k and b on the 62 samples 1279-1340
+    assert len(window) == 1 and window[0].iterations < 100, [r.iterations for r in window]
+    # the same V3 result as the continued crawl's (test above)
     assert res.ise == pytest.approx(0.0622636946, rel=1e-6)
 
 
@@ -124,6 +149,25 @@ def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_p
         assert nxt.success
     # the free-damping window took 150 infeasible warm iterations, then 28: now 31 + 28
     assert sum(r.iterations for _, r in runs) < 150, [(kw.get("bound_push"), r.iterations) for kw, r in runs]
+
+
+@pytest.fixture(scope="module")
+def r9_015(tmp_path_factory):
+    return problem_from_dict(by_id(tmp_path_factory.mktemp("suite_csv_015"), 16, ("r9-015",))["r9-015"])
+
+
+def test_feasible_trials_end_the_infeasible_phase_of_a_warm_attempt(r9_015, monkeypatch):
+    # r9-015's 1326-sample window (axis y): the pushed start violates (27); the l1 phase rejected
+    # trial points that satisfy every condition (their slacks s + a ds above the curved (27)), the
+    # warm attempt was stopped infeasible after 31 iterations and the smaller push took 47; judged
+    # on s = c (ipm.solve's feasible_trials) the first warm attempt succeeds in 29
+    runs = _recorded(monkeypatch)
+    res = design(r9_015, resolve(r9_015, {"storage": "v3"}))
+    v3_certified_no_worse(r9_015, res)
+    assert all(kw.get("feasible_trials") for kw, _ in runs)
+    window = [r for _, r in runs if r.x.size == 2 * 1326]
+    assert len(window) == 1 and window[0].success and window[0].iterations < 40, [r.status for r in window]
+    assert res.ise == pytest.approx(0.0418476073, rel=1e-6)  # as with the smaller push's solve
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from vicopt.conditions import check
-from vicopt.designer import design, ipm, resolve
+from vicopt.designer import design, ipm, resolve, window_solve
 from vicopt.filters import filter_problem
 from vicopt.metrics import ise
 from vicopt.problem import problem_from_dict
@@ -63,7 +63,8 @@ def test_second_order_corrections_cut_the_iterations_of_a_wide_v3_window(problem
         monkeypatch.setattr(ipm, "_merit_parts", real_parts)
         return res, trials[-1]
 
-    (soc, n_soc), (plain, n_plain) = run(ipm.DELTA_MIN_FEASIBLE, 1), run(ipm.DELTA_MIN_FEASIBLE, 0)
+    assert kw["max_soc"] == 1 and window_solve.V3_MAX_SOC > 1  # a wide V3 window keeps one correction
+    (soc, n_soc), (plain, n_plain) = run(ipm.DELTA_MIN_FEASIBLE, kw["max_soc"]), run(ipm.DELTA_MIN_FEASIBLE, 0)
     assert soc.iterations == with_soc.iterations  # the design's own run (its floor, its corrections)
     assert soc.success and plain.success, (soc.status, plain.status)
     assert soc.iterations <= plain.iterations and n_soc <= n_plain, (soc.iterations, plain.iterations, n_soc, n_plain)

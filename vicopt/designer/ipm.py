@@ -25,8 +25,8 @@ slacks raised onto the constraint values where those are larger while the violat
 INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in the barrier),
 and on the pure barrier function once
 c(x) > 0 (then s = c(x) and every later iterate stays feasible; where the full step leaves the
-region c(x) > 0, up to ``max_soc`` second-order corrections are tried before backtracking,
-IPOPT's: the same factorisation with the constraints' departure from their linearisation along
+region c(x) > 0, up to ``max_soc`` second-order corrections are tried before backtracking
+(while each reduces the trial's violation by KAPPA_SOC), IPOPT's: the same factorisation with the constraints' departure from their linearisation along
 the step, c(x + a dx) - s - a J dx, as the primal residual, kept where the corrected point is
 feasible and passes the full step's Armijo test; on a V3 b-free window of r9-108 in the random
 suite 321 -> 193 iterations, where 5-7 halvings per iteration for c(x) > 0 had ended on steps of
@@ -187,6 +187,12 @@ MONOTONE_RESTART = 0.8
 
 #: Fraction-to-the-boundary parameter.
 TAU = 0.995
+
+#: The second-order corrections of the feasible line search (``max_soc``) go on while each one
+#: reduces the trial point's constraint violation max(0, -min c) by this factor at least (IPOPT's
+#: kappa_soc): a correction that does not is the last (the backtracking on the plain step
+#: follows). With ``max_soc = 1`` it never applies.
+KAPPA_SOC = 0.99
 
 #: Where the Newton matrix's Cholesky factorisation fails, it is first tried once more with each
 #: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
@@ -484,7 +490,8 @@ def _merit_parts(nlp: StageNLP, lay: _Layout, x):
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
           bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1,
-          stop: Optional[Callable[[int, float, Optional[float], float, float], bool]] = None) -> SolverResult:
+          stop: Optional[Callable[[int, float, Optional[float], float, float], bool]] = None,
+          feasible_trials: bool = False) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -510,7 +517,8 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         decreasing.
     max_soc : int
         Second-order corrections tried, once feasible, when the full step leaves c(x) > 0
-        (module docstring); 0: plain backtracking.
+        (module docstring; the later ones while each reduces the violation, KAPPA_SOC); 0: plain
+        backtracking. ``window_solve`` asks V3_MAX_SOC of V3's windows.
     stop : callable, optional
         Called at every iterate that has not converged, as ``stop(iteration, kkt, f, mu, delta)``
         with its scaled KKT error, f = sum f(x) where it is feasible (c(x) > 0), else None, the
@@ -520,6 +528,10 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         success; that iterate and its KKT error are returned, status "stopped by the caller";
         ``window_solve``: V3's warm start still infeasible after V3_WARM_INFEASIBLE_ITER
         iterations, or stalled under inertia corrections, V3_WARM_STALL_ITER).
+    feasible_trials : bool
+        While infeasible, judge a trial point that satisfies every constraint (c > 0) by its
+        merit with the slacks on the constraint values (s = c: no l1 term, the slack reset it
+        gets once accepted) instead of s + a ds (``window_solve``: V3's windows, V3_MAX_SOC).
     """
     if barrier not in ("monotone", "adaptive"):
         raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
@@ -541,11 +553,11 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         return _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress,
-                           barrier == "adaptive", max_soc, stop)
+                           barrier == "adaptive", max_soc, stop, feasible_trials)
 
 
 def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive, max_soc,
-                stop=None):
+                stop=None, feasible_trials=False):
     """The iterations from (x, s, z, zl, zu), f_s = sum f(x) and c = c(x) (module docstring).
 
     Every quantity is computed once per iteration (the feasibility test, s z, the residuals,
@@ -787,6 +799,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             ft, ct = _merit_parts(nlp, lay, xt)
             ct_ext = _extent(ct)
             a_c, dx_c, Jdx_c, c_soc = alpha, dx, Jdx, None
+            theta_c = np.inf  # the violation of the last trial corrected
             for k in range(max_soc + 1):
                 if not _finite(ft, ct_ext):
                     break
@@ -801,8 +814,10 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                             dzu = U(mcu - zu + zu_du * dx, 0.0)
                             a_d = min(_max_step(z, dz), _max_step(zl, dzl, ml), _max_step(zu, dzu, mu_))
                     break  # accepted, or feasible without decrease: backtracking on dx
-                if k == max_soc:
-                    break
+                theta_t = -ct_ext[0]  # the trial's violation max(0, -min c)
+                if k == max_soc or theta_t > KAPPA_SOC * theta_c:
+                    break  # IPOPT's abort: a correction that does not reduce the violation
+                theta_c = theta_t
                 # IPOPT's c_soc <- a c_soc + r(trial) (r = c - s, the trial slacks s + a ds):
                 # c(trial) - s - a J dx, the constraints' departure from their linearisation
                 c_soc = ct - s - a_c * Jdx_c
@@ -829,7 +844,11 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                             break
                 else:
                     st = s + alpha * ds
-                    if theta > INFEASIBLE_THETA:
+                    if feasible_trials and ct_ext[0] > 0:
+                        # a trial that satisfies every constraint is judged where it will stand,
+                        # on the slack reset s = c below (no l1 term; ``feasible_trials``)
+                        st = ct
+                    elif theta > INFEASIBLE_THETA:
                         # slacks raised onto the constraint values where the trial point
                         # satisfies a constraint better than its slack predicts: the l1 term
                         # |c - s| and the barrier term -mu log s are both smaller, so the merit

@@ -7,6 +7,7 @@ reference solvers), second attempts, and the window's physical samples and statu
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, replace
 from typing import Callable, Optional, Tuple
@@ -117,9 +118,30 @@ V3_WARM_RETRY_PUSH = 1e-4
 #: 1e-8, the default one's crawl the same); continued, 27 (V3 CPU 1.97 -> 1.03 s); r31-067,
 #: r67-122 alike (V3 CPU 2.20 -> 0.84 s, 1.74 -> 0.67 s). Where the continuation does not
 #: succeed either, the warm attempt with the smaller bound push and ipm's default start follow
-#: as before (the better feasible iterate of all stands).
+#: as before (the better feasible iterate of all stands). With V3_MAX_SOC those three end before
+#: the limit (54, 36, 61 iterations); the continuation stays for crawls that do not.
 V3_WARM_CONTINUE = 150
 V3_WARM_CONTINUE_PUSH = 1e-8
+
+#: Second-order corrections per iteration of the interior point on V3's windows (``ipm.solve``'s
+#: ``max_soc``; IPOPT's default; elsewhere 1): each one while it reduces the trial's violation
+#: (ipm.KAPPA_SOC). The warm attempts that crawled to their limit (V3_WARM_CONTINUE) had a full
+#: step that met the linearised conditions (fraction to the boundary 1) and left the curved (27)
+#: and "(27) held b" negative on ~100 stages by 1e-3, after one correction still: halved 6-10
+#: times, steps of 2^-6 .. 2^-10, the KKT error down ~1 % an iteration. With up to four: r31-067's
+#: 62-sample window 150 + 64 -> 49 iterations (ACCEPTABLE, the same objective to 1e-8), r73-182's
+#: 104-sample window 150 + 131 -> 36, r9-067's 62-sample window 150 + 27 -> 61 (with 6, 31 on
+#: r31-067 and no other change; 4 follows IPOPT). Not on wide windows, which keep one: with the
+#: inertia correction's floor 1e-20 (ipm.DELTA_MIN_FEASIBLE) r9-108's b-free window took 185
+#: iterations and 619 trial points with four, 180 and 546 with one. Also ``ipm.solve``'s ``feasible_trials`` there:
+#: while infeasible, a trial point that satisfies every condition is judged by its merit on the
+#: slack reset s = c it gets once accepted, not on s + a ds with an l1 term (the linearisation's
+#: slacks above the curved (27) on ~200 stages): r101-082's 2191-sample window rejected feasible
+#: full steps for 9 iterations and accepted shorter infeasible ones, the warm attempt stopped
+#: infeasible after 31 iterations, the smaller push's ended infeasible after 31, the default start
+#: took 99; now 48, warm, the same objective (to 1e-9); r9-162's 2356-sample window 31 + 36 -> 37,
+#: r9-015's 1326-sample window 31 + 47 -> 29.
+V3_MAX_SOC = 4
 
 #: V3's first warm attempt (bound push 1e-2) that is still infeasible after this many iterations
 #: is stopped (ipm.solve's ``stop``; termination STOPPED) and the window goes on to the attempt
@@ -256,7 +278,7 @@ def _second_try(first: SolverResult, second: SolverResult) -> SolverResult:
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
                mu0: Optional[float] = None, barrier: str = "monotone", warm_max_iter: int = V3_WARM_MAX_ITER,
-               near_retry: bool = True):
+               near_retry: bool = True, wide: bool = False):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -267,7 +289,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations). A solve that
     finds no feasible point from a nearly feasible start is solved once more from it with a
     smaller bound push and barrier parameter where ``near_retry`` (not on wide windows:
-    NEAR_START_VIOLATION)."""
+    NEAR_START_VIOLATION). V3's windows get V3_MAX_SOC corrections where not ``wide``, and
+    ``feasible_trials``."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -277,7 +300,11 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         warm_iter = max_iter if mu0 is None else min(max_iter, warm_max_iter)
         v3_warm = mu0 is not None and storage == "v3"
         watch = _WarmWatch() if v3_warm and bound_push > V3_WARM_RETRY_PUSH else None
-        res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
+        if storage == "v3":  # every ipm.solve below (V3_MAX_SOC)
+            solve = functools.partial(ipm.solve, max_soc=1 if wide else V3_MAX_SOC, feasible_trials=True)
+        else:
+            solve = ipm.solve
+        res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
                         **({} if watch is None else {"stop": watch}))
         stalled = watch is not None and watch.reason == "stalled"
@@ -285,19 +312,19 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # the warm start ran out of iterations at a feasible iterate: continued from there
             # at its barrier parameter (V3_WARM_CONTINUE) before any new start
             warm = res
-            res = ipm.solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
+            res = solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
                             bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
             res = _second_try(warm, res)
         if v3_warm and not res.success and bound_push > V3_WARM_RETRY_PUSH and not stalled:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
-            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
+            res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                             bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0)
             res = _second_try(warm, res)
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
-            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+            res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push, barrier=barrier)
             res = _second_try(warm, res)
         if barrier != "monotone" and not res.success and res.termination is not Termination.INFEASIBLE:
@@ -306,7 +333,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # monotone: acceptable in 0.4 s). Both are the same until the first feasible iterate,
             # so an infeasible run is not repeated.
             first = res
-            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+            res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
             res = _second_try(first, res)
         if (near_retry and res.termination is Termination.INFEASIBLE and arrive is None
@@ -315,7 +342,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # unpushed and at a smaller barrier parameter (NEAR_START_VIOLATION; a start that
             # satisfies every row is kept below instead)
             first = res
-            res = ipm.solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
+            res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                             bound_push=NEAR_START_PUSH, barrier=barrier, mu0=NEAR_START_MU0)
             res = _second_try(first, res)
             res = replace(res, status=f"{res.status} (solved again from the nearly feasible start with bound push "
@@ -658,7 +685,7 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
                                                fallback, bound_push, mu0, _barrier_rule(storage, free, wide),
-                                               warm_max_iter, near_retry=not wide)
+                                               warm_max_iter, near_retry=not wide, wide=wide)
     t2 = time.perf_counter()
 
     def again(**change) -> "WindowSolution":
