@@ -8,13 +8,11 @@
   iterations each), then took 156 from ipm's default start; continued, 27;
 - a warm attempt still infeasible after ``window_solve.V3_WARM_INFEASIBLE_ITER`` iterations is
   stopped and tried with the smaller bound push: on r9-096's free-damping window it ran 150
-  iterations infeasible, then 28 with the smaller push.
-
+  iterations infeasible, then 28 with the smaller push;
 - up to ``window_solve.V3_MAX_SOC`` second-order corrections an iteration end the crawl of
   r9-067's warm attempt (61 iterations, no continuation), and trial points that satisfy every
   condition, judged on s = c while infeasible (``ipm.solve``'s ``feasible_trials``), the
-  infeasible phase of r9-015's (29 iterations instead of 31 stopped + 47).
-
+  infeasible phase of r9-015's (29 iterations instead of 31 stopped + 47);
 - a warm attempt that stalls under inertia corrections (``window_solve.V3_WARM_STALL_ITER``) is
   stopped and the window solved from ipm's default start at once: r73-055's 582-sample window
   (axis x, damping ratio 0.069) sat at mu0 for 150 iterations with a correction in 136, then
@@ -97,15 +95,23 @@ def _recorded(monkeypatch):
     return runs
 
 
+def _v3_design(monkeypatch, data, settled=True):
+    """The V3 design of the problem ``data`` with every ipm.solve call recorded (``_recorded``),
+    certified and no worse than the filter, and (``settled``) converged or acceptable."""
+    runs = _recorded(monkeypatch)
+    problem = problem_from_dict(data)
+    res = design(problem, resolve(problem, {"storage": "v3"}))
+    v3_certified_no_worse(problem, res)
+    if settled:
+        assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    return runs, res
+
+
 def test_warm_attempt_at_its_iteration_limit_is_continued_not_restarted(problems, monkeypatch):
     # the crawl to the limit needs one second-order correction per iteration (V3_MAX_SOC: with
     # four the warm attempt succeeds, test_second_order_corrections_end_the_crawl_of_a_warm_attempt)
     monkeypatch.setattr(window_solve, "V3_MAX_SOC", 1)
-    runs = _recorded(monkeypatch)
-    problem = problem_from_dict(problems["r9-067"])
-    res = design(problem, resolve(problem, {"storage": "v3"}))
-    v3_certified_no_worse(problem, res)
-    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    runs, res = _v3_design(monkeypatch, problems["r9-067"])
     # no V3 window solved from ipm's default start (mu0 = 0.1): before, r9-067's window 1279-1340
     # (axis y) was, after both warm attempts ran to V3_WARM_MAX_ITER
     assert all("mu0" in kw for kw, _ in runs), [kw for kw, _ in runs]
@@ -121,11 +127,7 @@ def test_second_order_corrections_end_the_crawl_of_a_warm_attempt(problems, monk
     # r9-067's window 1279-1340 (axis y): with one correction per iteration the full step left
     # the curved (27) and "(27) held b" negative on ~100 stages, halved 6-10 times, and the warm
     # attempt crawled to its limit (150 iterations, then 27 continued); with V3_MAX_SOC (4) 61
-    runs = _recorded(monkeypatch)
-    problem = problem_from_dict(problems["r9-067"])
-    res = design(problem, resolve(problem, {"storage": "v3"}))
-    v3_certified_no_worse(problem, res)
-    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    runs, res = _v3_design(monkeypatch, problems["r9-067"])
     assert all(kw.get("max_soc") == window_solve.V3_MAX_SOC for kw, _ in runs)
     assert all(r.success for _, r in runs), [(kw, r.status) for kw, r in runs]  # no limit, no retry
     window = [r for _, r in runs if r.x.size == 2 * 62]  # k and b on the 62 samples 1279-1340
@@ -135,11 +137,7 @@ def test_second_order_corrections_end_the_crawl_of_a_warm_attempt(problems, monk
 
 
 def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_push(problems, monkeypatch):
-    runs = _recorded(monkeypatch)
-    problem = problem_from_dict(problems["r9-096"])
-    res = design(problem, resolve(problem, {"storage": "v3"}))
-    v3_certified_no_worse(problem, res)
-    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    runs, res = _v3_design(monkeypatch, problems["r9-096"])
     stopped = [(i, r) for i, (_, r) in enumerate(runs) if r.termination is Termination.STOPPED]
     assert stopped, [(kw, r.status) for kw, r in runs]
     for i, r in stopped:
@@ -178,11 +176,7 @@ def stall_problems(tmp_path_factory):
 
 
 def test_warm_attempt_stalled_under_inertia_corrections_goes_to_the_default_start(stall_problems, monkeypatch):
-    runs = _recorded(monkeypatch)
-    problem = problem_from_dict(stall_problems["r73-055"])
-    res = design(problem, resolve(problem, {"storage": "v3"}))
-    v3_certified_no_worse(problem, res)
-    assert res.status.value in ("converged", "acceptable"), (res.status, res.detail)
+    runs, res = _v3_design(monkeypatch, stall_problems["r73-055"])
     stalled = [(i, r) for i, (_, r) in enumerate(runs)
                if r.termination is Termination.STOPPED and r.primal_infeasibility == 0.0]
     assert len(stalled) == 1, [(kw, r.status) for kw, r in runs]
@@ -197,9 +191,6 @@ def test_warm_attempt_stalled_under_inertia_corrections_goes_to_the_default_star
 
 
 def test_warm_attempt_that_converges_is_not_stopped(stall_problems, monkeypatch):
-    runs = _recorded(monkeypatch)
-    problem = problem_from_dict(stall_problems["r9-009"])
-    res = design(problem, resolve(problem, {"storage": "v3"}))
-    v3_certified_no_worse(problem, res)
+    runs, res = _v3_design(monkeypatch, stall_problems["r9-009"], settled=False)
     assert runs and all("mu0" in kw and r.success for kw, r in runs), [(kw, r.status) for kw, r in runs]
     assert res.ise == pytest.approx(2.64033064e-07, rel=1e-6)

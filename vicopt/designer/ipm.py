@@ -26,11 +26,12 @@ INFEASIBLE_THETA: a smaller merit than the plain step's, in the l1 term and in t
 and on the pure barrier function once
 c(x) > 0 (then s = c(x) and every later iterate stays feasible; where the full step leaves the
 region c(x) > 0, up to ``max_soc`` second-order corrections are tried before backtracking
-(while each reduces the trial's violation by KAPPA_SOC), IPOPT's: the same factorisation with the constraints' departure from their linearisation along
-the step, c(x + a dx) - s - a J dx, as the primal residual, kept where the corrected point is
-feasible and passes the full step's Armijo test; on a V3 b-free window of r9-108 in the random
-suite 321 -> 193 iterations, where 5-7 halvings per iteration for c(x) > 0 had ended on steps of
-1/128 with a full fraction-to-the-boundary step); monotone barrier update
+(while each reduces the trial's violation by KAPPA_SOC), IPOPT's: the same factorisation with
+the constraints' departure from their linearisation along the step, c(x + a dx) - s - a J dx,
+as the primal residual, kept where the corrected point is feasible and passes the full step's
+Armijo test; on a V3 b-free window of r9-108 in the random suite 321 -> 193 iterations, where
+5-7 halvings per iteration for c(x) > 0 had ended on steps of 1/128 with a full
+fraction-to-the-boundary step); monotone barrier update
 mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu (one decrease per
 iteration at most; also, once feasible, when the error sits at or below ROUNDING_KKT without
 halving for FLOOR_STALL iterations: the rounding floor, which 10 mu may not reach), or (``barrier=
@@ -197,8 +198,8 @@ KAPPA_SOC = 0.99
 #: Where the Newton matrix's Cholesky factorisation fails, it is first tried once more with each
 #: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
 #: factorisation, local to the rows of the largest entries, before the global correction delta I
-#: (delta from DELTA_MIN_FEASIBLE or DELTA_MIN_L1 of the largest diagonal entry up). An active condition whose Jacobian row
-#: couples several samples (the held (27) on b: second differences with entries ~4e5 in the
+#: (delta from DELTA_MIN_FEASIBLE or DELTA_MIN_L1 of the largest diagonal entry up). An active
+#: condition whose Jacobian row couples several samples (the held (27) on b: second differences with entries ~4e5 in the
 #: normalised variables) puts sig J^T J ~ 1.6e16 into the matrix; rounding there (1e-16 of it,
 #: ~2) fails the factorisation of a matrix that is positive definite block by block, and the
 #: global floor (1.6e4 on every diagonal entry) then dominated the curvature of b's slow modes

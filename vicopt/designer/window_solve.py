@@ -125,22 +125,22 @@ V3_WARM_CONTINUE_PUSH = 1e-8
 
 #: Second-order corrections per iteration of the interior point on V3's windows (``ipm.solve``'s
 #: ``max_soc``; IPOPT's default; elsewhere 1): each one while it reduces the trial's violation
-#: (ipm.KAPPA_SOC). The warm attempts that crawled to their limit (V3_WARM_CONTINUE) had a full
-#: step that met the linearised conditions (fraction to the boundary 1) and left the curved (27)
-#: and "(27) held b" negative on ~100 stages by 1e-3, after one correction still: halved 6-10
-#: times, steps of 2^-6 .. 2^-10, the KKT error down ~1 % an iteration. With up to four: r31-067's
+#: (ipm.KAPPA_SOC). The warm attempts that crawled to their limit (V3_WARM_CONTINUE) had a full step
+#: that met the linearised conditions (fraction to the boundary 1) and left the curved (27) and
+#: "(27) held b" negative on ~100 stages by 1e-3, after one correction still: halved 6-10 times,
+#: steps of 2^-6 .. 2^-10, the KKT error down ~1 % an iteration. With up to four: r31-067's
 #: 62-sample window 150 + 64 -> 49 iterations (ACCEPTABLE, the same objective to 1e-8), r73-182's
 #: 104-sample window 150 + 131 -> 36, r9-067's 62-sample window 150 + 27 -> 61 (with 6, 31 on
 #: r31-067 and no other change; 4 follows IPOPT). Not on wide windows, which keep one: with the
 #: inertia correction's floor 1e-20 (ipm.DELTA_MIN_FEASIBLE) r9-108's b-free window took 185
-#: iterations and 619 trial points with four, 180 and 546 with one. Also ``ipm.solve``'s ``feasible_trials`` there:
-#: while infeasible, a trial point that satisfies every condition is judged by its merit on the
-#: slack reset s = c it gets once accepted, not on s + a ds with an l1 term (the linearisation's
-#: slacks above the curved (27) on ~200 stages): r101-082's 2191-sample window rejected feasible
-#: full steps for 9 iterations and accepted shorter infeasible ones, the warm attempt stopped
-#: infeasible after 31 iterations, the smaller push's ended infeasible after 31, the default start
-#: took 99; now 48, warm, the same objective (to 1e-9); r9-162's 2356-sample window 31 + 36 -> 37,
-#: r9-015's 1326-sample window 31 + 47 -> 29.
+#: iterations and 619 trial points with four, 180 and 546 with one. Also ``ipm.solve``'s
+#: ``feasible_trials`` there: while infeasible, a trial point that satisfies every condition is
+#: judged by its merit on the slack reset s = c it gets once accepted, not on s + a ds with an l1
+#: term (the linearisation's slacks above the curved (27) on ~200 stages): r101-082's 2191-sample
+#: window rejected feasible full steps for 9 iterations and accepted shorter infeasible ones, the
+#: warm attempt stopped infeasible after 31 iterations, the smaller push's ended infeasible after
+#: 31, the default start took 99; now 48, warm, the same objective (to 1e-9); r9-162's 2356-sample
+#: window 31 + 36 -> 37, r9-015's 1326-sample window 31 + 47 -> 29.
 V3_MAX_SOC = 4
 
 #: V3's first warm attempt (bound push 1e-2) that is still infeasible after this many iterations
@@ -305,27 +305,27 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
         else:
             solve = ipm.solve
         res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                        bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
-                        **({} if watch is None else {"stop": watch}))
+                    bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
+                    **({} if watch is None else {"stop": watch}))
         stalled = watch is not None and watch.reason == "stalled"
         if v3_warm and res.termination is Termination.MAX_ITER and _feasible(res) and V3_WARM_CONTINUE > 0:
             # the warm start ran out of iterations at a feasible iterate: continued from there
             # at its barrier parameter (V3_WARM_CONTINUE) before any new start
             warm = res
             res = solve(nlp, res.x, tol=SOLVER_TOL, max_iter=V3_WARM_CONTINUE, progress=progress, mu_min=mu_min,
-                            bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
+                        bound_push=V3_WARM_CONTINUE_PUSH, barrier=barrier, mu0=max(res.mu, mu_min))
             res = _second_try(warm, res)
         if v3_warm and not res.success and bound_push > V3_WARM_RETRY_PUSH and not stalled:
             # the warm start failed: again with a smaller bound push (the V4 optimum's samples on
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                            bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0)
+                        bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0)
             res = _second_try(warm, res)
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
-                            bound_push=bound_push, barrier=barrier)
+                        bound_push=bound_push, barrier=barrier)
             res = _second_try(warm, res)
         if barrier != "monotone" and not res.success and res.termination is not Termination.INFEASIBLE:
             # the adaptive barrier update failed where the monotone one succeeds (random suite
@@ -334,7 +334,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # so an infeasible run is not repeated.
             first = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
-                            bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
+                        bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
             res = _second_try(first, res)
         if (near_retry and res.termination is Termination.INFEASIBLE and arrive is None
                 and 0.0 < _violation(nlp, x0) <= NEAR_START_VIOLATION):
@@ -343,7 +343,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # satisfies every row is kept below instead)
             first = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
-                            bound_push=NEAR_START_PUSH, barrier=barrier, mu0=NEAR_START_MU0)
+                        bound_push=NEAR_START_PUSH, barrier=barrier, mu0=NEAR_START_MU0)
             res = _second_try(first, res)
             res = replace(res, status=f"{res.status} (solved again from the nearly feasible start with bound push "
                                       f"{NEAR_START_PUSH:g} and mu0 {NEAR_START_MU0:.2g}; first: {first.status})")
