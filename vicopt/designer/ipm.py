@@ -199,18 +199,18 @@ KAPPA_SOC = 0.99
 #: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
 #: factorisation, local to the rows of the largest entries, before the global correction delta I
 #: (delta from DELTA_MIN_FEASIBLE or DELTA_MIN_L1 of the largest diagonal entry up). An active
-#: condition whose Jacobian row couples several samples (the held (27) on b: second differences with entries ~4e5 in the
-#: normalised variables) puts sig J^T J ~ 1.6e16 into the matrix; rounding there (1e-16 of it,
-#: ~2) fails the factorisation of a matrix that is positive definite block by block, and the
-#: global floor (1.6e4 on every diagonal entry) then dominated the curvature of b's slow modes
-#: elsewhere (eigenvalues 0.1 .. 1e2 on the window's last 1,000 samples): every step a short
+#: condition whose Jacobian row couples several samples (the held (27) on b: second differences with
+#: entries ~4e5 in the normalised variables) puts sig J^T J ~ 1.6e16 into the matrix; rounding there
+#: (1e-16 of it, ~2) fails the factorisation of a matrix that is positive definite block by block,
+#: and the global floor (1.6e4 on every diagonal entry) then dominated the curvature of b's slow
+#: modes elsewhere (eigenvalues 0.1 .. 1e2 on the window's last 1,000 samples): every step a short
 #: proximal step, the dual residual falling by 0.3-1 % an iteration at mu = 1.8e-6 until the
 #: iteration limit (random suite r31-154, r73-129; docs/designer.md, "V3: candidates per axis").
-#: Where the matrix is indefinite this try fails and the global correction follows as before.
-#: Only at feasible iterates (c(x) > 0): in the l1 phase it let r9-008's wide V4 window (1,725
-#: samples) become feasible and end acceptable at its iteration limit (1,000) instead of
-#: "infeasible" after 203, and that design tracked worse than the filter (ISE 1.49999 s, the
-#: axis kept the filter's) where IPOPT's fallback had reached 1.49975 s.
+#: Where the matrix is indefinite this try fails and the global correction follows as before. Only
+#: at feasible iterates (c(x) > 0): in the l1 phase it let r9-008's wide V4 window (1,725 samples)
+#: become feasible and end acceptable at its iteration limit (1,000) instead of "infeasible" after
+#: 203, and that design tracked worse than the filter (ISE 1.49999 s, the axis kept the filter's)
+#: where IPOPT's fallback had reached 1.49975 s.
 ROUNDING_SHIFT = 1e-16
 
 #: The global inertia correction delta I starts from this fraction of the Newton matrix's largest
