@@ -278,7 +278,7 @@ def _second_try(first: SolverResult, second: SolverResult) -> SolverResult:
 def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOptions, arrive: Optional[int],
                max_iter: int, progress: Optional[Callable], fallback: bool = True, bound_push: float = 1e-2,
                mu0: Optional[float] = None, barrier: str = "monotone", warm_max_iter: int = V3_WARM_MAX_ITER,
-               near_retry: bool = True, wide: bool = False):
+               wide: bool = False):
     """Run the chosen solver; the banded interior point falls back to IPOPT on small windows
     (``fallback``; the designer defers it to the windows that are not grown again).
 
@@ -288,9 +288,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     where that is feasible, V3_WARM_CONTINUE, then with a smaller bound push; its first attempt
     stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations). A solve that
     finds no feasible point from a nearly feasible start is solved once more from it with a
-    smaller bound push and barrier parameter where ``near_retry`` (not on wide windows:
-    NEAR_START_VIOLATION). V3's windows get V3_MAX_SOC corrections where not ``wide``, and
-    ``feasible_trials``."""
+    smaller bound push and barrier parameter, except on ``wide`` windows (NEAR_START_VIOLATION).
+    V3's windows get V3_MAX_SOC corrections where not ``wide``, and ``feasible_trials``."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -336,7 +335,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=max_iter, progress=progress, mu_min=mu_min,
                         bound_push=bound_push, barrier="monotone", **({} if mu0 is None else {"mu0": mu0}))
             res = _second_try(first, res)
-        if (near_retry and res.termination is Termination.INFEASIBLE and arrive is None
+        if (not wide and res.termination is Termination.INFEASIBLE and arrive is None
                 and 0.0 < _violation(nlp, x0) <= NEAR_START_VIOLATION):
             # no feasible point found from a nearly feasible start: once more from it, nearly
             # unpushed and at a smaller barrier parameter (NEAR_START_VIOLATION; a start that
@@ -685,7 +684,7 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     t1 = time.perf_counter()
     res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
                                                fallback, bound_push, mu0, _barrier_rule(storage, free, wide),
-                                               warm_max_iter, near_retry=not wide, wide=wide)
+                                               warm_max_iter, wide=wide)
     t2 = time.perf_counter()
 
     def again(**change) -> "WindowSolution":
