@@ -89,7 +89,8 @@ def design_min_time(problem: Problem, opts: DesignOptions, progress: Optional[Ca
     track = opts.model_copy(update={"causal": True, "objective": "track"})
     probe_opts = track.model_copy(update={"solver": "ipopt"})
     alpha = problem.alpha()
-    inits = {n: (a.k, a.d, None) for n, a in filter_problem(problem, "v2" if storage == "v2" else "v4-smooth").axes.items()}
+    filt = filter_problem(problem, "v2" if storage == "v2" else "v4-smooth", native=True)
+    inits = {n: (a.k, a.d, None) for n, a in filt.axes.items()}
     axes: Dict[str, AxisProfile] = {}
     reports = {}
     iters = 0

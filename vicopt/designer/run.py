@@ -60,7 +60,7 @@ def _run(problem: Problem, storage: str, opts: DesignOptions, alpha: float,
 def _filter_inits(problem: Problem, method: str, with_b: bool, only: Optional[List[str]] = None):
     """The online filter's output per axis as a design's start (k, d, b or None), on the axes
     ``only`` (default all; :func:`vicopt.filters.filter_problem`)."""
-    filt = filter_problem(problem, method, only)
+    filt = filter_problem(problem, method, only, native=True)
     return {n: (a.k, a.d, a.d.copy() if with_b else None) for n, a in filt.axes.items()}
 
 

@@ -15,6 +15,7 @@ from ..errors import InputError
 from ..problem import Problem
 from ..profile import AxisProfile, Profile
 from .paper import MultiLevelFilter, TwoLevelFilter, run, run_two_level
+from .native import run_c as native_run
 from .smooth import SmoothV4Filter
 
 #: Filter names accepted by the CLI (``--storage``) and their description.
@@ -61,7 +62,8 @@ def make_stepper(problem: Problem, axis: str, method: str):
     return MultiLevelFilter(method, des.mass, problem.beta, problem.dt, k0, d0, alpha=alpha)
 
 
-def filter_problem(problem: Problem, method: str, only: Optional[Iterable[str]] = None) -> Profile:
+def filter_problem(problem: Problem, method: str, only: Optional[Iterable[str]] = None,
+                   native: bool = False) -> Profile:
     """Filter the problem's desired profile with ``method`` (batch form).
 
     Parameters
@@ -72,6 +74,9 @@ def filter_problem(problem: Problem, method: str, only: Optional[Iterable[str]] 
     only : iterable of str, optional
         Filter just these axes (default every axis): each axis is filtered on its own, so the
         axes left out cost nothing.
+    native : bool, optional
+        ``v4-smooth`` and ``v2``: run the filter in C where it is available (:func:`.native.run_c`,
+        the same doubles as the Python step; the designer's start), else in Python (default).
 
     Returns
     -------
@@ -82,8 +87,9 @@ def filter_problem(problem: Problem, method: str, only: Optional[Iterable[str]] 
     axes = {}
     for name in desired.axes if only is None else only:
         des = desired.axes[name]
-        stepper = make_stepper(problem, name, method)
-        k, d = run(stepper, des.k, des.d)
+        out = native_run(method, des.mass, problem.beta, problem.dt, des.k, des.d,
+                         problem.alpha() if method == "v2" else 0.0) if native else None
+        k, d = out if out is not None else run(make_stepper(problem, name, method), des.k, des.d)
         axes[name] = AxisProfile(k=k, d=d, mass=des.mass)
     prof = Profile(t=desired.t, axes=axes, meta={"method": method, "problem": problem.name})
     return prof
