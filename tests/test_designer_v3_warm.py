@@ -17,7 +17,10 @@
   stopped and the window solved from ipm's default start at once: r73-055's 582-sample window
   (axis x, damping ratio 0.069) sat at mu0 for 150 iterations with a correction in 136, then
   its continuation took 49 (199 in all); now 13 + 44. Where the warm start is the better one
-  (r9-009, a continuous profile) no attempt is stopped so and the design is the same.
+  (r9-009, a continuous profile) no attempt is stopped so and the design is the same;
+- a warm attempt whose steps crawl after a large barrier decrease gets the barrier parameter
+  raised to the geometric mean of the two (``ipm.solve``'s ``relax_crawl``): r73-071's 8,495-sample
+  window 92 -> 57 iterations.
 
 Each design is judged by the checker and the online filter (every axis no worse).
 """
@@ -194,3 +197,24 @@ def test_warm_attempt_that_converges_is_not_stopped(stall_problems, monkeypatch)
     runs, res = _v3_design(monkeypatch, stall_problems["r9-009"], settled=False)
     assert runs and all("mu0" in kw and r.success for kw, r in runs), [(kw, r.status) for kw, r in runs]
     assert res.ise == pytest.approx(2.64033064e-07, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def crawl_problem(tmp_path_factory):
+    return by_id(tmp_path_factory.mktemp("suite_csv_73c"), 72, ("r73-071",), seed=73)["r73-071"]
+
+
+def test_barrier_raised_where_the_steps_after_a_decrease_crawl(crawl_problem, monkeypatch):
+    # r73-071's 8,495-sample b-free window (explicit damping, free there: k, d, b): after the
+    # decreases 1.5e-4 -> 1.8e-6 -> 1e-8 a block of b samples going to b's lower bound moved a
+    # sample every two iterations under the fraction to the boundary (steps 0.004-0.1), 26 + 54 of the
+    # warm attempt's 92 iterations; raised to the geometric mean after three steps shorter than
+    # ipm.CRAWL_ALPHA (ipm.solve's relax_crawl, V3's warm attempts only), 57
+    runs, res = _v3_design(monkeypatch, crawl_problem)
+    warm = [(kw, r) for kw, r in runs if kw.get("mu0") == window_solve.V3_WARM_MU0]
+    window = [r for _, r in warm if r.x.size == 3 * 8495]
+    assert len(window) == 1 and window[0].success and window[0].iterations < 70, [r.iterations for r in window]
+    assert all(kw.get("relax_crawl") for kw, _ in warm)
+    assert not any(kw.get("relax_crawl") for kw, _ in runs if kw.get("mu0") != window_solve.V3_WARM_MU0)
+    # V3's ISE 0.0104513255 s before (+3.8e-5 relative now; V4 0.0135 s)
+    assert res.ise == pytest.approx(0.0104517192, rel=1e-6)

@@ -34,7 +34,9 @@ Armijo test; on a V3 b-free window of r9-108 in the random suite 321 -> 193 iter
 fraction-to-the-boundary step); monotone barrier update
 mu <- max(mu_min, min(0.2 mu, mu^1.5)) once the barrier error is below 10 mu (one decrease per
 iteration at most; also, once feasible, when the error sits at or below ROUNDING_KKT without
-halving for FLOOR_STALL iterations: the rounding floor, which 10 mu may not reach), or (``barrier=
+halving for FLOOR_STALL iterations: the rounding floor, which 10 mu may not reach; with
+``relax_crawl`` raised back to the geometric mean of the last two values where the steps after a
+decrease by more than CRAWL_DROP crawl, CRAWL_ITER shorter than CRAWL_ALPHA), or (``barrier=
 "adaptive"``) once feasible Mehrotra's predictor-corrector: the affine-scaling step (mu = 0)
 from the same factorisation predicts the complementarity mu_aff, mu = (mu_aff / mu_c)^3 mu_c
 (mu_c the average complementarity, ADAPTIVE_DROP bounding the decrease per iteration) and the
@@ -194,6 +196,17 @@ TAU = 0.995
 #: kappa_soc): a correction that does not is the last (the backtracking on the plain step
 #: follows). With ``max_soc = 1`` it never applies.
 KAPPA_SOC = 0.99
+
+#: ``relax_crawl``: after a monotone barrier decrease by more than CRAWL_DROP, where the next
+#: CRAWL_ITER accepted steps are all shorter than CRAWL_ALPHA, the barrier parameter is raised
+#: to the geometric mean of the two (once per decrease). After the decrease 1.8e-6 -> 1e-8 of a
+#: V3 b-free window, a block of b samples that go to their lower bound moved a sample every two
+#: iterations under the fraction to the boundary (steps 0.004-0.1; r73-071 of the random suite: 54
+#: iterations at 1e-8 and 26 at 1.8e-6, 92 in all); at the intermediate value the iterate
+#: re-centres in full steps (57 in all; docs/designer.md, "Crawls after a barrier decrease").
+CRAWL_DROP = 20.0
+CRAWL_ITER = 3
+CRAWL_ALPHA = 0.2
 
 #: Where the Newton matrix's Cholesky factorisation fails, it is first tried once more with each
 #: diagonal entry raised by this fraction of itself (at least of 1): the rounding of the
@@ -492,7 +505,7 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
           mu0: float = 1e-1, mu_min: float = 1e-9, progress: Optional[Callable[[int, float, float], None]] = None,
           bound_push: float = 1e-2, barrier: str = "monotone", max_soc: int = 1,
           stop: Optional[Callable[[int, float, Optional[float], float, float], bool]] = None,
-          feasible_trials: bool = False) -> SolverResult:
+          feasible_trials: bool = False, relax_crawl: bool = False) -> SolverResult:
     """Solve a :class:`StageNLP` from ``x0`` (need not be feasible).
 
     Parameters
@@ -533,6 +546,10 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
         While infeasible, judge a trial point that satisfies every constraint (c > 0) by its
         merit with the slacks on the constraint values (s = c: no l1 term, the slack reset it
         gets once accepted) instead of s + a ds (``window_solve``: V3's windows, V3_MAX_SOC).
+    relax_crawl : bool
+        Raise the barrier parameter back to the geometric mean of the last two where the steps
+        after a large monotone decrease crawl (CRAWL_DROP, CRAWL_ITER, CRAWL_ALPHA;
+        ``window_solve``: V3's warm b-free attempts).
     """
     if barrier not in ("monotone", "adaptive"):
         raise ValueError(f"barrier must be 'monotone' or 'adaptive', not {barrier!r}")
@@ -554,11 +571,11 @@ def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
     zu = np.where(hu, mu / np.where(hu, ub - x, 1.0), 0.0)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         return _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress,
-                           barrier == "adaptive", max_soc, stop, feasible_trials)
+                           barrier == "adaptive", max_soc, stop, feasible_trials, relax_crawl)
 
 
 def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, progress, adaptive, max_soc,
-                stop=None, feasible_trials=False):
+                stop=None, feasible_trials=False, relax_crawl=False):
     """The iterations from (x, s, z, zl, zu), f_s = sum f(x) and c = c(x) (module docstring).
 
     Every quantity is computed once per iteration (the feasibility test, s z, the residuals,
@@ -583,6 +600,9 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     monotone = False  # adaptive barrier: switched back to the monotone update for good
     mu_next = None  # adaptive barrier: the monotone mu after its switch within an iteration
     floor_mu, floor_best, floor_stall = None, np.inf, 0  # monotone update: the barrier error at one mu
+    # relax_crawl: the barrier parameter before the last monotone decrease (None once raised or
+    # without one) and the accepted steps shorter than CRAWL_ALPHA in a row since that decrease
+    drop_from, short = None, 0
     kkt_refs: list = []  # adaptive barrier: the KKT errors of its last KKT_REFS iterations
     n_comp = z.size + int(np.sum(hl)) + int(np.sum(hu))
     mu_max = mu
@@ -703,7 +723,11 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             else:
                 floor_stall += 1
             at_floor = feasible_it and e_mu <= ROUNDING_KKT and floor_stall >= FLOOR_STALL
-            if (e_mu <= 10.0 * mu or at_floor) and mu > mu_min:
+            if drop_from is not None and short >= CRAWL_ITER and drop_from > CRAWL_DROP * mu:
+                # the steps after a large decrease crawl (relax_crawl): back to the geometric mean
+                mu, drop_from, short = float(np.sqrt(drop_from * mu)), None, 0
+            elif (e_mu <= 10.0 * mu or at_floor) and mu > mu_min:
+                drop_from, short = (mu if relax_crawl else None), 0
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
         sig = z / s
@@ -889,6 +913,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         if mu_next is not None:
             mu, mu_next = mu_next, None
         ad = min(a_d, 1.0) if accepted else 0.0
+        if drop_from is not None:
+            short = short + 1 if accepted and alpha < CRAWL_ALPHA else 0
         # the dual step, the multipliers kept within kappa_sigma of the primal-dual centre (IPOPT
         # (16)) and the new bound distances, in C where the kernels are available (_update_np)
         z, zl, zu, dl, du = (_update_np(ad, mu, KAPPA_SIGMA, z, dz, s, zl, dzl, zu, dzu, x, lb, ub, L, U)

@@ -289,7 +289,9 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
     stopped where it is still infeasible after V3_WARM_INFEASIBLE_ITER iterations). A solve that
     finds no feasible point from a nearly feasible start is solved once more from it with a
     smaller bound push and barrier parameter, except on ``wide`` windows (NEAR_START_VIOLATION).
-    V3's windows get V3_MAX_SOC corrections where not ``wide``, and ``feasible_trials``."""
+    V3's windows get V3_MAX_SOC corrections where not ``wide``, and ``feasible_trials``; their warm
+    attempts (from V3_WARM_MU0) ``relax_crawl``: the barrier parameter raised back where the steps
+    after a large decrease crawl."""
     if opts.solver == "ipopt":
         res = ipopt.solve(nlp, x0, tol=SOLVER_TOL)
     elif opts.solver == "fatrop":
@@ -305,7 +307,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             solve = ipm.solve
         res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                     bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
-                    **({} if watch is None else {"stop": watch}))
+                    **({} if watch is None else {"stop": watch}), **({"relax_crawl": True} if v3_warm else {}))
         stalled = watch is not None and watch.reason == "stalled"
         if v3_warm and res.termination is Termination.MAX_ITER and _feasible(res) and V3_WARM_CONTINUE > 0:
             # the warm start ran out of iterations at a feasible iterate: continued from there
@@ -319,7 +321,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                        bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0)
+                        bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0, relax_crawl=True)
             res = _second_try(warm, res)
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
