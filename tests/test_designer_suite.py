@@ -136,3 +136,23 @@ def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name, 
     assert res.status.value == "feasible" and win.solver == "ipm" and "IPOPT not tried" in win.detail
     assert res.certificate.holds
     assert now.ise < res.ise <= floor
+
+
+def test_wide_v4_crawl_converges_past_the_former_iteration_limit(by_name):
+    # r9-158 (1 -> 1e6 -> 1 N/m): V4's wide window crawls, a front of violated conditions moving by
+    # about one sample an iteration with the objective falling at every one, and converges after
+    # 1,085 iterations; at the former limit of 1,000 (window_solve.WIDE_MAX_ITER, still that of the
+    # other wide windows) it stopped `feasible` (docs/designer.md, "The inertia correction's floor")
+    from vicopt.designer import design, resolve, window_solve
+    from vicopt.filters import filter_problem
+    from vicopt.metrics import ise
+    from vicopt.problem import problem_from_dict
+
+    problem = problem_from_dict(by_name["r9-158-edge-edge-huge"])
+    res = design(problem, resolve(problem, {"storage": "v4"}))
+    assert res.status.value == "acceptable", res.detail
+    assert res.certificate.holds
+    assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
+    longest = max(res.axes["x"].windows, key=lambda w: w.iterations)
+    assert longest.solver == "ipm"
+    assert window_solve.WIDE_MAX_ITER < longest.iterations <= window_solve.WIDE_V4_MAX_ITER

@@ -51,6 +51,18 @@ IPOPT_FALLBACK_MAX_ITER = 200
 #: Iteration limit of the interior point on a wide window (transcription.WIDE_RANGE).
 WIDE_MAX_ITER = 1000
 
+#: The same on V4's wide windows with coupled damping (storage "v4", not free). There the interior
+#: point crawls: the full step leaves c > 0 (826 of r31-033's last 900 iterations; one second-order
+#: correction restores it in 20), the fraction to the boundary on the slacks' linearisation is
+#: 0.09 (median) and the feasible step 0.033, and the first violated stage moves by 0.5-1 sample an
+#: iteration (1154 -> 787 over iterations 50-600): a front travelling through the rise of k, the
+#: objective falling at every iteration. No feasible trial is rejected by the merit (watchdog and
+#: nonmonotone acceptance change nothing). Random suite, from their limit of 1,000 (`feasible`):
+#: r9-158 and r137-158 converge after 1,085 and 1,083 iterations, r31-033 after 1,556 (ISE
+#: 1.1024 -> 0.9625 s); r73-108 needs 5,838 (ISE 1.287 -> 0.716 s at 17 s CPU), is cut here
+#: (docs/designer.md, "The inertia correction's floor").
+WIDE_V4_MAX_ITER = 2000
+
 #: The interior point's bound push on a wide window with coupled damping: the default 1e-2 of the
 #: log-stiffness range moves the start's samples at k_lo by 15 % of k_lo (a step at the window's
 #: edge that (30) forbids); 1e-4 moves them by 0.14 %. r9-033 of the random suite (edge-huge):
@@ -641,7 +653,7 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
         # a grown window starts from the solution of the window it grew from (GROWN_MU0)
         mu0, warm_max_iter = GROWN_MU0, GROWN_WARM_MAX_ITER
     if wide:  # log-stiffness windows take more iterations (371-496 on the 1 -> 1e6 -> 1 N/m step)
-        max_iter = max(max_iter, WIDE_MAX_ITER)
+        max_iter = max(max_iter, WIDE_V4_MAX_ITER if (storage == "v4" and not free) else WIDE_MAX_ITER)
         if not free:
             bound_push = WIDE_BOUND_PUSH
     n, p = w.n, model.p
