@@ -319,7 +319,7 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             solve = ipm.solve
         res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
                     bound_push=bound_push, barrier=barrier, **({} if mu0 is None else {"mu0": mu0}),
-                    **({} if watch is None else {"stop": watch}), **({"relax_crawl": True} if v3_warm else {}))
+                    stop=watch, relax_crawl=v3_warm)
         stalled = watch is not None and watch.reason == "stalled"
         if v3_warm and res.termination is Termination.MAX_ITER and _feasible(res) and V3_WARM_CONTINUE > 0:
             # the warm start ran out of iterations at a feasible iterate: continued from there
