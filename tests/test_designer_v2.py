@@ -180,3 +180,48 @@ def test_no_rise_removes_a_residual_only():
     assert np.max(np.abs(out - k)) <= 2.1e-9  # the largest rise removed (30 + 2e-9 -> 30)
     rise = np.array([40.0, 40.0, 40.0 * (1 + 10 * NO_RISE_RTOL), 30.0])  # a real rise stays
     assert np.array_equal(no_rise(rise), rise)
+
+
+@pytest.mark.parametrize("seed, lead", [(0, 0), (2, 7)])
+def test_start_without_the_monotone_cap_holds_v2_with_the_design_alpha(seed, lead):
+    """``monotone=False`` keeps the two (13) caps of every period (with the design's alpha and
+    margin) and drops only the alpha-monotone one: the checker's V2 with that alpha still holds."""
+    problem = _random_problem(seed)
+    alpha = problem.alpha() * (1 - SAMPLED_ALPHA)
+    a = v2_start_axis(problem, "x", alpha, lead, monotone=False)
+    dt, q = problem.dt, 1 - SAMPLED_MARGIN
+    r = np.diff(a.k) / dt + alpha * np.diff(a.d) / dt
+    assert np.all(r <= 2 * alpha * q * np.minimum(a.k[:-1], a.k[1:]) + 1e-9 * np.max(a.k))
+    assert np.min(a.d) >= alpha * a.mass
+    assert check(Profile(t=problem.times(), axes={"x": a}), "v2", alpha=alpha).holds
+    assert np.ptp(a.k) > 0.5 * np.ptp(problem.desired_axis("x").k)
+
+
+@pytest.fixture(scope="module")
+def monotone_problem(tmp_path_factory):
+    return by_id(tmp_path_factory.mktemp("suite_csv_s211"), 102, ("r211-101",), seed=211)["r211-101"]
+
+
+def test_v2_design_no_worse_than_filter_19_where_the_monotone_cap_slowed_the_start(monotone_problem):
+    """r211-101 (explicit damping, 250 Hz): k falls 312 -> 2.6 N/m while d rises 1.7 -> 43.6 N s/m.
+    The free-damping start's alpha-monotone cap dd/dt <= 2 (1 - mu) k slowed that fall (ISE
+    0.0101 s at its best lead against filter (19)'s 0.00796 s), and the coupled design (0.00858 s)
+    and the free one (0.00837 s) tracked worse than filter (19), whose output fails (13) with the
+    design's alpha. The coupled design has no such condition: the start without it tracks
+    better than filter (19) and stands (status filter), certified."""
+    problem = problem_from_dict(monotone_problem)
+    alpha = problem.alpha() * (1 - SAMPLED_ALPHA)
+    desired = problem.desired_profile()
+    e_filter = ise(filter_problem(problem, "v2"), desired)
+    t = problem.times()
+    des = single(t, "x", desired.axes["x"])
+    capped, _ = v2_best_lead(problem, "x", alpha)
+    free, _ = v2_best_lead(problem, "x", alpha, monotone=False)
+    assert ise(single(t, "x", capped), des) > e_filter > ise(single(t, "x", free), des)
+    res = design(problem, resolve(problem, {"storage": "v2"}))
+    assert res.success, res.detail
+    assert check(res.profile, "v2", alpha=res.alpha).holds
+    assert check_sampled(res.profile, "v2", alpha=res.alpha).holds
+    assert res.ise == pytest.approx(ise(res.profile, desired), rel=1e-12)
+    assert res.ise <= e_filter, (res.ise, e_filter)
+    assert "no alpha-monotone cap" in res.axes["x"].detail

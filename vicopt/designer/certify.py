@@ -326,11 +326,12 @@ def v2_start_profile(problem: Problem, alpha: float) -> Profile:
     return Profile(t=problem.times(), axes=axes, meta={"method": "v2-design-start", "problem": problem.name})
 
 
-def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0) -> AxisProfile:
+def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0, monotone: bool = True) -> AxisProfile:
     """One axis of :func:`v2_start_profile`, the filter driven by the desired profile advanced by
     ``shift`` samples (kbar[n + shift], the last value held beyond the end; non-causal, as the
     design may be). The output starts at kbar[0] and holds the same per-period conditions for
-    any input, so it is a feasible point of the V2 design with free damping for every shift.
+    any input, so it is a feasible point of the V2 design with free damping for every shift
+    (with ``monotone`` False, of V2's conditions with ``alpha`` only: no alpha-monotone cap).
 
     Parameters
     ----------
@@ -342,6 +343,8 @@ def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0) -> 
         The design's alpha [1/s].
     shift : int
         Samples by which the filter's input leads the desired profile (>= 0).
+    monotone : bool
+        The alpha-monotone cap of free damping (``MultiLevelFilter(monotone=...)``); default True.
 
     Returns
     -------
@@ -352,7 +355,7 @@ def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0) -> 
     k_in = np.concatenate([des.k[shift:], np.full(shift, des.k[-1])])
     d_in = np.concatenate([des.d[shift:], np.full(shift, des.d[-1])])
     st = MultiLevelFilter("v2", des.mass, problem.beta, problem.dt, float(des.k[0]), float(des.d[0]),
-                          alpha=alpha, margin=SAMPLED_MARGIN)
+                          alpha=alpha, margin=SAMPLED_MARGIN, monotone=monotone)
     k, d = run(st, k_in, d_in)
     return AxisProfile(k=k, d=d, mass=des.mass)
 
@@ -362,7 +365,7 @@ def v2_start_axis(problem: Problem, name: str, alpha: float, shift: int = 0) -> 
 V2_LEADS = (0,) + tuple(2 ** j for j in range(9))
 
 
-def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile, int]:
+def v2_best_lead(problem: Problem, name: str, alpha: float, monotone: bool = True) -> Tuple[AxisProfile, int]:
     """The start of :func:`v2_start_axis` with the lead of :data:`V2_LEADS` that tracks best (ISE):
     the V2 design's own floor. Without a lead it tracks about 1 % worse than filter (19) (the
     per-period margin); a lead of a few samples more than makes up for it on every axis measured
@@ -376,6 +379,8 @@ def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile
         Axis name.
     alpha : float
         The design's alpha [1/s].
+    monotone : bool
+        As :func:`v2_start_axis`.
 
     Returns
     -------
@@ -391,7 +396,7 @@ def v2_best_lead(problem: Problem, name: str, alpha: float) -> Tuple[AxisProfile
     for lead in V2_LEADS:
         if lead > N:
             break
-        ax = v2_start_axis(problem, name, alpha, lead)
+        ax = v2_start_axis(problem, name, alpha, lead, monotone)
         e = ise(single(t, name, ax), des)
         if best is None or e < best[0]:
             best = (e, ax, lead)

@@ -119,14 +119,19 @@ class MultiLevelFilter:
         condition of free damping). These are the V2 designer's per-period conditions
         (vicopt.designer.storages.v2); with the designer's alpha the output is a feasible point
         of the V2 design with free damping (docs/designer.md, "What never worse means for V2").
+    monotone : bool
+        Law "v2" with ``margin`` > 0 only: False drops the alpha-monotone cap and keeps the two
+        (13) caps, a feasible point of V2's conditions with the design's alpha but not of the
+        design with free damping (the coupled V2 design's last candidate; default True).
     """
 
     def __init__(self, law: str, mass: float, beta: float, dt: float, k_init: float, d_init: float,
-                 alpha: float = 0.0, margin: float = 0.0):
+                 alpha: float = 0.0, margin: float = 0.0, monotone: bool = True):
         if law not in LAWS:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
         self.law, self.m, self.beta, self.dt, self.alpha = law, float(mass), float(beta), float(dt), float(alpha)
         self.margin = float(margin)
+        self.monotone = bool(monotone)
         self.seg = Segment(float(k_init), float(d_init), float(k_init), float(d_init), self.m, self.alpha)
         self.gamma = 0.0
         self.n = 0
@@ -211,6 +216,8 @@ class MultiLevelFilter:
         caps = ((seg.v2den / dt, 2.0 * a * q * k),                              # (13) at k[n]
                 (seg.v2den / dt - 2.0 * a * q * seg.delta_k, 2.0 * a * q * k),  # (13) at k[n+1]
                 (seg.delta_d / dt - 2.0 * q * dk_neg, 2.0 * q * k))            # alpha-monotone
+        if not self.monotone:
+            caps = caps[:2]
         for c, rhs in caps:
             if c > 0.0 and step * c > rhs:
                 step = max(rhs, 0.0) / c
