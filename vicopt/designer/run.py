@@ -303,7 +303,8 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
     with the best lead of its input (:func:`.certify.v2_best_lead`), and that start itself
     (status ``filter``); with coupled damping, where none of these tracks as well as filter (19),
     also that start without the alpha-monotone cap (a condition of free damping only, which
-    slows a fall of k whose damping rises; status ``filter``). Why coupled damping can track worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
+    slows a fall of k whose damping rises; status ``filter``). Why coupled damping can track
+    worse: with d tied to k (the damping-ratio rule) the design's feasible set does not contain
     filter (19)'s output, whose damping follows the straight (k, d) line to each target
     (docs/designer.md, "What never worse means for V2")."""
     t = problem.times()
@@ -338,9 +339,10 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
             # the coupled design has no alpha-monotone condition (free damping's 2 k - ddot >= 0):
             # the start without that cap, where it slowed a fall of k whose damping rises (r211-101)
             max_, mlead = v2_best_lead(problem, n, alpha, monotone=False)
+            ahead = f", its input {mlead} samples ahead" if mlead else ""
             mrep = replace(reports[n], status=SolveStatus.FILTER,
-                           detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin "
-                                  "on (13), no alpha-monotone cap" + (f", its input {mlead} samples ahead" if mlead else ""))
+                           detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period "
+                                  f"margin on (13), no alpha-monotone cap{ahead}")
             e_m = _certified_ise(t, n, max_, mrep, alpha, des)
             if e_m is not None:
                 cands.append((e_m, 3, max_, mrep))
