@@ -310,6 +310,16 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
     t = problem.times()
     axes, reps = dict(prof.axes), dict(reports)
     iters, build_s, solve_s = 0, 0.0, 0.0
+
+    def start_candidate(n: str, why: str, des, ax: AxisProfile, lead: int, order: int, cap: str = "") -> tuple:
+        """Axis ``n``'s start ``ax`` (filter (19) with the design's alpha and per-period margin,
+        ``cap`` naming its caps where not the default, its input ``lead`` samples ahead) as the
+        candidate (ISE or None where uncertified, order, axis, report with status ``filter``)."""
+        rep = replace(reports[n], status=SolveStatus.FILTER,
+                      detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin{cap}"
+                             + (f", its input {lead} samples ahead" if lead else ""))
+        return _certified_ise(t, n, ax, rep, alpha, des), order, ax, rep
+
     for n in problem.axis_names:
         des = single(t, n, desired.axes[n])
         e_filter = ise(single(t, n, filt.axes[n]), des)
@@ -330,22 +340,15 @@ def _v2_candidates(problem: Problem, opts: DesignOptions, alpha: float, prof: Pr
             fax = AxisProfile(k=out.k, d=out.d, mass=lax.mass)
             cands.append((_certified_ise(t, n, fax, out.report, alpha, des), 1, fax,
                           replace(out.report, note=f"V2 with free damping: {why}")))
-        srep = replace(reports[n], status=SolveStatus.FILTER,
-                       detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period margin"
-                              + (f", its input {lead} samples ahead" if lead else ""))
-        cands.append((_certified_ise(t, n, lax, srep, alpha, des), 2, lax, srep))
+        cands.append(start_candidate(n, why, des, lax, lead, 2))
         cands = [c for c in cands if c[0] is not None]
         if opts.damping == "coupled" and not any(c[0] <= e_filter for c in cands):
             # the coupled design has no alpha-monotone condition (free damping's 2 k - ddot >= 0):
             # the start without that cap, where it slowed a fall of k whose damping rises (r211-101)
             max_, mlead = v2_best_lead(problem, n, alpha, monotone=False)
-            ahead = f", its input {mlead} samples ahead" if mlead else ""
-            mrep = replace(reports[n], status=SolveStatus.FILTER,
-                           detail=f"{why}; the axis is filter (19) run with the design's alpha and per-period "
-                                  f"margin on (13), no alpha-monotone cap{ahead}")
-            e_m = _certified_ise(t, n, max_, mrep, alpha, des)
-            if e_m is not None:
-                cands.append((e_m, 3, max_, mrep))
+            cand = start_candidate(n, why, des, max_, mlead, 3, cap=" on (13), no alpha-monotone cap")
+            if cand[0] is not None:
+                cands.append(cand)
         if cands:
             _, _, axes[n], reps[n] = min(cands, key=lambda c: (c[0], c[1]))
     return Profile(t=t, axes=axes, meta=prof.meta), reps, iters, build_s, solve_s
