@@ -8,7 +8,7 @@
   iterations each), then took 156 from ipm's default start; continued, 27;
 - a warm attempt still infeasible after ``window_solve.V3_WARM_INFEASIBLE_ITER`` iterations is
   stopped and tried with the smaller bound push: on r9-096's free-damping window it ran 150
-  iterations infeasible, then 28 with the smaller push;
+  iterations infeasible, then 28 with the smaller push; that retry is watched alike;
 - up to ``window_solve.V3_MAX_SOC`` second-order corrections an iteration end the crawl of
   r9-067's warm attempt (61 iterations, no continuation), and trial points that satisfy every
   condition, judged on s = c while infeasible (``ipm.solve``'s ``feasible_trials``), the
@@ -148,6 +148,9 @@ def test_warm_attempt_still_infeasible_is_stopped_and_retried_with_the_smaller_p
         kw, nxt = runs[i + 1]  # the same window with the smaller push, from the same warm mu0
         assert kw["bound_push"] == window_solve.V3_WARM_RETRY_PUSH and kw["mu0"] == window_solve.V3_WARM_MU0
         assert nxt.success
+        # the retry is watched as the first attempt is (r257-000's 7,601-sample window: the retry
+        # ran 150 iterations to its limit, stalled at mu0 with corrections; now stopped after 27)
+        assert isinstance(kw.get("stop"), window_solve._WarmWatch)
     # the free-damping window took 150 infeasible warm iterations, then 28: now 31 + 28
     assert sum(r.iterations for _, r in runs) < 150, [(kw.get("bound_push"), r.iterations) for kw, r in runs]
 

@@ -116,7 +116,12 @@ WIDE_V3_B_REF = 0.3
 #: without success, then IPOPT; status fallback, 8.6 s CPU). With 1e-4: 31 iterations, acceptable,
 #: 1.7 s, ISE +5e-7 relative. Not the first attempt's push: on coupled windows the stiffness's
 #: plateaus on its bounds, pushed 1e-4 inside, took longer (r9-057: 40 -> 133 iterations), and on
-#: free-damping windows of 15 explicit-damping suite problems 1-4 % more iterations.
+#: free-damping windows of 15 explicit-damping suite problems 1-4 % more iterations. This retry
+#: is watched as the first attempt is (``_WarmWatch``: still infeasible after
+#: V3_WARM_INFEASIBLE_ITER iterations, or stalled under inertia corrections), then ipm's default
+#: start follows: r257-000-steps' 7,601-sample window (axis z) ran it 150 iterations at mu0 with a
+#: KKT error of 1e2 (corrections in 52) before the default start's 135 (objective 0.78 against the
+#: retry's 5.2: V3's optimum is far from V4's there); now stopped after 27, V3 CPU 5.4 -> 3.9 s.
 V3_WARM_RETRY_PUSH = 1e-4
 
 #: Iterations of the continuation of V3's warm attempt where it ends at its iteration limit
@@ -333,7 +338,8 @@ def _solve_nlp(nlp, x0: np.ndarray, storage: str, free: bool, opts: DesignOption
             # a bound, pushed inside, can violate V3's conditions), then from ipm's default
             warm = res
             res = solve(nlp, x0, tol=SOLVER_TOL, max_iter=warm_iter, progress=progress, mu_min=mu_min,
-                        bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0, relax_crawl=True)
+                        bound_push=V3_WARM_RETRY_PUSH, barrier=barrier, mu0=mu0, relax_crawl=True,
+                        stop=_WarmWatch())
             res = _second_try(warm, res)
         if mu0 is not None and not res.success:  # the warm start failed: the solve from ipm's default
             warm = res
