@@ -399,7 +399,8 @@ def _box_smoothing_minimum(target: np.ndarray, dt: float, rho: float, lo: float,
 
 
 def _box_smoothing_bracket(target: np.ndarray, dt: float, rho: float, lo: float, hi: float,
-                           enough: float = np.inf, nl: int = 1, nr: int = 0) -> Tuple[float, float]:
+                           enough: float = np.inf, nl: int = 1, nr: int = 0,
+                           state: Optional[dict] = None) -> Tuple[float, float]:
     """(lower, upper) [s]: lower as below; upper the objective at a point in the box (the last
     iterate clipped into it, the smallest such value seen; inf where none is evaluated), at least
     the minimum.
@@ -416,41 +417,74 @@ def _box_smoothing_bracket(target: np.ndarray, dt: float, rho: float, lo: float,
     ``enough`` [s]: the iterations stop once the bound reaches it, or once the objective at the
     iterate clipped into the box (a feasible point: at least the box minimum) is below it, where
     no bound can reach it (the caller's question, whether the minimum is at least ``enough``, is
-    answered either way). ``nl``, ``nr``: as :func:`_smoothing_minimum` (the box on the free
-    samples only)."""
-    N = len(target) - 1
-    if rho <= 0 or N < 2:
-        return 0.0, np.inf
-    ab, rhs, c = _smoothing_system(target, dt, rho, nl, nr)
-    factor = cholesky_banded(ab)
+    answered either way); none runs where the unconstrained minimum clipped into the box is
+    below it (the lower bound returned then that of :func:`_smoothing_minimum`). ``nl``, ``nr``:
+    as :func:`_smoothing_minimum` (the box on the free samples only).
+
+    ``state``: a dict (empty at the first call) in which the call leaves where its iterations
+    stopped; a later call with the same series and box but another ``enough`` resumes there. The
+    iterates do not depend on ``enough`` (only where they stop does), so the resumed call gives
+    the answer a fresh one would: where the saved iterate already decides its ``enough`` it
+    stops there (its bound or point holds for the fresh iterations too: they never pass a bound
+    >= enough above a point < enough), else it continues the same iterations (r31-152 of the
+    random suite, V3 asks at 0.0095394 then 0.0095067: 35 + 36 ms fresh, 35 + 2 ms resumed)."""
+    st = {} if state is None else state
+    if "done" in st:  # the iterations have ended (or never ran): the same answer for any enough
+        return st["done"]
+    if "factor" not in st:
+        N = len(target) - 1
+        if rho <= 0 or N < 2:
+            st["done"] = (0.0, np.inf)
+            return st["done"]
+        ab, rhs, c = _smoothing_system(target, dt, rho, nl, nr)
+        factor = cholesky_banded(ab)
+        zero = np.zeros(len(rhs))
+        best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0, nl, nr)
+        width = hi - lo
+        if not width > 0:
+            st["done"] = (max(dt * best, 0.0), np.inf)
+            return st["done"]
+        y = cho_solve_banded((factor, False), rhs)
+        if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
+            st["done"] = (max(dt * best, 0.0), dt * _smoothing_value(target, c, y, nl, nr)[0])
+            return st["done"]
+        # the unconstrained minimum clipped into the box, a feasible point: where it is below
+        # enough, no bound reaches enough and the iterations would only find that out (the
+        # answer the same; a step's ringing clipped, r9-182 of the random suite: 7.5 -> 1 ms)
+        clipped = dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0]
+        st.update(ab=ab, rhs=rhs, c=c, factor=factor, best=best, y=y, clipped=clipped)
+    if "it" not in st:  # the iterations not started
+        if np.isfinite(enough) and st["clipped"] < enough:
+            return max(dt * st["best"], 0.0), st["clipped"]
+        width = hi - lo
+        y = np.clip(st["y"], lo + 1e-2 * width, hi - 1e-2 * width)
+        _, g = _smoothing_value(target, st["c"], y, nl, nr)
+        mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
+        sl, su = y - lo, hi - y
+        st.update(it=0, y=y, sl=sl, su=su, zl=mu / sl, zu=mu / su, upper=np.inf)
+    ab, rhs, c, factor = st["ab"], st["rhs"], st["c"], st["factor"]
     nfree = len(rhs)  # free samples
-    zero = np.zeros(nfree)
-    best = _dual_value(target, c, factor, rhs, zero, zero, 0.0, 0.0, nl, nr)
-    width = hi - lo
-    if not width > 0:
-        return max(dt * best, 0.0), np.inf
-    y = cho_solve_banded((factor, False), rhs)
-    if float(np.min(y)) >= lo and float(np.max(y)) <= hi:  # the unconstrained minimum is in the box
-        return max(dt * best, 0.0), dt * _smoothing_value(target, c, y, nl, nr)[0]
-    y = np.clip(y, lo + 1e-2 * width, hi - 1e-2 * width)
-    _, g = _smoothing_value(target, c, y, nl, nr)
-    mu = max(1e-2 * float(np.mean(np.abs(g))) * width, 1e-300)
-    sl, su = y - lo, hi - y
-    zl, zu = mu / sl, mu / su
+    best, upper = st["best"], st["upper"]  # upper: the objective at the iterate clipped into the box, where evaluated
+    y, sl, su, zl, zu = st["y"], st["sl"], st["su"], st["zl"], st["zu"]
 
     def longest(x, dx):  # the largest step in [0, 1] that keeps x + a dx >= 0
         neg = dx < 0
         return min(1.0, float(np.min(-x[neg] / dx[neg]))) if neg.any() else 1.0
 
-    upper = np.inf  # the objective at the iterate clipped into the box, where evaluated
-    for _ in range(BOX_MAX_ITER):
+    ended = True  # the iterations ended for a reason other than enough (converged, stalled, the limit)
+    it = st["it"]
+    while it < BOX_MAX_ITER:
         value, g = _smoothing_value(target, c, y, nl, nr)
         gap = float(zl @ sl + zu @ su)
-        if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value) or dt * best >= enough:
+        if value - best <= BOX_GAP_RTOL * abs(value) or not gap > 1e-15 * abs(value):
+            break
+        if dt * best >= enough:
+            ended = False
             break
         if np.isfinite(enough):
             upper = min(upper, dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0])
             if upper < enough:
+                ended = False
                 break
         rd = g - zl + zu
         M = 2.0 * ab
@@ -485,7 +519,14 @@ def _box_smoothing_bracket(target: np.ndarray, dt: float, rho: float, lo: float,
             q = _dual_value(target, c, factor, rhs, zl, zu, lo, hi, nl, nr)
             if np.isfinite(q):
                 best = max(best, q)
-    return max(dt * best, 0.0), min(upper, dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0])
+        it += 1
+    out = max(dt * best, 0.0), min(upper, dt * _smoothing_value(target, c, np.clip(y, lo, hi), nl, nr)[0])
+    if ended:
+        st.clear()
+        st["done"] = out
+    else:
+        st.update(it=it, y=y, sl=sl, su=su, zl=zl, zu=zu, best=best, upper=upper)
+    return out
 
 
 def _dual_linear(target: np.ndarray, c: float, factor: np.ndarray, rhs: np.ndarray, q: np.ndarray,
@@ -850,7 +891,7 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         [s] Where the bound is only compared with this value: the box minimum's iterations stop
         once the answer (bound >= enough or not) is known (:func:`_box_smoothing_minimum`), so
         the bound returned is tight only near ``enough``; default inf (as tight as they get).
-    bracket : list of two floats, optional
+    bracket : list of two floats (and a dict), optional
         [s] [lower, upper] from earlier calls on the same axis and options (start: [0, inf]): a
         lower bound of the minimum and the objective of a point in the box (at least the
         minimum). Where it answers the question (lower >= enough, or upper < enough: then no
@@ -859,7 +900,9 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         the minimum is below it); else the bracket is narrowed by this call's. V3 asks twice per
         axis, before and after the b-free solve (``run._v3_candidates``), with an ``enough``
         lower by 4e-4 - 1e-2 relative, and the gap of the first answer is 1-60 % (seed 9 r9-087,
-        r9-127, r9-082).
+        r9-127, r9-082). A third item, a dict (start: empty), keeps where the box minimum's
+        iterations stopped, and a call that iterates resumes there (``state`` of
+        :func:`_box_smoothing_bracket`: the same answer).
 
     Returns
     -------
@@ -870,20 +913,21 @@ def objective_floor(problem: Problem, name: str, opts: DesignOptions, des: AxisP
         if bracket[0] >= enough or bracket[1] < enough:
             return bracket[0]
     lower, upper = _floor_of(des.k, des.d, des.k, problem.dt, opts, objective_span(des.k), objective_span(des.d),
-                             enough, bracketed=True)
+                             enough, bracketed=True, state=bracket[2] if bracket is not None and len(bracket) > 2 else None)
     if bracket is not None:
         bracket[0], bracket[1] = max(bracket[0], lower), min(bracket[1], upper)
     return lower
 
 
 def _floor_of(kbar: np.ndarray, dbar: np.ndarray, kbox: np.ndarray, dt: float, opts: DesignOptions, sk: float,
-              sd: float, enough: float, nl: int = 1, nr: int = 0, bracketed: bool = False):
+              sd: float, enough: float, nl: int = 1, nr: int = 0, bracketed: bool = False,
+              state: Optional[dict] = None):
     """The floor of :func:`objective_floor` and :func:`window_floor` [s]: the box minimum of the
     series kbar [N/m] (its first sample fixed) within [min kbox, max kbox] widened by
     FLOOR_BOX_WIDEN, plus with free damping w_d times the unbounded minimum of dbar [N s/m]; S_k =
     ``sk``, S_d = ``sd`` the spans of the whole axis's desired series; ``nl``, ``nr``: as
     :func:`_smoothing_minimum`. ``bracketed``: (that lower bound, the objective of a point in the
-    box, :func:`_box_smoothing_bracket`) instead."""
+    box, :func:`_box_smoothing_bracket`) instead; ``state``: that of :func:`_box_smoothing_bracket`."""
     rho = float(opts.regularisation)
     target = kbar / sk
     lo, hi = float(np.min(kbox)) / sk, float(np.max(kbox)) / sk
@@ -892,7 +936,7 @@ def _floor_of(kbar: np.ndarray, dbar: np.ndarray, kbox: np.ndarray, dt: float, o
     total = 0.0
     if opts.damping == "free":
         total = float(opts.damping_weight) * _smoothing_minimum(dbar / sd, dt, rho, nl, nr)
-    lower, upper = _box_smoothing_bracket(target, dt, rho, lo - widen, hi + widen, enough - total, nl, nr)
+    lower, upper = _box_smoothing_bracket(target, dt, rho, lo - widen, hi + widen, enough - total, nl, nr, state)
     return (total + lower, total + upper) if bracketed else total + lower
 
 

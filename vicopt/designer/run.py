@@ -77,6 +77,30 @@ V3_FLOOR_RTOL = 1e-4
 V2_BOUND_RTOL = 1e-6
 
 
+def _best_candidate(cands: List[list], verdict: Callable[[list], str]) -> Optional[list]:
+    """The candidate V3 keeps on one axis: the lowest objective among those that hold the held
+    certificate with their own b, else the lowest objective (ties: the first added), as
+    ``min(cands, key=(verdict != "", objective))``. ``cands``: [objective [s], axis, report,
+    held verdict, ...] in the order added, the verdict None where not known yet; it is computed
+    (``verdict(candidate)``, :func:`.certify.held_verdict`; it may set the axis's b, the V4
+    candidate's) and stored only for the candidates in
+    ascending objective up to the first that holds: a candidate above one that holds cannot be
+    chosen, whatever its verdict (on r9-182 of the random suite the V2 candidate, above the
+    b-free optimum that holds it). None where there is no candidate."""
+    if not cands:
+        return None
+    if not all(np.isfinite(c[0]) for c in cands):  # no order to trust: every verdict, and min itself
+        for c in cands:
+            c[3] = verdict(c) if c[3] is None else c[3]
+        return min(cands, key=lambda c: (bool(c[3]), c[0]))
+    order = sorted(cands, key=lambda c: c[0])  # stable: ties in the order added
+    for c in order:
+        c[3] = verdict(c) if c[3] is None else c[3]
+        if not c[3]:
+            return c
+    return order[0]
+
+
 def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Profile, rep4: Dict[str, AxisReport],
                    progress: Optional[Callable], desired: Profile, filt: Profile
                    ) -> Tuple[Profile, Dict[str, AxisReport], int, float, float, FrozenSet[str]]:
@@ -106,10 +130,15 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     t = problem.times()
     cands: Dict[str, list] = {n: [] for n in problem.axis_names}
 
-    def add(prof, reps, label, b_of, only=None):
-        # b_of(n, a) -> (b, checked): checked when V3's sample certificate and the held one with
-        # that b are already known to hold (v3_held_b_checked found them choosing b); returns
-        # the axes whose candidate holds V3's sample certificate
+    def judge(n, c):  # a candidate's held verdict with its own b
+        return held_verdict(t, n, c[1], "v3", desired.axes[n])
+
+    def add(prof, reps, label, b_of, only=None, verdict=judge):
+        # b_of(n, a) -> (b, checked): checked True when V3's sample certificate and the held one
+        # with that b are already known to hold (v3_held_b_checked found them choosing b), "cert"
+        # when the sample certificate is; returns the axes whose candidate holds V3's sample
+        # certificate. The held verdict (None: not known yet) only where the choice needs it
+        # (_best_candidate: ``verdict(n, c)``)
         added = set()
         for n, a in prof.axes.items():
             if reps[n].status is SolveStatus.FAILED or (only is not None and n not in only):
@@ -118,21 +147,38 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
             ax = replace(a, extra={"b": b})
             if not checked and not axis_certificate(t, n, ax, "v3", alpha).holds:
                 continue
-            held = "" if checked else held_verdict(t, n, ax, "v3", desired.axes[n])
-            value = objective_value(problem, single(t, n, ax), opts, desired)
-            cands[n].append((bool(held), value, ax, replace(reps[n], note=f"V3 result: {label}"), held))
+            value = objective_value(problem, single(t, n, ax), opts, desired)  # of k (and d): the same for any b
+            cands[n].append([value, ax, replace(reps[n], note=f"V3 result: {label}"),
+                             "" if checked is True else None, verdict])
             added.add(n)
         return added
 
-    add(v4, rep4, "V4 optimum (b = (1 - eps) d where that holds, else d)",
-        lambda n, a: v3_held_b_checked(t, n, a, desired.axes[n], alpha))
+    # the V4 optimum: its b (1 - eps) d where that holds both certificates (v3_held_b_checked), else d;
+    # where b = d holds V3's sample certificate the candidate is there either way, and its b and
+    # verdict are found only where the choice needs them (on r9-182 of the random suite the b-free
+    # optimum, lower and held, is chosen without them); elsewhere now, as the candidate's existence
+    # depends on them
+    def v4_verdict(n, c):
+        b, checked = v3_held_b_checked(t, n, v4.axes[n], desired.axes[n], alpha)
+        if checked:
+            c[1] = replace(v4.axes[n], extra={"b": b})
+            return ""
+        return judge(n, c)
+
+    def v4_b(n, a):
+        d = a.d.copy()
+        if axis_certificate(t, n, replace(a, extra={"b": d}), "v3", alpha).holds:
+            return d, "cert"
+        return v3_held_b_checked(t, n, a, desired.axes[n], alpha)
+
+    add(v4, rep4, "V4 optimum (b = (1 - eps) d where that holds, else d)", v4_b, verdict=v4_verdict)
 
     def b_start(n, a):
         des = desired.axes[n]
         return v3_b_start(a.d, v3_held_plan(des.k, des.d, des.mass, problem.dt))
 
     def best(n):
-        return min(cands[n], key=lambda c: (c[0], c[1])) if cands[n] else None
+        return _best_candidate(cands[n], lambda c: c[4](n, c))
 
     # the b-free and V2 solves only where they can win: not where the V4 candidate holds both
     # certificates and its objective is within V3_FLOOR_RTOL of the minimum with no condition
@@ -140,21 +186,27 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     # where the b-free optimum is at the floor
     # per axis, [lower, upper] of the floor from the calls so far (objective_floor's ``bracket``):
     # the second call, after the b-free solve, is mostly answered from the first one's
-    brackets = {n: [0.0, np.inf] for n in problem.axis_names}
+    brackets = {n: [0.0, np.inf, {}] for n in problem.axis_names}  # and where the floor's iterations stopped
 
     def at_floor(n):  # the best candidate so far holds the held certificate and is at the floor
-        c = best(n)
-        if c is None or c[0]:
+        if not cands[n]:
             return False
-        enough = c[1] / (1.0 + V3_FLOOR_RTOL)
+        # first the floor against the lowest objective (the best's is not below it): where the
+        # floor is below that, no held verdict is needed for the answer
+        enough = min(c[0] for c in cands[n]) / (1.0 + V3_FLOOR_RTOL)
+        if objective_floor(problem, n, opts, desired.axes[n], enough, brackets[n]) < enough:
+            return False
+        c = best(n)
+        if c is None or c[3]:
+            return False
+        enough = c[0] / (1.0 + V3_FLOOR_RTOL)
         return objective_floor(problem, n, opts, desired.axes[n], enough, brackets[n]) >= enough
 
     floor = frozenset(n for n in problem.axis_names if at_floor(n))
     for n in floor:
-        held, value, ax, rep, verdict = cands[n][0]
-        cands[n][0] = (held, value, ax, replace(rep, note=f"{rep.note}, within {V3_FLOOR_RTOL:g} of the objective's "
-                                                           "minimum with no condition but the stiffness box "
-                                                           "(no b-free or V2 solve)"), verdict)
+        rep = cands[n][0][2]
+        cands[n][0][2] = replace(rep, note=f"{rep.note}, within {V3_FLOOR_RTOL:g} of the objective's minimum with no "
+                                           "condition but the stiffness box (no b-free or V2 solve)")
     start = {n: (a.k, a.d, b_start(n, a)) for n, a in v4.axes.items()}
     solve3 = [n for n in problem.axis_names if n not in floor]
     rep3: Dict[str, AxisReport] = dict(rep4)  # the axes not solved keep the V4 design's report
@@ -217,12 +269,12 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
     def v2_can_win(n):  # a lower bound of the V2 candidate's objective is below the best so far
         # (the candidates so far as points: where one is feasible for the bound's rate floor
         # below ``enough``, that floor is not computed, the answer the same)
-        enough = best(n)[1] * (1.0 + V2_BOUND_RTOL)
+        enough = best(n)[0] * (1.0 + V2_BOUND_RTOL)
         return v2_objective_bound(problem, n, opts, alpha, desired.axes[n], enough,
-                                  points=[c[2].k for c in cands[n]]) < enough
+                                  points=[c[1].k for c in cands[n]]) < enough
 
     need = [n for n in problem.axis_names if n not in floor and not at_floor(n)
-            and (best(n) is None or best(n)[0] or v2_can_win(n))]
+            and (best(n) is None or best(n)[3] or v2_can_win(n))]
     iters, b_s, s_s = 0, 0.0, 0.0
     if need:
         v2prof, rep2, iters, b_s, s_s, _ = _run(problem, "v2", opts, alpha,
@@ -231,16 +283,16 @@ def _v3_candidates(problem: Problem, opts: DesignOptions, alpha: float, v4: Prof
         add(v2prof, rep2, "V2 optimum (b = alpha m)", lambda n, a: (np.full_like(a.d, alpha * a.mass), False))
     # the smooth filter's output, where no design holds the held certificate
     freps = {n: replace(rep3[n], status=SolveStatus.FILTER,
-                        detail="no V3 design holds the held certificate with its own b: " + best(n)[4]
+                        detail="no V3 design holds the held certificate with its own b: " + best(n)[3]
                         if best(n) is not None else "no V3 design holds its certificate")
              for n in problem.axis_names}
     add(filt, freps, "the smooth V4 filter's output", lambda n, a: (filter_axis_b(problem, n, a).extra["b"], False),
-        only=[n for n in problem.axis_names if best(n) is None or best(n)[0]])
+        only=[n for n in problem.axis_names if best(n) is None or best(n)[3]])
     axes, reps = {}, {}
     for n in problem.axis_names:
         c = best(n)
         if c is not None:
-            _, _, axes[n], reps[n], held = c
+            _, axes[n], reps[n], held, _ = c
             if held:
                 reps[n] = replace(reps[n], note=f"{reps[n].note}; {held}")
         else:  # nothing certified: left to never_worse (the filter's output)
