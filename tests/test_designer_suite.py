@@ -7,7 +7,7 @@ must hold the checker's certificate and track no worse than the online filter. T
 from __future__ import annotations
 
 import pytest
-from suite_util import rp
+from suite_util import by_id, rp
 
 
 PER_CLASS = 8  # 40 problems: of each class, 8 spread over the sizes up to MAX_SIZE
@@ -138,21 +138,47 @@ def test_feasible_iterate_at_the_iteration_limit_is_kept_without_ipopt(by_name, 
     assert now.ise < res.ise <= floor
 
 
-def test_wide_v4_crawl_converges_past_the_former_iteration_limit(by_name):
-    # r9-158 (1 -> 1e6 -> 1 N/m): V4's wide window crawls, a front of violated conditions moving by
-    # about one sample an iteration with the objective falling at every one, and converges after
-    # 1,085 iterations; at the former limit of 1,000 (window_solve.WIDE_MAX_ITER, still that of the
-    # other wide windows) it stopped `feasible` (docs/designer.md, "The inertia correction's floor")
-    from vicopt.designer import design, resolve, window_solve
+def _wide_v4(problem_dict):
+    from vicopt.designer import design, resolve
     from vicopt.filters import filter_problem
     from vicopt.metrics import ise
     from vicopt.problem import problem_from_dict
 
-    problem = problem_from_dict(by_name["r9-158-edge-edge-huge"])
+    problem = problem_from_dict(problem_dict)
     res = design(problem, resolve(problem, {"storage": "v4"}))
-    assert res.status.value == "acceptable", res.detail
     assert res.certificate.holds
     assert res.ise <= ise(filter_problem(problem, "v4-smooth"), problem.desired_profile())
-    longest = max(res.axes["x"].windows, key=lambda w: w.iterations)
-    assert longest.solver == "ipm"
-    assert window_solve.WIDE_MAX_ITER < longest.iterations <= window_solve.WIDE_V4_MAX_ITER
+    (win,) = res.axes["x"].windows
+    assert win.solver == "ipm"
+    return res, win
+
+
+def test_wide_v4_window_from_the_coarse_grid_start_converges_without_the_crawl(tmp_path):
+    # r73-108 (1 -> 1e6 -> 1 N/m): from the filter's output V4's wide window crawls (a front of
+    # active (29), (30) moving by about one sample an iteration): `feasible` at the iteration limit
+    # (window_solve.WIDE_V4_MAX_ITER), ISE 1.153 s; the optimum, ISE 0.7162 s, after 5,838. From the
+    # coarse grid's start (window_solve.COARSE_STEP) acceptable at that optimum within 400
+    # iterations (docs/designer.md, "Wide windows")
+    from vicopt.designer import window_solve
+
+    res, win = _wide_v4(by_id(tmp_path, 109, {"r73-108"}, seed=73)["r73-108"])
+    assert res.status.value == "acceptable", res.detail
+    assert "coarse-grid start" in win.detail and "filter's output" not in win.detail
+    assert win.iterations <= 400 < window_solve.WIDE_MAX_ITER
+    assert abs(res.ise - 0.7162) < 1e-3
+
+
+def test_wide_v4_crawl_from_the_filter_output_without_the_coarse_start(by_name, monkeypatch):
+    # r9-158: without the coarse start (COARSE_STEP = 0: the filter's output) the window crawls to
+    # 1,085 iterations, past the other wide windows' limit WIDE_MAX_ITER; from it, within 400,
+    # at the same optimum (the window's objective to 1e-6)
+    from vicopt.designer import window_solve
+
+    now, fast = _wide_v4(by_name["r9-158-edge-edge-huge"])
+    assert now.status.value == "acceptable" and "coarse-grid start" in fast.detail and fast.iterations <= 400
+    monkeypatch.setattr(window_solve, "COARSE_STEP", 0)
+    res, slow = _wide_v4(by_name["r9-158-edge-edge-huge"])
+    assert res.status.value == "acceptable", res.detail
+    assert "coarse-grid start" not in slow.detail
+    assert window_solve.WIDE_MAX_ITER < slow.iterations <= window_solve.WIDE_V4_MAX_ITER
+    assert abs(now.ise - res.ise) <= 1e-4 * res.ise

@@ -60,7 +60,8 @@ WIDE_MAX_ITER = 1000
 #: nonmonotone acceptance change nothing). Random suite, from their limit of 1,000 (`feasible`):
 #: r9-158 and r137-158 converge after 1,085 and 1,083 iterations, r31-033 after 1,556 (ISE
 #: 1.1024 -> 0.9625 s); r73-108 needs 5,838 (ISE 1.287 -> 0.716 s at 17 s CPU), is cut here
-#: (docs/designer.md, "The inertia correction's floor").
+#: (docs/designer.md, "The inertia correction's floor"). These windows now start from a coarse
+#: grid's solution (COARSE_STEP), the filter's output where that solve does not succeed.
 WIDE_V4_MAX_ITER = 2000
 
 #: The interior point's bound push on a wide window with coupled damping: the default 1e-2 of the
@@ -273,6 +274,80 @@ class WindowSolution:
     detail: str
     retry: Optional[Callable[[], "WindowSolution"]] = None  # the deferred IPOPT fallback
     bias: float = 0.0  # barrier offset of a plateau on a bound, normalised (windows.unsettled_edges)
+
+
+#: V4's wide windows with coupled damping start from a coarse grid's solution: the window solved
+#: first on every COARSE_STEP-th sample (period COARSE_STEP dt, the same conditions and objective;
+#: ``_coarse_start``) for COARSE_ITER iterations, its stiffness variable (log k) interpolated
+#: linearly onto every sample. From the filter's output the interior point crawls (a front of
+#: active (29), (30) moving by 0.5-1 sample an iteration, WIDE_V4_MAX_ITER); the coarse iterate has
+#: the optimum's early, slow rise of log k from the window's start (r73-108: k above 1 % of the
+#: log range from sample 84 on, the optimum 55, the filter's output 541). The coarse solve does not
+#: converge itself (it stalls at mu 1.8e-6 as the fine windows do, objective 749 -> 738 in 3,000
+#: iterations on r73-108): its first iterations give the shape. The interpolated start violates
+#: (30) by 1e2-3e2 (normalised) where the coarse samples meet the fixed levels; the interior
+#: point's l1 phase repairs it. Random suite (V4, ``random_problems.run_one``, fine iterations):
+#: r73-108 2,000 (`feasible`, ISE 1.153 s) -> 323 (acceptable, 0.7162 s: the optimum main reaches
+#: after 5,838), r9-158 1,085 -> 249, r137-158 1,083 -> 195, r31-033 1,556 -> 1,544. Steps 3-20
+#: and 25-400 coarse iterations tried (docs/designer.md, "Wide windows"): 4, 6, 10 and step 5
+#: with 25 coarse iterations left r73-108 at the limit. Where the solve from the coarse start does
+#: not succeed, the window is solved from the filter's output as before and the better stands.
+COARSE_STEP = 5
+COARSE_ITER = 80
+#: Fewest free samples of a window that gets the coarse start (the coarse window has 1 / COARSE_STEP).
+COARSE_MIN_SAMPLES = 200
+
+
+def _coarse_start(model: WindowModel, left: np.ndarray, right: np.ndarray, P: np.ndarray, lb: np.ndarray,
+                  ub: np.ndarray, x0: np.ndarray, lo: int, N: int) -> Optional[Tuple[np.ndarray, SolverResult]]:
+    """A start for a wide V4 window: the window on every COARSE_STEP-th free sample (period
+    COARSE_STEP dt; the same fixed neighbours, conditions and objective) solved from ``x0`` for
+    COARSE_ITER iterations, its variables interpolated linearly onto the free samples (log k on a
+    wide window; the fixed neighbours' levels one coarse period outside the first and last coarse
+    samples).
+
+    Parameters
+    ----------
+    model : WindowModel
+        The window's model (period dt [s]).
+    left, right : ndarray, shape (2 p,)
+        The fixed neighbour samples (normalised).
+    P : ndarray, shape (6, n + 2)
+        The stage parameters of the free samples and their two neighbours.
+    lb, ub : ndarray, shape (n, p)
+        The variables' bounds.
+    x0 : ndarray, shape (n, p)
+        The start (normalised).
+    lo : int
+        The first free sample.
+    N : int
+        The grid's last sample.
+
+    Returns
+    -------
+    (ndarray, SolverResult) or None
+        The interpolated start (n p,) and the coarse solve's result; None where the coarse solve
+        ends without a feasible iterate.
+    """
+    n, p = x0.shape
+    step = COARSE_STEP
+    rel = np.arange(-1, (n - 1) // step + 2) * step  # the coarse stages' centres, from the first free sample
+    Pc = np.array(P[:, np.clip(rel + 1, 0, n + 1)], float)
+    centre = lo + rel
+    Pc[4] = ((centre >= 1) & (centre <= N - 1)).astype(float)
+    Pc[5] = (centre == N).astype(float)
+    free = rel[1:-1]
+    nlp = stage_nlp(replace(model, dt=step * model.dt), left, right, Pc, lb[free].ravel(), ub[free].ravel())
+    res = ipm.solve(nlp, x0[free].ravel(), tol=SOLVER_TOL, max_iter=COARSE_ITER, mu_min=IPM_MU_MIN_COUPLED,
+                    bound_push=WIDE_BOUND_PUSH, barrier="monotone")
+    if not _feasible(res):
+        return None
+    X = res.x.reshape(-1, p)
+    at = np.concatenate([[-step], free, [free[-1] + step]])
+    ends = left.reshape(2, p)[1], right.reshape(2, p)[0]
+    xs = np.column_stack([np.interp(np.arange(n), at, np.concatenate([[ends[0][j]], X[:, j], [ends[1][j]]]))
+                          for j in range(p)])
+    return np.clip(xs, lb, ub).ravel(), res
 
 
 def _barrier_rule(storage: str, free: bool, wide: bool) -> str:
@@ -557,6 +632,8 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     of by the IPOPT fallback (r31-159 of the random suite: a 2 kHz continuous profile with a
     damping ratio, (30) failing on 118 samples of the coupled start; 16 s of IPOPT). Not on wide
     windows: on the 1 -> 1e6 N/m step r9-008 IPOPT converges in 2 s, the free V3 solve took 18 s.
+    V4's wide windows with coupled damping start from a coarse grid's solution (COARSE_STEP; from
+    the filter's output where that solve does not succeed).
 
     Parameters
     ----------
@@ -702,9 +779,28 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     t0 = time.perf_counter()
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
-    res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), storage, free, opts, arrive, max_iter, progress,
-                                               fallback, bound_push, mu0, _barrier_rule(storage, free, wide),
-                                               warm_max_iter, wide=wide)
+    args = (storage, free, opts, arrive, max_iter, progress, fallback, bound_push)
+    coarse = None
+    if (COARSE_STEP > 1 and wide and storage == "v4" and not free and arrive is None and not grown
+            and opts.solver == "ipm" and model.held_eps is None and n >= COARSE_MIN_SAMPLES):
+        coarse = _coarse_start(model, left, right, P, lb, ub, x0, w.lo, N)
+    if coarse is not None:  # COARSE_STEP; the solve from the filter's output where it does not succeed
+        xs, cres = coarse
+        first = _solve_nlp(nlp, xs, *args, None, "monotone", max_iter, wide=True)
+        how = f"from the coarse-grid start (every {COARSE_STEP}th sample, {cres.iterations} iterations)"
+        res, status, detail, deferred = first
+        if not first[0].success:
+            second = _solve_nlp(nlp, x0.ravel(), *args, mu0, "monotone", warm_max_iter, wide=True)
+            one, two = first[0], second[0]
+            keep = not two.success and _feasible(one) and (not _feasible(two) or one.f <= two.f)
+            res, status, detail, deferred = first if keep else second
+            how = (f"{how}; {one.status}, then from the filter's output: {two.status}; the "
+                   + ("first" if keep else "second") + " stands")
+            res = replace(res, iterations=one.iterations + two.iterations)
+        detail = f"{detail} ({how})" if detail else how
+    else:
+        res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), *args, mu0, _barrier_rule(storage, free, wide),
+                                                   warm_max_iter, wide=wide)
     t2 = time.perf_counter()
 
     def again(**change) -> "WindowSolution":
