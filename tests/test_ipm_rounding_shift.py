@@ -60,17 +60,20 @@ def test_v3_b_free_solve_is_not_held_at_the_iteration_limit(pid, seed, count, tm
     v3_certified_no_worse(problem, res)
 
 
-def test_rounding_try_stays_out_of_the_infeasible_phase(tmp_path):
+def test_rounding_try_stays_out_of_the_infeasible_phase(tmp_path, monkeypatch):
     """Only at feasible iterates: in the l1 phase the try let r9-008's wide V4 window (a 1 -> 1e6
     -> 1 N/m step, 1,725 samples) become feasible and run to its iteration limit on a design
     worse than the filter, whose output the axis then kept; with the try at feasible iterates
     only, the interior point says "infeasible" and IPOPT's fallback designs a profile below the
-    filter's ISE."""
+    filter's ISE. From the filter's output (window_solve.COARSE_STEP = 0: from the coarse grid's
+    start the interior point converges on that window, the same ISE to 1e-11)."""
     from vicopt.conditions import check
+    from vicopt.designer import window_solve
     from vicopt.filters import filter_problem
     from vicopt.metrics import ise
 
     problem = problem_from_dict(by_id(tmp_path, 9, ("r9-008",), seed=9)["r9-008"])
+    monkeypatch.setattr(window_solve, "COARSE_STEP", 0)
     res = design(problem, resolve(problem, {"storage": "v4"}))
     assert res.status.value == "fallback", res.status
     assert check(res.profile, "v4").holds
