@@ -87,7 +87,7 @@ def test_the_fused_passes_are_numpys_bit_for_bit(K, n, p, ms, masks, poison):
                         corr[1], corr[2], d["zl_dl"], d["zu_du"])
                 got_s = K.step(n, p, d["J"], *args, ml, mu_)
                 want_s = ipm._step_np(lay, d["J"], *args, L, U, ml, mu_)
-                for g, w_ in zip(got_s[:5], want_s[:5], strict=True):
+                for g, w_ in zip(got_s[:5] + got_s[6:], want_s[:5] + want_s[6:], strict=True):
                     _same(g, w_)
                 # the smallest ratios (their zeros' signs aside) and the steps they give
                 np.testing.assert_array_equal(got_s[5] + 0.0, want_s[5] + 0.0)
@@ -235,7 +235,7 @@ def test_the_convergence_tests_passes_are_numpys_bit_for_bit(K, n, p, ms, masks,
     for rp in (None, d["r"]):
         got = K.kkt(n, p, d["grad"], jtz, d["zl"], d["zu"], d["s"], d["z"], rp, d["dl"], d["du"], d["hl"], d["hu"])
         want = ipm._kkt_np(d["grad"], jtz, d["zl"], d["zu"], d["s"], d["z"], rp, d["dl"], d["du"], L, U)
-        for g, w_ in zip(got[:3], want[:3], strict=True):
+        for g, w_ in zip(got[:3] + got[4:], want[:3] + want[4:], strict=True):
             _same(g, w_)
         np.testing.assert_array_equal(got[3], want[3])  # NaN where NaN (the maxima feed comparisons only)
         for mu in (0.1, 1e-9):
@@ -244,3 +244,67 @@ def test_the_convergence_tests_passes_are_numpys_bit_for_bit(K, n, p, ms, masks,
                 ipm._comp_mu_np(mu, want[0], d["zl"], d["zu"], d["dl"], d["du"], L, U))
     if poison and ms:
         assert np.isnan(got[3][0])  # s holds a NaN: so does max s z
+
+
+@needs_cc
+@pytest.mark.parametrize("poison", [False, True])
+@pytest.mark.parametrize("masks", [False, True])
+@pytest.mark.parametrize("n,p,ms", SHAPES)
+def test_the_predictors_products_and_corrections_are_numpys_bit_for_bit(K, n, p, ms, masks, poison):
+    """K.predictor (Mehrotra's predictor: the complementarity products at the affine-scaling trial point
+    and the second-order corrections) against ipm._predictor_np, with NaN and inf entries and infinite
+    bounds, and the average complementarity (ipm._mean_comp) from either."""
+    d, (L, U) = _case(n, p, ms, n * 100 + p * 10 + ms + 3, masks, poison)
+    rng = np.random.default_rng(n + 11 * ms)
+    size, m = n * p, n + 2
+    ds, dz = rng.normal(size=(ms, m)), rng.normal(size=(ms, m))
+    dzl, dzu = rng.normal(size=size), rng.normal(size=size)
+    if poison and size and ms:
+        # where s and dx are finite: of two NaN operands (s + 0 inf) gcc may keep either (the sign of a NaN)
+        ds[0, int(np.argmax(np.isfinite(d["s"][0])))] = np.inf
+        dzu[int(np.argmax(np.isfinite(d["dx"])))] = np.nan
+    for ap, ad in ((0.0, 1.0), (0.37, 0.91), (1.0, 1.0)):
+        args = (d["s"], ds, d["z"], dz, d["dl"], d["dx"], d["zl"], dzl, d["du"], d["zu"], dzu)
+        got = K.predictor(n, p, ap, ad, *args, d["hl"], d["hu"])
+        want = ipm._predictor_np(ap, ad, *args, L, U)
+        for g, w_ in zip(got, want, strict=True):
+            _same(g, w_)
+        count = ms * m + size
+        a, b = ipm._mean_comp(*got[:3], count), ipm._mean_comp(*want[:3], count)
+        assert a == b or (np.isnan(a) and np.isnan(b))
+    with pytest.raises(ValueError, match="predictor"):
+        K.predictor(n, p, 1.0, 1.0, d["s"], ds, d["z"], dz, d["dl"], d["dx"], d["zl"], dzl.astype(np.float32),
+                    d["du"], d["zu"], dzu, d["hl"], d["hu"])
+
+
+@needs_cc
+@pytest.mark.parametrize("poison", [False, True])
+@pytest.mark.parametrize("masks", [False, True])
+@pytest.mark.parametrize("n,p,ms", SHAPES)
+def test_the_barriers_products_are_numpys_bit_for_bit(K, n, p, ms, masks, poison):
+    """K.log_factors (the products of each stage's slacks and of each variable's bound distances, and
+    their range) against ipm._log_factors_np, and ipm._log_sums on either: products in range, an
+    underflowing one (the factors' logarithms then) and NaN entries."""
+    d, (L, U) = _case(n, p, ms, n * 100 + p * 10 + ms + 4, masks, poison)
+    rng = np.random.default_rng(n + 13 * ms)
+    size, m = n * p, n + 2
+    x = rng.normal(size=size)
+    lb, ub = x - rng.random(size) - 1e-3, x + rng.random(size) + 1e-3
+    if masks:
+        lb, ub = np.where(d["hl"], lb, -np.inf), np.where(d["hu"], ub, np.inf)
+    ss = rng.random((ms, m)) + 1e-3
+    for case in ("plain", "tiny", "nan"):
+        if case == "tiny" and ms:
+            ss[:, rng.integers(m)] = 1e-90  # a product below PROD_RANGE
+        if case == "nan" and size:
+            x = x.copy()
+            x[rng.integers(size)] = np.nan
+        got = K.log_factors(n, p, ss, x, lb, ub, d["hl"], d["hu"])
+        want = ipm._log_factors_np(x, ss, lb, ub, L, U)
+        for g, w_ in zip(got[:2], want[:2], strict=True):
+            _same(g, w_)
+        np.testing.assert_array_equal(got[2:], want[2:])
+        a = ipm._log_sums(x, ss, lb, ub, L, U, lambda xx, s_: K.log_factors(n, p, s_, xx, lb, ub, d["hl"], d["hu"]))
+        np.testing.assert_array_equal(a, ipm._log_sums(x, ss, lb, ub, L, U))
+    with pytest.raises(ValueError, match="log_factors"):
+        K.log_factors(n, p, ss, x, lb.astype(np.float32), ub, d["hl"], d["hu"])

@@ -336,3 +336,33 @@ def test_inputs_over_several_chunks_are_numpys_bit_for_bit(fresh, n):
     for fun in (small, big):
         got, want = _both(fresh, fun, X)
         _same_bits(got, want)
+
+
+@needs_cc
+def test_slots_read_in_place_and_outputs_computed_where_they_go(fresh):
+    """The interpreter reads an input row in place and computes an output's value into the output row
+    (native.encode's bindings): a slot bound to an input or an output row and then written in place
+    (its own operand), a value output twice, an input row output and copied; the inputs unchanged,
+    the outputs the numpy replay's bit for bit, over several chunks."""
+    prog = [("in", 0, 0, 0), ("in", 1, 0, 1),
+            ("bin", np.multiply, 0, 0, 1), ("out", 0, 0, 0),  # into output 0 row 0 directly
+            ("bin", np.add, 0, 0, 2.5),  # the output-bound slot written in place: back to its work row
+            ("un", np.negative, 1, 1),  # the input-bound slot written in place: likewise
+            ("bin", np.subtract, 2, 0, 1), ("out", 2, 0, 1), ("out", 2, 1, 0),  # output twice (then copied)
+            ("in", 3, 0, 2), ("copy", 1, 3), ("out", 1, 1, 1), ("out", 3, 1, 2),  # an input row output
+            ("bin", np.divide, 3, 1.0, 3), ("out", 3, 0, 2), ("bin", np.multiply, 0, 0, 0), ("out", 0, 0, 3),
+            ("out", 0, 1, 3)]
+    direct = vz._direct_outputs(prog)
+    assert direct  # some outputs are computed in place
+    n = 3 * native.chunk(4) + 17
+    rng = np.random.default_rng(5)
+    A = [_special(rng, (3, n))]
+    keep = A[0].copy()
+    run = native.replay(prog, [3], [4, 4], 4, direct)
+    assert run is not None
+    got = [np.full((4, n), np.nan), np.full((4, n), np.nan)]
+    run(A, got, np.empty(4 * native.chunk(4)))
+    want = [np.full((4, n), np.nan), np.full((4, n), np.nan)]
+    vz._compile(prog, "bindings")(list(np.empty((4, n))), A, want)
+    assert (A[0].view(np.uint64) == keep.view(np.uint64)).all()
+    _same_bits(got, want)

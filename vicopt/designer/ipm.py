@@ -174,6 +174,11 @@ class _Layout:
         return band
 
 
+#: np.sum of an array without numpy's Python wrapper (``_sum(a, None)``: np.add.reduce over every axis,
+#: the call np.sum makes for an ndarray, the same pairwise sums; 2-3 us a call of ~900 per small design).
+#: f_s, sum f(x) of :func:`_merit_parts`, is a Python float throughout (np.sum of it is itself).
+_sum = np.add.reduce
+
 #: Adaptive barrier: it starts once the iterate is feasible; mu = sigma mu_c (Mehrotra: mu_c the
 #: average complementarity, sigma = (mu_aff / mu_c)^3 from the affine-scaling step), within
 #: [mu_min, mu0] and at least the previous mu / ADAPTIVE_DROP (without that bound, r9-044 of
@@ -328,14 +333,14 @@ def _rhs_np(lay: "_Layout", jac_s, grad, mu: float, cs, s, sig, r, cl, cu, dl, d
 
 
 def _kkt_np(grad, jtz, zl, zu, s, z, rp, dl, du, L, U) -> tuple:
-    """(sz, dlzl, duzu, maxima) of the convergence test: s z, L(dl zl, 0), U(du zu, 0) and [max sz, max
-    dlzl, max duzu, max |grad - jtz - zl + zu| (the dual residual), max(0, max |rp|) (the primal
-    residual c - s; None: 0)], each NaN where an entry is NaN (numpy's max; an empty max is not
-    taken)."""
+    """(sz, dlzl, duzu, maxima, sig, zl_dl, zu_du) of the convergence test: s z, L(dl zl, 0), U(du zu, 0)
+    and [max sz, max dlzl, max duzu, max |grad - jtz - zl + zu| (the dual residual), max(0, max |rp|)
+    (the primal residual c - s; None: 0)], each NaN where an entry is NaN (numpy's max; an empty max
+    is not taken); and the Newton matrix's ratios z / s, zl / dl, zu / du (computed with them)."""
     sz, dlzl, duzu = s * z, L(dl * zl, 0.0), U(du * zu, 0.0)
     big = [float(np.max(v)) if v.size else -np.inf for v in (sz, dlzl, duzu, np.abs(grad - jtz - zl + zu))]
     big.append(0.0 if rp is None else float(np.max(np.abs(rp), initial=0.0)))
-    return sz, dlzl, duzu, big
+    return sz, dlzl, duzu, big, z / s, zl / dl, zu / du
 
 
 def _comp_mu_np(mu: float, sz, zl, zu, dl, du, L, U) -> list:
@@ -364,6 +369,17 @@ def _update_np(ad: float, mu: float, ks: float, z, dz, s, zl, dzl, zu, dzu, x, l
     return z, zl, zu, dl, du
 
 
+def _predictor_np(ap: float, ad: float, s, ds, z, dz, dl, dx, zl, dzl, du, zu, dzu, L, U) -> tuple:
+    """(sz, dlzl, duzu, cs, cl, cu) of Mehrotra's predictor from the affine-scaling step (ds, dz, dx, dzl,
+    dzu) and its lengths ap, ad: the complementarity products at the trial point, (s + ap ds) (z + ad dz),
+    L((dl + ap dx) (zl + ad dzl), 0), U((du - ap dx) (zu + ad dzu), 0) (:func:`_mean_comp`'s), and the
+    second-order corrections ap ad ds dz, L(ap ad dx dzl, 0), U(-ap ad dx dzu, 0) (normalised units)."""
+    s_a, z_a = s + ap * ds, z + ad * dz
+    dl_a, zl_a, du_a, zu_a = dl + ap * dx, zl + ad * dzl, du - ap * dx, zu + ad * dzu
+    return (s_a * z_a, L(dl_a * zl_a, 0.0), U(du_a * zu_a, 0.0), ap * ad * ds * dz, L(ap * ad * dx * dzl, 0.0),
+            U(-ap * ad * dx * dzu, 0.0))
+
+
 def _min_ratio(dv: np.ndarray, v: np.ndarray, mask: Optional[np.ndarray] = None) -> float:
     """The smallest ratio dv / v (0 where ``mask`` is False, NaN ignored; +inf where there is
     none): :func:`_to_boundary`'s argument."""
@@ -373,10 +389,11 @@ def _min_ratio(dv: np.ndarray, v: np.ndarray, mask: Optional[np.ndarray] = None)
 
 def _step_np(lay: "_Layout", jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, L, U,
              ml, mu_) -> tuple:
-    """(Jdx, ds, dz, dzl, dzu, mins): the step of s and of the multipliers from dx (mcs, mcl, mcu
-    None: the affine-scaling step, mu = 0) and the smallest ratios ds / s, dx / dl, -dx / du, dz / z,
-    dzl / zl, dzu / zu (0 where a bound is infinite, NaN ignored) of the fraction to the boundary
-    (:func:`_to_boundary`)."""
+    """(Jdx, ds, dz, dzl, dzu, mins, qs, ql, qu): the step of s and of the multipliers from dx (mcs,
+    mcl, mcu None: the affine-scaling step, mu = 0), the smallest ratios ds / s, dx / dl, -dx / du, dz /
+    z, dzl / zl, dzu / zu (0 where a bound is infinite, NaN ignored) of the fraction to the boundary
+    (:func:`_to_boundary`) and the ratios qs = ds / s, ql = L(dx / dl, 0), qu = U(dx / du, 0) (the
+    barrier's directional derivative, -mu (sum qs + sum ql - sum qu))."""
     zeros = np.zeros(2 * lay.p)
     Jdx = np.einsum("rai,ai->ri", jac_s, lay.stencils(dx, zeros, zeros))
     ds = Jdx + c - s
@@ -385,7 +402,7 @@ def _step_np(lay: "_Layout", jac_s, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, 
     dzu = U((-zu if mcu is None else mcu - zu) + zu_du * dx, 0.0)
     mins = np.array([_min_ratio(ds, s), _min_ratio(dx, dl, ml), _min_ratio(-dx, du, mu_), _min_ratio(dz, z),
                      _min_ratio(dzl, zl, ml), _min_ratio(dzu, zu, mu_)])
-    return Jdx, ds, dz, dzl, dzu, mins
+    return Jdx, ds, dz, dzl, dzu, mins, ds / s, L(dx / dl, 0.0), U(dx / du, 0.0)
 
 
 def _rhs(ctx: tuple, grad, mu: float, cs, s, sig, r, cl, cu, dl, du) -> tuple:
@@ -443,16 +460,10 @@ def _finite(f: float, ext: tuple) -> bool:
     return bool(np.isfinite(f)) and -np.inf < ext[0] and ext[1] < np.inf
 
 
-def _avg_comp(s, z, dl, zl, du, zu, L, U, count: int) -> float:
-    """Average complementarity (s z and the bounds' (x - lb) zl, (ub - x) zu) over ``count`` pairs;
-    L, U the bounds' selectors (:func:`_selector`)."""
-    return _mean_comp(s * z, L(dl * zl, 0.0), U(du * zu, 0.0), count)
-
-
 def _mean_comp(sz, dlzl, duzu, count: int) -> float:
-    """:func:`_avg_comp` from the products s z, (x - lb) zl, (ub - x) zu (zero where a bound is
-    infinite)."""
-    tot = float(np.sum(sz)) + float(np.sum(dlzl)) + float(np.sum(duzu))
+    """Average complementarity over ``count`` pairs from the products s z, (x - lb) zl, (ub - x) zu (zero
+    where a bound is infinite)."""
+    tot = float(_sum(sz, None)) + float(_sum(dlzl, None)) + float(_sum(duzu, None))
     return tot / max(1, count)
 
 
@@ -468,7 +479,18 @@ def _selector(mask: np.ndarray) -> Callable:
 PROD_RANGE = 1e-250
 
 
-def _log_sums(xx, ss, lb, ub, L, U) -> tuple:
+def _log_factors_np(xx, ss, lb, ub, L, U) -> tuple:
+    """(ps, pb, lo, hi) of :func:`_log_sums`: the products of each stage's slacks ss (ms, n + 2), in row
+    order, and of each variable's two bound distances, L(xx - lb, 1) U(ub - xx, 1), and the smallest and
+    largest of 1 and their entries (NaN where one is NaN: the sums are then NaN on either path)."""
+    ps = np.multiply.reduce(ss, axis=0) if ss.ndim == 2 else ss
+    pb = L(xx - lb, 1.0) * U(ub - xx, 1.0)
+    lo = float(np.minimum(np.min(ps, initial=1.0), np.min(pb, initial=1.0)))
+    hi = float(np.maximum(np.max(ps, initial=1.0), np.max(pb, initial=1.0)))
+    return ps, pb, lo, hi
+
+
+def _log_sums(xx, ss, lb, ub, L, U, factors: Optional[Callable] = None) -> tuple:
     """The sums of log s and of log(x - lb) + log(ub - x) over the slacks and the finite bounds
     (L, U: their :func:`_selector`): the barrier without its factor mu, kept for the accepted
     point (the next iteration's merit at its current point).
@@ -478,14 +500,13 @@ def _log_sums(xx, ss, lb, ub, L, U) -> tuple:
     9,675-sample window): it is taken of the products of each stage's ms slacks and of each
     variable's two bound distances, which sum the same logarithms to rounding (a relative
     1e-16 per product), unless a product leaves [PROD_RANGE, 1 / PROD_RANGE] (under- or
-    overflow: then the logarithms of the factors, as NaN for a non-positive one)."""
-    ps = np.multiply.reduce(ss, axis=0) if ss.ndim == 2 else ss
-    pb = L(xx - lb, 1.0) * U(ub - xx, 1.0)
-    lo = min(np.min(ps, initial=1.0), np.min(pb, initial=1.0))
-    hi = max(np.max(ps, initial=1.0), np.max(pb, initial=1.0))
+    overflow: then the logarithms of the factors, as NaN for a non-positive one). The products
+    and their range are :func:`_log_factors_np`'s, or ``factors(xx, ss)``'s (the same in C, one
+    pass: :meth:`vicopt.designer.native.Kernels.log_factors`); the logarithms and sums numpy's."""
+    ps, pb, lo, hi = _log_factors_np(xx, ss, lb, ub, L, U) if factors is None else factors(xx, ss)
     if PROD_RANGE <= lo and hi <= 1.0 / PROD_RANGE:  # NaN fails too
-        return np.sum(np.log(ps)), np.sum(np.log(pb))
-    return np.sum(np.log(ss)), np.sum(np.log(L(xx - lb, 1.0))) + np.sum(np.log(U(ub - xx, 1.0)))
+        return _sum(np.log(ps), None), _sum(np.log(pb), None)
+    return _sum(np.log(ss), None), _sum(np.log(L(xx - lb, 1.0)), None) + _sum(np.log(U(ub - xx, 1.0)), None)
 
 
 def _barrier(sums: tuple, mu: float) -> float:
@@ -498,7 +519,7 @@ def _barrier(sums: tuple, mu: float) -> float:
 def _merit_parts(nlp: StageNLP, lay: _Layout, x):
     """The objective sum f(x) and the constraint values c(x) (ms, n + 2)."""
     f, c = nlp.evaluate(lay.stencils(x, nlp.left, nlp.right), nlp.params)
-    return float(np.sum(f)), c
+    return float(_sum(f, None)), c
 
 
 def solve(nlp: StageNLP, x0: np.ndarray, tol: float = 1e-8, max_iter: int = 200,
@@ -613,6 +634,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     no_resid = np.zeros_like(c)  # r_prim where s is c itself (feasible: s = c(x))
     K = _kernels()
     lbc, ubc = np.ascontiguousarray(lb, dtype=np.float64), np.ascontiguousarray(ub, dtype=np.float64)  # K.update's
+    # the barrier's products and their range in C where the kernels are (_log_sums; ss 2-d, as c)
+    logf = None if K is None else (lambda xx, ss: K.log_factors(lay.n, lay.p, ss, xx, lbc, ubc, ml, mu_))
     it = 0
     for it in range(1, max_iter + 1):
         Z = lay.stencils(x, nlp.left, nlp.right)
@@ -622,15 +645,17 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         # ---------------------------------------------------------- convergence test
         # once feasible s is c itself (the slack reset): c - s is 0 exactly
         r_prim = no_resid if s is c else c - s
-        # s z, the bounds' products and the largest entries (_kkt_np; in C where the kernels are)
-        sz, dlzl, duzu, mx = (_kkt_np(grad, jtz, zl, zu, s, z, None if s is c else r_prim, dl, du, L, U)
-                              if K is None or not x.size else
-                              K.kkt(lay.n, lay.p, grad, jtz, zl, zu, s, z, None if s is c else r_prim, dl, du, ml, mu_))
+        # s z, the bounds' products, the largest entries and the Newton matrix's ratios (_kkt_np; in C where
+        # the kernels are)
+        rp = None if s is c else r_prim
+        sz, dlzl, duzu, mx, sig, zl_dl, zu_du = (_kkt_np(grad, jtz, zl, zu, s, z, rp, dl, du, L, U)
+                                                 if K is None or not x.size else
+                                                 K.kkt(lay.n, lay.p, grad, jtz, zl, zu, s, z, rp, dl, du, ml, mu_))
         # s, z, zl, zu, x - lb, ub - x are >= 0 at every iterate (the start's z = mu / s, s >= 0.01,
         # then the fraction to the boundary and the multipliers' clipping onto [mu / (ks s),
         # ks mu / s] with s > 0): |s z| = s z etc., so no absolute values are taken
         comp = max(np.float64(mx[0]) if s.size else 0.0, mx[1] if x.size else 0.0, mx[2] if x.size else 0.0)
-        sd = max(1.0, (np.sum(z) + np.sum(zl) + np.sum(zu)) / max(1, z.size + x.size) / 100.0)
+        sd = max(1.0, (_sum(z, None) + _sum(zl, None) + _sum(zu, None)) / max(1, z.size + x.size) / 100.0)
         e_dual = mx[3]
         e_prim = 0.0 if s is c else mx[4]
         kkt0 = max(e_dual / sd, e_prim, comp / sd)
@@ -659,7 +684,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if (stall >= 15 and best_kkt <= ACCEPTABLE_KKT) or (stall >= 5 and best_kkt <= ROUNDING_KKT):
                 status, term = "converged (acceptable)", Termination.ACCEPTABLE
                 break
-        if stop is not None and stop(it, kkt0, float(np.sum(f_s)) if feasible_it else None, mu, delta_prev):
+        if stop is not None and stop(it, kkt0, f_s if feasible_it else None, mu, delta_prev):
             status, term = f"stopped by the caller (KKT error {kkt0:.2g})", Termination.STOPPED
             break
         # give up (not a success) when a large KKT error no longer decreases near the final mu
@@ -730,8 +755,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 drop_from, short = (mu if relax_crawl else None), 0
                 mu = max(mu_min, min(0.2 * mu, mu ** 1.5))
         # ---------------------------------------------------------- Newton matrix (band)
-        sig = z / s
-        zl_dl, zu_du = zl / dl, zu / du
+        # (sig = z / s, zl_dl = zl / dl, zu_du = zu / du: from the convergence test's pass)
         # the lower triangle of hess + J^T diag(sig) J + the bounds' diagonal, in C where the kernels are
         # available (364 -> 142 us on 9,675 samples)
         band, top = (_band_np(lay, jac_s, hess_s, sig, zl_dl, zu_du, L, U) if K is None
@@ -762,22 +786,23 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             # (where s is c, r_prim = 0: the term is 0)
             rhs_a = -grad if s is c else -grad - lay.scatter_vec(np.einsum("rai,ri->ai", jac_s, sig * r_prim))
             dx_a = _cho_solve(factor, rhs_a)
-            _, ds_a, dz_a, dzl_a, dzu_a, m_a = _step(ctx, at, dx_a, None, None, None)
+            _, ds_a, dz_a, dzl_a, dzu_a, m_a = _step(ctx, at, dx_a, None, None, None)[:6]
             ap = min(_to_boundary(m_a[0], 1.0), _to_boundary(m_a[1], 1.0), _to_boundary(m_a[2], 1.0))
             ad = min(_to_boundary(m_a[3], 1.0), _to_boundary(m_a[4], 1.0), _to_boundary(m_a[5], 1.0))
             mu_c = _mean_comp(sz, dlzl, duzu, n_comp)
-            mu_a = _avg_comp(s + ap * ds_a, z + ad * dz_a, dl + ap * dx_a, zl + ad * dzl_a, du - ap * dx_a,
-                             zu + ad * dzu_a, L, U, n_comp)
+            # the affine trial point's products and the corrections, in C where the kernels are
+            pred = (_predictor_np(ap, ad, s, ds_a, z, dz_a, dl, dx_a, zl, dzl_a, du, zu, dzu_a, L, U) if K is None
+                    else K.predictor(lay.n, lay.p, ap, ad, s, ds_a, z, dz_a, dl, dx_a, zl, dzl_a, du, zu, dzu_a,
+                                     ml, mu_))
+            mu_a = _mean_comp(pred[0], pred[1], pred[2], n_comp)
             # centring sigma = (mu_aff / mu)^3 (Mehrotra's rule)
             sigma = min(1.0, (mu_a / mu_c) ** 3) if mu_c > 0 else 0.0
             mu = float(min(mu_max, max(mu_min, sigma * mu_c, mu / ADAPTIVE_DROP)))
-            cs = ap * ad * ds_a * dz_a
-            cl = L(ap * ad * dx_a * dzl_a, 0.0)
-            cu = U(-ap * ad * dx_a * dzu_a, 0.0)
+            cs, cl, cu = pred[3:]
         cs, cl, cu = _arr(cs), _arr(cl), _arr(cu)
         rhs, mcs, mcl, mcu = _rhs(ctx, grad, mu, cs, s, sig, None if s is c else r_prim, cl, cu, dl, du)
         dx = _cho_solve(factor, rhs)
-        Jdx, ds, dz, dzl, dzu, m_s = _step(ctx, at, dx, mcs, mcl, mcu)
+        Jdx, ds, dz, dzl, dzu, m_s, q_s, q_l, q_u = _step(ctx, at, dx, mcs, mcl, mcu)
         # ---------------------------------------------------------- step lengths
         a_x = min(_to_boundary(m_s[1]), _to_boundary(m_s[2]))  # the bounds' on x
         a_p = min(_to_boundary(m_s[0]), a_x)
@@ -787,12 +812,13 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
         # infeasible mode: l1 merit on c(x) - s, as in IPOPT's slack formulation.
         feasible = feasible_it
         if sums is None or sums[0] is not x or sums[1] is not s:
-            sums = (x, s, _log_sums(x, s, lb, ub, L, U))
+            sums = (x, s, _log_sums(x, s, lb, ub, L, U, logf))
         bar0 = _barrier(sums[2], mu)
-        dphi = float(np.sum(grad * dx)) - mu * float(np.sum(ds / s)) - mu * float(np.sum(L(dx / dl, 0.0)))
-        dphi += mu * float(np.sum(U(dx / du, 0.0)))
+        # (q_s, q_l, q_u: ds / s, L(dx / dl, 0), U(dx / du, 0), from the step)
+        dphi = float(_sum(grad * dx, None)) - mu * float(_sum(q_s, None)) - mu * float(_sum(q_l, None))
+        dphi += mu * float(_sum(q_u, None))
         if feasible:
-            phi0 = float(np.sum(f_s)) + bar0
+            phi0 = f_s + bar0
             alpha = a_x
             if free_mode and mu <= mu_min and abs(dphi) <= 1e-9 * max(1.0, abs(phi0)) and kkt > tol:
                 # the adaptive barrier reached mu_min before the solution: monotone from the
@@ -810,8 +836,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 break
         else:
             nu = max(nu, 1.1 * float(np.max(np.abs(z + dz), initial=0.0)))
-            l1 = float(np.sum(np.abs(r_prim)))
-            phi0 = float(np.sum(f_s)) + bar0 + nu * l1
+            l1 = float(_sum(np.abs(r_prim), None))
+            phi0 = f_s + bar0 + nu * l1
             dphi -= nu * l1
             alpha = a_p
         accepted = False
@@ -829,7 +855,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                 if not _finite(ft, ct_ext):
                     break
                 if ct_ext[0] > 0:
-                    sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
+                    sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U, logf))
                     if ft + _barrier(sums_t[2], mu) <= arm:
                         accepted, st, alpha = True, ct, a_c
                         if c_soc is not None:  # the corrected step, primal and dual
@@ -862,7 +888,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
             if _finite(ft, ct_ext):
                 if feasible:
                     if ct_ext[0] > 0:
-                        sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U))
+                        sums_t = (xt, ct, _log_sums(xt, ct, lb, ub, L, U, logf))
                         if ft + _barrier(sums_t[2], mu) <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r:
                             st = ct
                             accepted = True
@@ -884,8 +910,8 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                         # without interior) the raised slacks left the last iterate 3e-10 outside
                         # (30), whose checker tolerance is 0 there
                         st = np.maximum(st, ct)
-                    sums_t = (xt, st, _log_sums(xt, st, lb, ub, L, U))
-                    if (ft + _barrier(sums_t[2], mu) + nu * np.sum(np.abs(ct - st))
+                    sums_t = (xt, st, _log_sums(xt, st, lb, ub, L, U, logf))
+                    if (ft + _barrier(sums_t[2], mu) + nu * _sum(np.abs(ct - st), None)
                             <= phi0 + 1e-4 * alpha * min(dphi, 0.0) + slack_r):
                         accepted = True
                         break
@@ -900,7 +926,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
                     status, term = "line search failed", Termination.LINE_SEARCH
                 break
             alpha = 0.0
-            xt, st, ct, ft = x, s, c, float(np.sum(f_s))
+            xt, st, ct, ft = x, s, c, f_s
             ct_ext = c_ext
             sums_t = None
         else:
@@ -928,7 +954,7 @@ def _solve_loop(nlp, lay, x, f_s, c, s, z, zl, zu, mu, tol, max_iter, mu_min, pr
     last_ok = term.success and kkt <= ACCEPTABLE_KKT and not use_best
     if term is Termination.STOPPED:  # the caller's iterate stands
         best = None
-    f_val = float(np.sum(f_s))  # f_s, c: those of the last iterate x (or of the best, below)
+    f_val = f_s  # f_s, c: those of the last iterate x (or of the best, below)
     if best is not None and not kkt <= best[0] and not last_ok and best[0] <= ACCEPTABLE_KKT:  # NaN kkt too
         kkt, x, s, z, mu, comp, e_dual = best
         f_val, c = _merit_parts(nlp, lay, x)

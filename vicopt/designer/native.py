@@ -41,7 +41,7 @@ from ..compile_cache import cached_library
 _UNARY = {"negative": 3, "square": 4, "fabs": 5, "sqrt": 6, "reciprocal": 7, "sign": 8}
 _BINARY = {"add": 10, "subtract": 11, "multiply": 12, "divide": 13, "fmin": 14, "fmax": 15,
            "less": 16, "less_equal": 17, "equal": 18, "not_equal": 19}
-_IN, _OUT, _COPY = 0, 1, 2
+_IN, _OUT, _COPY, _SETOUT = 0, 1, 2, 9
 
 #: Most samples per chunk (:func:`chunk`).
 CHUNK = 1024
@@ -71,46 +71,62 @@ MAX_SAMPLES = 12000
 
 #: One interpreter for every program: each instruction is a loop over a chunk of samples (which
 #: the compiler vectorises), the chunk's work rows in ``work``. An instruction is 5 integers:
-#: opcode, destination slot (IN: slot; OUT: output array), first operand (IN: input array; a
-#: slot or a constant index), second operand (IN and OUT: the row), and flags (bit 0: the first
-#: operand is a constant, bit 1: the second). numpy's fmax / fmin return the second operand where
+#: opcode, destination slot (IN: slot; OUT, SETOUT: output array), first operand (IN: input array; a
+#: slot or a constant index), second operand (IN, OUT and SETOUT: the row), and flags (bit 0: the first
+#: operand is a constant, bit 1: the second; bit 2: the destination is the output row of the last
+#: SETOUT, bit 3: it is the slot's work row again). A slot is read through a pointer per chunk: its
+#: work row, or an input row where IN bound it (read in place, not copied), or the output row its
+#: value was computed into (an output's first instruction writes the output row where
+#: :func:`vicopt.designer.vectorize._direct_outputs` says it can, and that OUT is dropped: the copies
+#: of 8 inputs and 17 of 21 outputs of paper_1d's stage derivatives); the same values, the same
+#: operations. numpy's fmax / fmin return the second operand where
 #: the two compare equal (+0, -0) or the first is NaN, the first where the second is NaN; its sign
 #: is +0 at -0 and NaN at NaN; comparisons write 1.0 or 0.0.
 _VM_SRC = r"""#include <math.h>
+#include <stdlib.h>
 #define LOOP(EXPR) do { \
-    if (fl == 0) { const double *pa = W + a * ch, *pb = W + b * ch; \
+    if (fl == 0) { const double *pa = Pa, *pb = Pb; \
         for (long l = 0; l < len; ++l) { double x = pa[l], y = pb[l]; D[l] = (EXPR); } } \
-    else if (fl == 1) { const double x = K[a]; const double *pb = W + b * ch; \
+    else if (fl == 1) { const double x = K[a]; const double *pb = Pb; \
         for (long l = 0; l < len; ++l) { double y = pb[l]; D[l] = (EXPR); } } \
-    else if (fl == 2) { const double *pa = W + a * ch; const double y = K[b]; \
+    else if (fl == 2) { const double *pa = Pa; const double y = K[b]; \
         for (long l = 0; l < len; ++l) { double x = pa[l]; D[l] = (EXPR); } } \
     else { const double x = K[a], y = K[b]; for (long l = 0; l < len; ++l) D[l] = (EXPR); } \
 } while (0)
 #define ULOOP(EXPR) do { \
     if (fl & 1) { const double x = K[a]; for (long l = 0; l < len; ++l) D[l] = (EXPR); } \
-    else { const double *pa = W + a * ch; for (long l = 0; l < len; ++l) { double x = pa[l]; D[l] = (EXPR); } } \
+    else { const double *pa = Pa; for (long l = 0; l < len; ++l) { double x = pa[l]; D[l] = (EXPR); } } \
 } while (0)
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__)
 __attribute__((target_clones("avx2", "default")))
 #endif
-void vm(long n, long ch, const long *prog, long n_ins, double *const *A, double *const *Y,
-        const double *K, double *W) {
+static void vm_chunks(long n, long ch, const long *prog, long n_ins, double *const *A, double *const *Y,
+                      const double *K, double *W, long n_slots, double **P) {
     for (long s0 = 0; s0 < n; s0 += ch) {
         long len = n - s0 < ch ? n - s0 : ch;
+        double *pend = W;  /* the output row of the last SETOUT */
+        for (long q = 0; q < n_slots; ++q) P[q] = W + q * ch;
         for (long q = 0; q < n_ins; ++q) {
             const long *I = prog + 5 * q;
             long op = I[0], dst = I[1], a = I[2], b = I[3], fl = I[4];
-            if (op == 0) {  /* IN: slot dst <- input a, row b */
-                const double *src = A[a] + b * n + s0; double *D = W + dst * ch;
-                for (long l = 0; l < len; ++l) D[l] = src[l];
+            if (op == 0) {  /* IN: slot dst reads input a, row b, in place */
+                P[dst] = A[a] + b * n + s0;
                 continue;
             }
+            if (op == 9) {  /* SETOUT: the next instruction's destination, output dst, row b */
+                pend = Y[dst] + b * n + s0;
+                continue;
+            }
+            const double *Pa = (fl & 1) ? W : P[a], *Pb = (fl & 2) ? W : P[b];  /* before a rebinding */
             if (op == 1) {  /* OUT: output dst, row b <- operand a */
                 double *D = Y[dst] + b * n + s0;
                 ULOOP(x);
                 continue;
             }
-            double *D = W + dst * ch;
+            if (fl & 4) P[dst] = pend;
+            else if (fl & 8) P[dst] = W + dst * ch;
+            fl &= 3;
+            double *D = P[dst];
             switch (op) {
             case 2: ULOOP(x); break;
             case 3: ULOOP(-x); break;
@@ -133,6 +149,15 @@ void vm(long n, long ch, const long *prog, long n_ins, double *const *A, double 
         }
     }
 }
+/* returns 0, or 1 where the slot pointers could not be allocated */
+long vm(long n, long ch, const long *prog, long n_ins, double *const *A, double *const *Y, const double *K,
+        double *W, long n_slots) {
+    double **P = malloc(sizeof(double *) * (n_slots > 0 ? n_slots : 1));
+    if (!P) return 1;
+    vm_chunks(n, ch, prog, n_ins, A, Y, K, W, n_slots, P);
+    free(P);
+    return 0;
+}
 """
 
 
@@ -152,10 +177,16 @@ def enabled() -> bool:
     return os.environ.get("VICOPT_REPLAY", "").strip().lower() != "numpy"
 
 
-def encode(prog: list) -> Optional[tuple]:
+def encode(prog: list, direct: Optional[Dict[int, int]] = None) -> Optional[tuple]:
     """(instructions, constants) of ``prog`` (:class:`~vicopt.designer.vectorize.VectorFunction`'s
     instruction list) for the interpreter (_VM_SRC), None when it holds an operation without an
-    exact C translation."""
+    exact C translation. ``direct`` ({instruction: its "out" instruction}, from
+    :func:`vicopt.designer.vectorize._direct_outputs`) are written into their output rows (_SETOUT
+    and flag 4; that OUT dropped); a slot bound to an input or output row is bound to its work row
+    again where it is next written (flag 8)."""
+    direct = direct or {}
+    direct_outs = set(direct.values())
+    bound: set = set()  # slots read from an input or output row, not their work row
     consts: list = []
     code: list = []
 
@@ -165,27 +196,40 @@ def encode(prog: list) -> Optional[tuple]:
             return len(consts) - 1, 1
         return v, 0
 
-    for ins in prog:
+    def dest_flags(k: int, dest: int) -> int:
+        if k in direct:
+            o = prog[direct[k]]
+            code.append((_SETOUT, o[2], 0, o[3], 0))
+            bound.add(dest)
+            return 4
+        if dest in bound:
+            bound.discard(dest)
+            return 8
+        return 0
+
+    for k, ins in enumerate(prog):
         kind = ins[0]
         if kind == "in":
             code.append((_IN, ins[1], ins[2], ins[3], 0))
+            bound.add(ins[1])
         elif kind == "out":
-            a, ka = opnd(ins[1])
-            code.append((_OUT, ins[2], a, ins[3], ka))
+            if k not in direct_outs:
+                a, ka = opnd(ins[1])
+                code.append((_OUT, ins[2], a, ins[3], ka))
         elif kind == "copy":
             a, ka = opnd(ins[2])
-            code.append((_COPY, ins[1], a, 0, ka))
+            code.append((_COPY, ins[1], a, 0, ka | dest_flags(k, ins[1])))
         elif kind == "un":
             if ins[1].__name__ not in _UNARY:
                 return None
             a, ka = opnd(ins[3])
-            code.append((_UNARY[ins[1].__name__], ins[2], a, 0, ka))
+            code.append((_UNARY[ins[1].__name__], ins[2], a, 0, ka | dest_flags(k, ins[2])))
         else:
             if ins[1].__name__ not in _BINARY:
                 return None
             a, ka = opnd(ins[3])
             b, kb = opnd(ins[4])
-            code.append((_BINARY[ins[1].__name__], ins[2], a, b, ka | (kb << 1)))
+            code.append((_BINARY[ins[1].__name__], ins[2], a, b, ka | (kb << 1) | dest_flags(k, ins[2])))
     return code, consts
 
 
@@ -206,7 +250,8 @@ def library(src: str) -> Optional[ctypes.CDLL]:
     return lib
 
 
-def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Optional[Callable]:
+def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int,
+           direct: Optional[Dict[int, int]] = None) -> Optional[Callable]:
     """``run(args, outs, work)``: the program evaluated by the C interpreter (the arguments (nnz, n)
     arrays, the outputs preallocated C-contiguous (nnz, n) float64 arrays, ``work`` the caller's
     float64 array of max(1, sz_w) x chunk(sz_w) entries), or None where that is not available for it
@@ -222,19 +267,21 @@ def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Option
         Nonzeros (rows) of each output.
     sz_w : int
         Work slots of the program (CasADi's ``sz_w``).
+    direct : dict, optional
+        The instructions computed into their output rows (:func:`encode`).
     """
     if not enabled():
         return None
-    made = encode(prog)
+    made = encode(prog, direct)
     if made is None:
         return None
     lib = library(_VM_SRC)
     if lib is None:
         return None
     fn = lib.vm
-    fn.restype = None
+    fn.restype = ctypes.c_long
     fn.argtypes = [ctypes.c_long, ctypes.c_long, ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p,
-                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+                   ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long]
     code = np.array(made[0] if made[0] else [(_COPY, 0, 0, 0, 0)], dtype=np.int64).reshape(-1, 5)
     n_code = len(made[0])
     K = np.array(made[1] if made[1] else [0.0], dtype=np.float64)
@@ -255,8 +302,9 @@ def replay(prog: list, n_in: List[int], out_nnz: List[int], sz_w: int) -> Option
             raise ValueError("replay: the inputs must be arrays (nnz_in, n) of one n")
         if not (keep and work.dtype == np.float64 and work.flags.c_contiguous and work.size >= size):
             raise ValueError(f"replay: the work array must be C-contiguous float64 of {size} entries")
-        fn(n, ch, ptrs[0], n_code, PA(*[a.ctypes.data for a in arrs]), PY(*[o.ctypes.data for o in outs]),
-           ptrs[1], work.ctypes.data)
+        if fn(n, ch, ptrs[0], n_code, PA(*[a.ctypes.data for a in arrs]), PY(*[o.ctypes.data for o in outs]),
+              ptrs[1], work.ctypes.data, max(1, sz_w)):
+            raise MemoryError("replay: no memory for the slot pointers")
 
     return run
 
@@ -415,20 +463,55 @@ void pbtrs(long n, long kd, const double *ab, double *b) {
 #define IPM_CLONES
 #endif
 
-/* The smallest q[j] (NaN ignored; +inf where there is none): numpy's fmin.reduce, in 4 lanes. */
-static double min_nan(const double *q, long len) {
-    double m0 = 1.0 / 0.0, m1 = m0, m2 = m0, m3 = m0;
+/* 4 doubles, and 4 comparison masks (gcc's vector extensions: AVX2 in the kernels' avx2 clones, SSE2
+   pairs otherwise): the reductions below in 4 lanes, which gcc does not vectorise itself (a select on
+   a comparison is not a reduction it knows without -ffinite-math-only -fno-signed-zeros). */
+typedef double vd4 __attribute__((vector_size(32)));
+typedef long vl4 __attribute__((vector_size(32)));
+#define VSEL(mask, a, b) ((vd4)(((vl4)(a) & (mask)) | ((vl4)(b) & ~(mask))))
+
+/* The smallest q[j] (NaN ignored; +inf where there is none): numpy's fmin.reduce, in 4 lanes (lane k
+   the entries j = k mod 4, the rest in lane 0; then lanes 1 into 0, 3 into 2, 2 into 0). */
+static inline double min_nan(const double *q, long len) {
+    double inf = 1.0 / 0.0;
+    vd4 m = {inf, inf, inf, inf};
     long j = 0;
     for (; j + 4 <= len; j += 4) {
-        m0 = q[j] < m0 ? q[j] : m0;
-        m1 = q[j + 1] < m1 ? q[j + 1] : m1;
-        m2 = q[j + 2] < m2 ? q[j + 2] : m2;
-        m3 = q[j + 3] < m3 ? q[j + 3] : m3;
+        vd4 v;
+        __builtin_memcpy(&v, q + j, sizeof v);
+        m = VSEL(v < m, v, m);
     }
+    double m0 = m[0], m1 = m[1], m2 = m[2], m3 = m[3];
     for (; j < len; ++j) m0 = q[j] < m0 ? q[j] : m0;
     m0 = m1 < m0 ? m1 : m0;
     m2 = m3 < m2 ? m3 : m2;
     return m2 < m0 ? m2 : m0;
+}
+
+/* The largest of m0 and q[0 .. len) (v > m ? v : m, in 4 lanes from m0, then lanes 1, 2, 3 into 0 and
+   the rest), *nan set where an entry is NaN (the caller's value: NaN then). Of equal values (+0 and -0)
+   another one than a single running maximum may be kept; the callers' values are never -0 (products of
+   positive numbers, absolute values, the 0.0 of an infinite bound). */
+static inline double max_nan(const double *q, long len, double m0, int *nan) {
+    vd4 m = {m0, m0, m0, m0};
+    vl4 bad = {0, 0, 0, 0};
+    long j = 0;
+    for (; j + 4 <= len; j += 4) {
+        vd4 v;
+        __builtin_memcpy(&v, q + j, sizeof v);
+        bad |= v != v;
+        m = VSEL(v > m, v, m);
+    }
+    double r = m[0];
+    for (int k = 1; k < 4; ++k) r = m[k] > r ? m[k] : r;
+    int bd = (bad[0] | bad[1] | bad[2] | bad[3]) != 0;
+    for (; j < len; ++j) {
+        double v = q[j];
+        bd |= v != v;
+        r = v > r ? v : r;
+    }
+    *nan |= bd;
+    return r;
 }
 
 /* Stages i in [*lo, *hi) whose entries a and a2 are both variables. */
@@ -643,14 +726,16 @@ static void k_rhs(long n, long p, long ms, const double *J, long j0, long j1, co
    caller's (n + 4) p doubles), ds = (Jdx + c) - s, dz = (mcs - z) - sig ds (mcs NULL: -z - sig ds, the
    affine step), dzl = L((mcl - zl) - zl_dl dx), dzu = U((mcu - zu) + zu_du dx) (NULL: -zl ..., -zu
    ...); mins[0 .. 5] the smallest of ds / s, dx / dl, -dx / du, dz / z, dzl / zl, dzu / zu (0 where a
-   bound is infinite, NaN ignored, +inf where there is none): the fraction-to-the-boundary steps. */
+   bound is infinite, NaN ignored, +inf where there is none): the fraction-to-the-boundary steps; qs = ds /
+   s, ql = L(dx / dl, 0), qu = U(dx / du, 0), the ratios of the barrier's directional derivative. */
 IPM_CLONES
 static void k_step(long n, long p, long ms, const double *J, long j0, long j1, const double *dx,
               const double *c, const double *s, const double *z, const double *sig, const double *mcs,
               const double *zl, const double *zu, const double *dl, const double *du,
               const double *mcl, const double *mcu, const double *zl_dl, const double *zu_du,
               const unsigned char *hl, const unsigned char *hu, double *Jdx, double *ds,
-              double *dz, double *dzl, double *dzu, double *mins, double *dpad) {
+              double *dz, double *dzl, double *dzu, double *mins, double *qs, double *ql, double *qu,
+              double *dpad) {
     long w = 3 * p, m = n + 2, size = n * p;
     double e[BLK], mn[6];
     for (int k = 0; k < 6; ++k) mn[k] = 1.0 / 0.0;
@@ -678,8 +763,9 @@ static void k_step(long n, long p, long ms, const double *J, long j0, long j1, c
                 for (long i = 0; i < len; ++i) dzq[i] = (mq[i] - zq[i]) - gq[i] * dsq[i];
             } else
                 for (long i = 0; i < len; ++i) dzq[i] = -zq[i] - gq[i] * dsq[i];
-            for (long i = 0; i < len; ++i) e[i] = dsq[i] / sq[i];
-            double t = min_nan(e, len);
+            double *qsq = qs + q0;
+            for (long i = 0; i < len; ++i) qsq[i] = dsq[i] / sq[i];
+            double t = min_nan(qsq, len);
             mn[0] = t < mn[0] ? t : mn[0];
             for (long i = 0; i < len; ++i) e[i] = dzq[i] / zq[i];
             t = min_nan(e, len);
@@ -705,12 +791,21 @@ static void k_step(long n, long p, long ms, const double *J, long j0, long j1, c
             for (long i = 0; i < len; ++i) gu[i] = -zuq[i] + au[i] * x[i];
         if (ml) for (long i = 0; i < len; ++i) gl[i] = ml[i] ? gl[i] : 0.0;
         if (mu) for (long i = 0; i < len; ++i) gu[i] = mu[i] ? gu[i] : 0.0;
-        for (long i = 0; i < len; ++i) e[i] = x[i] / dlq[i];
-        if (ml) for (long i = 0; i < len; ++i) e[i] = ml[i] ? e[i] : 0.0;
-        t = min_nan(e, len);
+        double *qlq = ql + c0, *quq = qu + c0;
+        for (long i = 0; i < len; ++i) qlq[i] = x[i] / dlq[i];
+        if (ml) for (long i = 0; i < len; ++i) qlq[i] = ml[i] ? qlq[i] : 0.0;
+        t = min_nan(qlq, len);
         mn[1] = t < mn[1] ? t : mn[1];
-        for (long i = 0; i < len; ++i) e[i] = -x[i] / duq[i];
-        if (mu) for (long i = 0; i < len; ++i) e[i] = mu[i] ? e[i] : 0.0;
+        for (long i = 0; i < len; ++i) {  /* -(x / du): (-x) / du but for a NaN's sign (min_nan drops NaN) */
+            double r = x[i] / duq[i];
+            quq[i] = r;
+            e[i] = -r;
+        }
+        if (mu)
+            for (long i = 0; i < len; ++i) {
+                quq[i] = mu[i] ? quq[i] : 0.0;
+                e[i] = mu[i] ? e[i] : 0.0;
+            }
         t = min_nan(e, len);
         mn[2] = t < mn[2] ? t : mn[2];
         for (long i = 0; i < len; ++i) e[i] = gl[i] / zlq[i];
@@ -732,71 +827,105 @@ static void k_step(long n, long p, long ms, const double *J, long j0, long j1, c
    maximum / minimum return the first operand where it is NaN, else the second where the first is
    not larger / smaller (its SIMD loops' choice, a NaN second operand or equal values): the same
    values bit for bit (the bounds mu / (ks s) are positive, so no +0 / -0 tie arises). */
-#define MAXN(a, b) ((a) != (a) ? (a) : ((a) > (b) ? (a) : (b)))
-#define MINN(a, b) ((a) != (a) ? (a) : ((a) < (b) ? (a) : (b)))
+static inline double maxn(double a, double b) { double t = a > b ? a : b; return a != a ? a : t; }
+static inline double minn(double a, double b) { double t = a < b ? a : b; return a != a ? a : t; }
+#define MAXN(a, b) maxn(a, b)
+#define MINN(a, b) minn(a, b)
+/* (the comparison a > b evaluated, then two selects: the same values as a != a ? a : (a > b ? a : b), in a
+   loop gcc vectorises, where the comparison made conditional by the nested selects was control flow) */
+#define UPD_VARS(LSEL, USEL) \
+    for (long j = 0; j < size; ++j) { \
+        double d = LSEL(j, x[j] - lb[j], 1.0), e = USEL(j, ub[j] - x[j], 1.0); \
+        dl[j] = d; \
+        du[j] = e; \
+        double t = zl[j] + ad * dzl[j], lo = mu / (ks * d), hi = ksmu / d; \
+        t = MAXN(t, lo); \
+        t = MINN(t, hi); \
+        zlo[j] = LSEL(j, t, 0.0); \
+        t = zu[j] + ad * dzu[j]; \
+        lo = mu / (ks * e); \
+        hi = ksmu / e; \
+        t = MAXN(t, lo); \
+        t = MINN(t, hi); \
+        zuo[j] = USEL(j, t, 0.0); \
+    }
+#define SEL_ALL(j, v, fill) (v)
+#define SEL_L(j, v, fill) (hl[j] ? (v) : (fill))
+#define SEL_U(j, v, fill) (hu[j] ? (v) : (fill))
 IPM_CLONES
-static void k_update(long nm, long size, double ad, double mu, double ks, double ksmu, const double *z,
-                     const double *dz, const double *s, const double *zl, const double *dzl, const double *zu,
-                     const double *dzu, const double *x, const double *lb, const double *ub,
-                     const unsigned char *hl, const unsigned char *hu, double *zo, double *zlo, double *zuo,
-                     double *dl, double *du) {
+static void k_update(long nm, long size, double ad, double mu, double ks, double ksmu, const double *restrict z,
+                     const double *restrict dz, const double *restrict s, const double *restrict zl,
+                     const double *restrict dzl, const double *restrict zu, const double *restrict dzu,
+                     const double *restrict x, const double *restrict lb, const double *restrict ub,
+                     const unsigned char *restrict hl, const unsigned char *restrict hu, double *restrict zo,
+                     double *restrict zlo, double *restrict zuo, double *restrict dl, double *restrict du) {
     for (long q = 0; q < nm; ++q) {
         double t = z[q] + ad * dz[q], lo = mu / (ks * s[q]), hi = ksmu / s[q];
         t = MAXN(t, lo);
         zo[q] = MINN(t, hi);
     }
-    for (long j = 0; j < size; ++j) {
-        double d = x[j] - lb[j], e = ub[j] - x[j];
-        if (hl) d = hl[j] ? d : 1.0;
-        if (hu) e = hu[j] ? e : 1.0;
-        dl[j] = d;
-        du[j] = e;
-        double t = zl[j] + ad * dzl[j], lo = mu / (ks * d), hi = ksmu / d;
-        t = MAXN(t, lo);
-        t = MINN(t, hi);
-        zlo[j] = hl ? (hl[j] ? t : 0.0) : t;
-        t = zu[j] + ad * dzu[j];
-        lo = mu / (ks * e);
-        hi = ksmu / e;
-        t = MAXN(t, lo);
-        t = MINN(t, hi);
-        zuo[j] = hu ? (hu[j] ? t : 0.0) : t;
-    }
+    if (hl && hu) UPD_VARS(SEL_L, SEL_U)
+    else if (hl) UPD_VARS(SEL_L, SEL_ALL)
+    else if (hu) UPD_VARS(SEL_ALL, SEL_U)
+    else UPD_VARS(SEL_ALL, SEL_ALL)
 }
+#undef UPD_VARS
 #undef MAXN
 #undef MINN
 
 /* The convergence test's passes (ipm._kkt_np) in one pass over the stages and one over the variables
    instead of 10 numpy passes: sz = s z, dlzl = L(dl zl, 0), duzu = U(du zu, 0) and the largest sz,
    dlzl, duzu, |((grad - jtz) - zl) + zu| (the dual residual) and max(0, |rp|) (the primal residual rp,
-   NULL: 0) into out[0 .. 4], NaN where an entry is NaN (numpy's max); -inf for an empty max. With
-   mu >= 0 (mu_out not NULL): out[5 .. 7] the largest |sz - mu|, |L(dl zl - mu, 0)|, |U(du zu - mu, 0)|
-   (from 0), the barrier error's complementarity (ipm._comp_mu_np). */
-#define TRACK(m, nan, v) do { double v_ = (v); nan |= v_ != v_; m = v_ > m ? v_ : m; } while (0)
+   NULL: 0) into out[0 .. 4], NaN where an entry is NaN (numpy's max); -inf for an empty max; and the
+   Newton matrix's ratios sig = z / s, zl_dl = zl / dl, zu_du = zu / du. k_comp_mu: the largest |sz - mu|,
+   |L(dl zl - mu, 0)|, |U(du zu - mu, 0)| (from 0), the barrier error's complementarity (ipm._comp_mu_np). */
+#define KKT_VARS(LSEL, USEL) \
+    for (long c0 = 0; c0 < size; c0 += BLK) { \
+        long len = size - c0 < BLK ? size - c0 : BLK; \
+        const double *dlq = dl + c0, *zlq = zl + c0, *duq = du + c0, *zuq = zu + c0, *gq = grad + c0, \
+            *tq = jtz + c0; \
+        double *aq = dlzl + c0, *bq = duzu + c0, *lq = zl_dl + c0, *uq = zu_du + c0; \
+        for (long i = 0; i < len; ++i) { \
+            long j = c0 + i; \
+            (void)j; \
+            aq[i] = LSEL(j, dlq[i] * zlq[i], 0.0); \
+            bq[i] = USEL(j, duq[i] * zuq[i], 0.0); \
+            e[i] = fabs(((gq[i] - tq[i]) - zlq[i]) + zuq[i]); \
+            lq[i] = zlq[i] / dlq[i]; \
+            uq[i] = zuq[i] / duq[i]; \
+        } \
+        m1 = max_nan(aq, len, m1, &n1); \
+        m2 = max_nan(bq, len, m2, &n2); \
+        m3 = max_nan(e, len, m3, &n3); \
+    }
 IPM_CLONES
-static void k_kkt(long nm, long size, const double *grad, const double *jtz, const double *zl, const double *zu,
-                  const double *s, const double *z, const double *rp, const double *dl, const double *du,
-                  const unsigned char *hl, const unsigned char *hu, double *sz, double *dlzl, double *duzu,
-                  double *out) {
-    double ninf = -1.0 / 0.0, m0 = ninf, m1 = ninf, m2 = ninf, m3 = ninf, m4 = 0.0;
+static void k_kkt(long nm, long size, const double *restrict grad, const double *restrict jtz,
+                  const double *restrict zl, const double *restrict zu, const double *restrict s,
+                  const double *restrict z, const double *restrict rp, const double *restrict dl,
+                  const double *restrict du, const unsigned char *restrict hl, const unsigned char *restrict hu,
+                  double *restrict sz, double *restrict dlzl, double *restrict duzu, double *restrict sig,
+                  double *restrict zl_dl, double *restrict zu_du, double *restrict out) {
+    double ninf = -1.0 / 0.0, m0 = ninf, m1 = ninf, m2 = ninf, m3 = ninf, m4 = 0.0, e[BLK];
     int n0 = 0, n1 = 0, n2 = 0, n3 = 0, n4 = 0;
-    for (long q = 0; q < nm; ++q) {
-        double v = s[q] * z[q];
-        sz[q] = v;
-        TRACK(m0, n0, v);
+    for (long c0 = 0; c0 < nm; c0 += BLK) {
+        long len = nm - c0 < BLK ? nm - c0 : BLK;
+        const double *sq = s + c0, *zq = z + c0;
+        double *o = sz + c0, *g = sig + c0;
+        for (long i = 0; i < len; ++i) {
+            o[i] = sq[i] * zq[i];
+            g[i] = zq[i] / sq[i];
+        }
+        m0 = max_nan(o, len, m0, &n0);
+        if (rp) {
+            const double *r = rp + c0;
+            for (long i = 0; i < len; ++i) e[i] = fabs(r[i]);
+            m4 = max_nan(e, len, m4, &n4);
+        }
     }
-    if (rp)
-        for (long q = 0; q < nm; ++q) TRACK(m4, n4, fabs(rp[q]));
-    for (long j = 0; j < size; ++j) {
-        double a = dl[j] * zl[j], b = du[j] * zu[j];
-        if (hl) a = hl[j] ? a : 0.0;
-        if (hu) b = hu[j] ? b : 0.0;
-        dlzl[j] = a;
-        duzu[j] = b;
-        TRACK(m1, n1, a);
-        TRACK(m2, n2, b);
-        TRACK(m3, n3, fabs(((grad[j] - jtz[j]) - zl[j]) + zu[j]));
-    }
+    if (hl && hu) KKT_VARS(SEL_L, SEL_U)
+    else if (hl) KKT_VARS(SEL_L, SEL_ALL)
+    else if (hu) KKT_VARS(SEL_ALL, SEL_U)
+    else KKT_VARS(SEL_ALL, SEL_ALL)
     double nan = NAN;  /* positive, as numpy's nan */
     out[0] = n0 ? nan : m0;
     out[1] = n1 ? nan : m1;
@@ -804,27 +933,133 @@ static void k_kkt(long nm, long size, const double *grad, const double *jtz, con
     out[3] = n3 ? nan : m3;
     out[4] = n4 ? nan : m4;
 }
+#undef KKT_VARS
 
-IPM_CLONES
-static void k_comp_mu(long nm, long size, double mu, const double *sz, const double *zl, const double *zu,
-                      const double *dl, const double *du, const unsigned char *hl, const unsigned char *hu,
-                      double *out) {
-    double m0 = 0.0, m1 = 0.0, m2 = 0.0;
-    int n0 = 0, n1 = 0, n2 = 0;
-    for (long q = 0; q < nm; ++q) TRACK(m0, n0, fabs(sz[q] - mu));
-    for (long j = 0; j < size; ++j) {
-        double a = dl[j] * zl[j] - mu, b = du[j] * zu[j] - mu;
-        if (hl) a = hl[j] ? a : 0.0;
-        if (hu) b = hu[j] ? b : 0.0;
-        TRACK(m1, n1, fabs(a));
-        TRACK(m2, n2, fabs(b));
+#define COMP_VARS(LSEL, USEL) \
+    for (long c0 = 0; c0 < size; c0 += BLK) { \
+        long len = size - c0 < BLK ? size - c0 : BLK; \
+        const double *dlq = dl + c0, *zlq = zl + c0, *duq = du + c0, *zuq = zu + c0; \
+        for (long i = 0; i < len; ++i) { \
+            long j = c0 + i; \
+            (void)j; \
+            e[i] = fabs(LSEL(j, dlq[i] * zlq[i] - mu, 0.0)); \
+            f[i] = fabs(USEL(j, duq[i] * zuq[i] - mu, 0.0)); \
+        } \
+        m1 = max_nan(e, len, m1, &n1); \
+        m2 = max_nan(f, len, m2, &n2); \
     }
+IPM_CLONES
+static void k_comp_mu(long nm, long size, double mu, const double *restrict sz, const double *restrict zl,
+                      const double *restrict zu, const double *restrict dl, const double *restrict du,
+                      const unsigned char *restrict hl, const unsigned char *restrict hu, double *restrict out) {
+    double m0 = 0.0, m1 = 0.0, m2 = 0.0, e[BLK], f[BLK];
+    int n0 = 0, n1 = 0, n2 = 0;
+    for (long c0 = 0; c0 < nm; c0 += BLK) {
+        long len = nm - c0 < BLK ? nm - c0 : BLK;
+        const double *q = sz + c0;
+        for (long i = 0; i < len; ++i) e[i] = fabs(q[i] - mu);
+        m0 = max_nan(e, len, m0, &n0);
+    }
+    if (hl && hu) COMP_VARS(SEL_L, SEL_U)
+    else if (hl) COMP_VARS(SEL_L, SEL_ALL)
+    else if (hu) COMP_VARS(SEL_ALL, SEL_U)
+    else COMP_VARS(SEL_ALL, SEL_ALL)
     double nan = NAN;  /* positive, as numpy's nan */
     out[0] = n0 ? nan : m0;
     out[1] = n1 ? nan : m1;
     out[2] = n2 ? nan : m2;
 }
-#undef TRACK
+#undef COMP_VARS
+
+/* Mehrotra's predictor (ipm._predictor_np): the complementarity products at the affine-scaling trial
+   point, sz = (s + ap ds) (z + ad dz), dlzl = L((dl + ap dx) (zl + ad dzl), 0), duzu = U((du - ap dx) (zu
+   + ad dzu), 0), and the corrections cs = ((ap ad) ds) dz, cl = L(((ap ad) dx) dzl, 0), cu = U((napad dx)
+   dzu, 0) (napad = (-ap) ad, the caller's: computed here, gcc takes napad dx as -(ap ad dx), the same
+   but for a NaN's sign), in one pass over the stages and one over the variables instead of 20 numpy
+   passes. */
+#define PRED_VARS(LSEL, USEL) \
+    for (long j = 0; j < size; ++j) { \
+        dlzl[j] = LSEL(j, (dl[j] + ap * dx[j]) * (zl[j] + ad * dzl[j]), 0.0); \
+        duzu[j] = USEL(j, (du[j] - ap * dx[j]) * (zu[j] + ad * dzu[j]), 0.0); \
+        cl[j] = LSEL(j, (apad * dx[j]) * dzl[j], 0.0); \
+        cu[j] = USEL(j, (napad * dx[j]) * dzu[j], 0.0); \
+    }
+IPM_CLONES
+static void k_predictor(long nm, long size, double ap, double ad, double napad, const double *restrict s, const double *restrict ds,
+                        const double *restrict z, const double *restrict dz, const double *restrict dl,
+                        const double *restrict dx, const double *restrict zl, const double *restrict dzl,
+                        const double *restrict du, const double *restrict zu, const double *restrict dzu,
+                        const unsigned char *restrict hl, const unsigned char *restrict hu, double *restrict sz,
+                        double *restrict dlzl, double *restrict duzu, double *restrict cs, double *restrict cl,
+                        double *restrict cu) {
+    double apad = ap * ad;
+    for (long q = 0; q < nm; ++q) {
+        sz[q] = (s[q] + ap * ds[q]) * (z[q] + ad * dz[q]);
+        cs[q] = (apad * ds[q]) * dz[q];
+    }
+    if (hl && hu) PRED_VARS(SEL_L, SEL_U)
+    else if (hl) PRED_VARS(SEL_L, SEL_ALL)
+    else if (hu) PRED_VARS(SEL_ALL, SEL_U)
+    else PRED_VARS(SEL_ALL, SEL_ALL)
+}
+#undef PRED_VARS
+
+/* The barrier's products (ipm._log_factors_np): ps[i] = the product of the slacks ss[0][i] ss[1][i] ...
+   (in that order; 1 where ms = 0), pb = L(x - lb, 1) U(ub - x, 1), and ext = [the smallest, the largest]
+   of 1 and every entry of ps and pb (NaN, both, where an entry is NaN). */
+#define LOG_VARS(LSEL, USEL) \
+    for (long j = 0; j < size; ++j) pb[j] = LSEL(j, x[j] - lb[j], 1.0) * USEL(j, ub[j] - x[j], 1.0);
+static inline void min_max(const double *q, long len, vd4 *lo, vd4 *hi, vl4 *bad, double *l0, double *h0, int *nan) {
+    long j = 0;
+    for (; j + 4 <= len; j += 4) {
+        vd4 v;
+        __builtin_memcpy(&v, q + j, sizeof v);
+        *bad |= v != v;
+        *lo = VSEL(v < *lo, v, *lo);
+        *hi = VSEL(v > *hi, v, *hi);
+    }
+    for (; j < len; ++j) {
+        double v = q[j];
+        *nan |= v != v;
+        *l0 = v < *l0 ? v : *l0;
+        *h0 = v > *h0 ? v : *h0;
+    }
+}
+IPM_CLONES
+static void k_log_factors(long ms, long m, long size, const double *restrict ss, const double *restrict x,
+                          const double *restrict lb, const double *restrict ub, const unsigned char *restrict hl,
+                          const unsigned char *restrict hu, double *restrict ps, double *restrict pb,
+                          double *restrict ext) {
+    if (ms == 0)
+        for (long i = 0; i < m; ++i) ps[i] = 1.0;
+    else
+        for (long i = 0; i < m; ++i) ps[i] = ss[i];
+    for (long r = 1; r < ms; ++r) {
+        const double *q = ss + r * m;
+        for (long i = 0; i < m; ++i) ps[i] = ps[i] * q[i];
+    }
+    if (hl && hu) LOG_VARS(SEL_L, SEL_U)
+    else if (hl) LOG_VARS(SEL_L, SEL_ALL)
+    else if (hu) LOG_VARS(SEL_ALL, SEL_U)
+    else LOG_VARS(SEL_ALL, SEL_ALL)
+    vd4 lo = {1.0, 1.0, 1.0, 1.0}, hi = lo;
+    vl4 bad = {0, 0, 0, 0};
+    double l0 = 1.0, h0 = 1.0;
+    int nan = 0;
+    min_max(ps, m, &lo, &hi, &bad, &l0, &h0, &nan);
+    min_max(pb, size, &lo, &hi, &bad, &l0, &h0, &nan);
+    for (int k = 0; k < 4; ++k) {
+        nan |= bad[k] != 0;
+        l0 = lo[k] < l0 ? lo[k] : l0;
+        h0 = hi[k] > h0 ? hi[k] : h0;
+    }
+    ext[0] = nan ? NAN : l0;
+    ext[1] = nan ? NAN : h0;
+}
+#undef LOG_VARS
+#undef SEL_ALL
+#undef SEL_L
+#undef SEL_U
 
 /* The exported functions take the numpy arrays themselves (ctypes.py_object: no conversion, where
    ndarray.ctypes.data costs 1-4 us an array) and check them here: an exact numpy.ndarray (its type
@@ -974,11 +1209,12 @@ long ipm_step(long n, long p, long ms, const void *oJ, const void *odx, const vo
               const void *oz, const void *osig, const void *omcs, const void *ozl, const void *ozu,
               const void *odl, const void *odu, const void *omcl, const void *omcu, const void *ozl_dl,
               const void *ozu_du, const void *ohl, const void *ohu, const void *oJdx, const void *ods,
-              const void *odz, const void *odzl, const void *odzu, const void *omins) {
+              const void *odz, const void *odzl, const void *odzu, const void *omins, const void *oqs,
+              const void *oql, const void *oqu) {
     long w = 3 * p, m = n + 2, size = n * p, j0, j1;
     const double *J;
     double *dx, *c, *s, *z, *sig, *mcs, *zl, *zu, *dl, *du, *mcl, *mcu, *zl_dl, *zu_du;
-    double *Jdx, *ds, *dz, *dzl, *dzu, *mins;
+    double *Jdx, *ds, *dz, *dzl, *dzu, *mins, *qs, *ql, *qu;
     const unsigned char *hl, *hu;
     NEED(1, n >= 0 && p >= 1 && ms >= 0);
     NEED(2, stage3(oJ, ms, w, m, &J, &j0, &j1));
@@ -1004,10 +1240,13 @@ long ipm_step(long n, long p, long ms, const void *oJ, const void *odx, const vo
     NEED(22, dense(odzl, size, -1, 0, 1, &dzl));
     NEED(23, dense(odzu, size, -1, 0, 1, &dzu));
     NEED(24, dense(omins, 6, -1, 0, 1, &mins));
+    NEED(25, dense(oqs, ms, m, 0, 1, &qs));
+    NEED(26, dense(oql, size, -1, 0, 1, &ql));
+    NEED(27, dense(oqu, size, -1, 0, 1, &qu));
     double *dpad = malloc(sizeof(double) * (n + 4) * p);
-    NEED(25, dpad != NULL);
+    NEED(28, dpad != NULL);
     k_step(n, p, ms, J, j0, j1, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du, hl, hu, Jdx, ds,
-           dz, dzl, dzu, mins, dpad);
+           dz, dzl, dzu, mins, qs, ql, qu, dpad);
     free(dpad);
     return 0;
 }
@@ -1044,9 +1283,10 @@ long ipm_update(long n, long p, long ms, double ad, double mu, double ks, double
 
 long ipm_kkt(long n, long p, long ms, const void *ograd, const void *ojtz, const void *ozl, const void *ozu,
              const void *os, const void *oz, const void *orp, const void *odl, const void *odu, const void *ohl,
-             const void *ohu, const void *osz, const void *odlzl, const void *oduzu, const void *oout) {
+             const void *ohu, const void *osz, const void *odlzl, const void *oduzu, const void *osig,
+             const void *ozl_dl, const void *ozu_du, const void *oout) {
     long m = n + 2, size = n * p;
-    double *grad, *jtz, *zl, *zu, *s, *z, *rp, *dl, *du, *sz, *dlzl, *duzu, *out;
+    double *grad, *jtz, *zl, *zu, *s, *z, *rp, *dl, *du, *sz, *dlzl, *duzu, *sig, *zl_dl, *zu_du, *out;
     const unsigned char *hl, *hu;
     NEED(1, n >= 0 && p >= 1 && ms >= 0);
     NEED(2, dense(ograd, size, -1, 0, 0, &grad));
@@ -1063,8 +1303,11 @@ long ipm_kkt(long n, long p, long ms, const void *ograd, const void *ojtz, const
     NEED(13, dense(osz, ms, m, 0, 1, &sz));
     NEED(14, dense(odlzl, size, -1, 0, 1, &dlzl));
     NEED(15, dense(oduzu, size, -1, 0, 1, &duzu));
-    NEED(16, dense(oout, 5, -1, 0, 1, &out));
-    k_kkt(ms * m, size, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, out);
+    NEED(16, dense(osig, ms, m, 0, 1, &sig));
+    NEED(17, dense(ozl_dl, size, -1, 0, 1, &zl_dl));
+    NEED(18, dense(ozu_du, size, -1, 0, 1, &zu_du));
+    NEED(19, dense(oout, 5, -1, 0, 1, &out));
+    k_kkt(ms * m, size, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, sig, zl_dl, zu_du, out);
     return 0;
 }
 
@@ -1083,6 +1326,57 @@ long ipm_comp_mu(long n, long p, long ms, double mu, const void *osz, const void
     NEED(8, bmask(ohu, size, &hu));
     NEED(9, dense(oout, 3, -1, 0, 1, &out));
     k_comp_mu(ms * m, size, mu, sz, zl, zu, dl, du, hl, hu, out);
+    return 0;
+}
+
+long ipm_predictor(long n, long p, long ms, double ap, double ad, double napad, const void *os, const void *ods, const void *oz,
+                   const void *odz, const void *odl, const void *odx, const void *ozl, const void *odzl,
+                   const void *odu, const void *ozu, const void *odzu, const void *ohl, const void *ohu,
+                   const void *osz, const void *odlzl, const void *oduzu, const void *ocs, const void *ocl,
+                   const void *ocu) {
+    long m = n + 2, size = n * p;
+    double *s, *ds, *z, *dz, *dl, *dx, *zl, *dzl, *du, *zu, *dzu, *sz, *dlzl, *duzu, *cs, *cl, *cu;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, dense(os, ms, m, 0, 0, &s));
+    NEED(3, dense(ods, ms, m, 0, 0, &ds));
+    NEED(4, dense(oz, ms, m, 0, 0, &z));
+    NEED(5, dense(odz, ms, m, 0, 0, &dz));
+    NEED(6, dense(odl, size, -1, 0, 0, &dl));
+    NEED(7, dense(odx, size, -1, 0, 0, &dx));
+    NEED(8, dense(ozl, size, -1, 0, 0, &zl));
+    NEED(9, dense(odzl, size, -1, 0, 0, &dzl));
+    NEED(10, dense(odu, size, -1, 0, 0, &du));
+    NEED(11, dense(ozu, size, -1, 0, 0, &zu));
+    NEED(12, dense(odzu, size, -1, 0, 0, &dzu));
+    NEED(13, bmask(ohl, size, &hl));
+    NEED(14, bmask(ohu, size, &hu));
+    NEED(15, dense(osz, ms, m, 0, 1, &sz));
+    NEED(16, dense(odlzl, size, -1, 0, 1, &dlzl));
+    NEED(17, dense(oduzu, size, -1, 0, 1, &duzu));
+    NEED(18, dense(ocs, ms, m, 0, 1, &cs));
+    NEED(19, dense(ocl, size, -1, 0, 1, &cl));
+    NEED(20, dense(ocu, size, -1, 0, 1, &cu));
+    k_predictor(ms * m, size, ap, ad, napad, s, ds, z, dz, dl, dx, zl, dzl, du, zu, dzu, hl, hu, sz, dlzl, duzu, cs, cl, cu);
+    return 0;
+}
+
+long ipm_log_factors(long n, long p, long ms, const void *oss, const void *ox, const void *olb, const void *oub,
+                     const void *ohl, const void *ohu, const void *ops, const void *opb, const void *oext) {
+    long m = n + 2, size = n * p;
+    double *ss, *x, *lb, *ub, *ps, *pb, *ext;
+    const unsigned char *hl, *hu;
+    NEED(1, n >= 0 && p >= 1 && ms >= 0);
+    NEED(2, dense(oss, ms, m, 0, 0, &ss));
+    NEED(3, dense(ox, size, -1, 0, 0, &x));
+    NEED(4, dense(olb, size, -1, 0, 0, &lb));
+    NEED(5, dense(oub, size, -1, 0, 0, &ub));
+    NEED(6, bmask(ohl, size, &hl));
+    NEED(7, bmask(ohu, size, &hu));
+    NEED(8, dense(ops, m, -1, 0, 1, &ps));
+    NEED(9, dense(opb, size, -1, 0, 1, &pb));
+    NEED(10, dense(oext, 2, -1, 0, 1, &ext));
+    k_log_factors(ms, m, size, ss, x, lb, ub, hl, hu, ps, pb, ext);
     return 0;
 }
 """
@@ -1119,9 +1413,11 @@ def banded() -> Optional[tuple]:
 
 class Kernels:
     """The interior point's fused elementwise passes (:data:`_BANDED_SRC`'s ipm_band, ipm_jt,
-    ipm_rhs, ipm_step, ipm_update, ipm_kkt, ipm_comp_mu): each the numpy function of
+    ipm_rhs, ipm_step, ipm_update, ipm_kkt, ipm_comp_mu, ipm_predictor, ipm_log_factors): each the numpy
+    function of
     :mod:`vicopt.designer.ipm` it replaces (``_band_np``, ``_rhs_np``, ``_step_np``, the J^T v
-    scatter, ``_update_np``, ``_kkt_np``, ``_comp_mu_np``), with the same operations in the
+    scatter, ``_update_np``, ``_kkt_np``, ``_comp_mu_np``, ``_predictor_np``, ``_log_factors_np``), with the same
+    operations in the
     same order (tested bit for bit against them). The stage arrays J (ms, 3p, n + 2) and H (3p, 3p,
     n + 2) may have any strides but a unit one along the samples (the stage derivatives' are
     transposed views); the other arrays are C-contiguous float64 ((ms, n + 2) per stage, (n p,)
@@ -1139,9 +1435,11 @@ class Kernels:
         self._lib = lib
         self._band, self._jt, self._rhs, self._step = lib.ipm_band, lib.ipm_jt, lib.ipm_rhs, lib.ipm_step
         self._update, self._kkt, self._comp_mu = lib.ipm_update, lib.ipm_kkt, lib.ipm_comp_mu
+        self._predictor, self._log_factors = lib.ipm_predictor, lib.ipm_log_factors
         for f, args in ((self._band, [obj] * 9), (self._jt, [obj] * 3), (self._rhs, [obj, obj, d] + [obj] * 15),
-                        (self._step, [obj] * 23), (self._update, [d] * 4 + [obj] * 17), (self._kkt, [obj] * 15),
-                        (self._comp_mu, [d] + [obj] * 8)):
+                        (self._step, [obj] * 26), (self._update, [d] * 4 + [obj] * 17), (self._kkt, [obj] * 18),
+                        (self._comp_mu, [d] + [obj] * 8), (self._predictor, [d, d, d] + [obj] * 19),
+                        (self._log_factors, [obj] * 9)):
             f.restype = L_
             f.argtypes = [L_, L_, L_] + args
 
@@ -1238,8 +1536,9 @@ class Kernels:
 
     def step(self, n: int, p: int, J, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du,
              hl, hu) -> tuple:
-        """(Jdx, ds, dz, dzl, dzu, mins) of ``ipm._step_np``: the step of s and of the multipliers
-        from dx, and the smallest ratios of the fraction to the boundary.
+        """(Jdx, ds, dz, dzl, dzu, mins, qs, ql, qu) of ``ipm._step_np``: the step of s and of the
+        multipliers from dx, the smallest ratios of the fraction to the boundary and the ratios ds / s,
+        L(dx / dl, 0), U(dx / du, 0) of the barrier's directional derivative.
 
         Parameters
         ----------
@@ -1258,11 +1557,11 @@ class Kernels:
             Where the bounds are finite (None: everywhere).
         """
         ms = self._rows(s)
-        Jdx, ds, dz = (np.empty((max(ms, 0), n + 2)) for _ in range(3))
-        dzl, dzu, mins = np.empty(n * p), np.empty(n * p), np.empty(6)
+        Jdx, ds, dz, qs = (np.empty((max(ms, 0), n + 2)) for _ in range(4))
+        dzl, dzu, mins, ql, qu = np.empty(n * p), np.empty(n * p), np.empty(6), np.empty(n * p), np.empty(n * p)
         self._ok(self._step(n, p, ms, J, dx, c, s, z, sig, mcs, zl, zu, dl, du, mcl, mcu, zl_dl, zu_du,
-                            hl, hu, Jdx, ds, dz, dzl, dzu, mins), "step")
-        return Jdx, ds, dz, dzl, dzu, mins
+                            hl, hu, Jdx, ds, dz, dzl, dzu, mins, qs, ql, qu), "step")
+        return Jdx, ds, dz, dzl, dzu, mins, qs, ql, qu
 
     def update(self, n: int, p: int, ad: float, mu: float, ks: float, z, dz, s, zl, dzl, zu, dzu, x, lb, ub,
                hl, hu) -> tuple:
@@ -1293,8 +1592,9 @@ class Kernels:
         return zo, zlo, zuo, dl, du
 
     def kkt(self, n: int, p: int, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu) -> tuple:
-        """(sz, dlzl, duzu, maxima) of ``ipm._kkt_np``: s z, L(dl zl, 0), U(du zu, 0) and the largest
-        entries of those three, of |grad - jtz - zl + zu| and max(0, |rp|) (NaN where one is NaN).
+        """(sz, dlzl, duzu, maxima, sig, zl_dl, zu_du) of ``ipm._kkt_np``: s z, L(dl zl, 0), U(du zu, 0),
+        the largest entries of those three, of |grad - jtz - zl + zu| and max(0, |rp|) (NaN where one is
+        NaN), and the Newton matrix's ratios z / s, zl / dl, zu / du.
 
         Parameters
         ----------
@@ -1310,9 +1610,11 @@ class Kernels:
             Where the bounds are finite (None: everywhere).
         """
         ms = self._rows(s)
-        sz, dlzl, duzu, out = np.empty((max(ms, 0), n + 2)), np.empty(n * p), np.empty(n * p), np.empty(5)
-        self._ok(self._kkt(n, p, ms, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, out), "kkt")
-        return sz, dlzl, duzu, out.tolist()
+        sz, sig = np.empty((max(ms, 0), n + 2)), np.empty((max(ms, 0), n + 2))
+        dlzl, duzu, zl_dl, zu_du, out = np.empty(n * p), np.empty(n * p), np.empty(n * p), np.empty(n * p), np.empty(5)
+        self._ok(self._kkt(n, p, ms, grad, jtz, zl, zu, s, z, rp, dl, du, hl, hu, sz, dlzl, duzu, sig, zl_dl, zu_du,
+                           out), "kkt")
+        return sz, dlzl, duzu, out.tolist(), sig, zl_dl, zu_du
 
     def comp_mu(self, n: int, p: int, mu: float, sz, zl, zu, dl, du, hl, hu) -> list:
         """The largest |sz - mu|, |L(dl zl - mu, 0)|, |U(du zu - mu, 0)| (from 0; NaN where one is NaN):
@@ -1336,6 +1638,52 @@ class Kernels:
         self._ok(self._comp_mu(n, p, ms, float(mu), sz, zl, zu, dl, du, hl, hu, out), "comp_mu")
         return out.tolist()
 
+
+    def predictor(self, n: int, p: int, ap: float, ad: float, s, ds, z, dz, dl, dx, zl, dzl, du, zu, dzu,
+                  hl, hu) -> tuple:
+        """(sz, dlzl, duzu, cs, cl, cu) of ``ipm._predictor_np``: Mehrotra's predictor, the complementarity
+        products at the affine-scaling trial point (steps ap, ad) and the second-order corrections.
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        ap, ad : float
+            The affine step's primal and dual lengths.
+        s, ds, z, dz : ndarray, (ms, n + 2)
+            Slacks, multipliers and their affine steps.
+        dl, dx, zl, dzl, du, zu, dzu : ndarray, (n p,)
+            Bound distances, the affine step of x, bound multipliers and their affine steps.
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(s)
+        sz, cs = np.empty((max(ms, 0), n + 2)), np.empty((max(ms, 0), n + 2))
+        dlzl, duzu, cl, cu = (np.empty(n * p) for _ in range(4))
+        self._ok(self._predictor(n, p, ms, float(ap), float(ad), float(-ap * ad), s, ds, z, dz, dl, dx, zl, dzl, du, zu, dzu, hl, hu,
+                                 sz, dlzl, duzu, cs, cl, cu), "predictor")
+        return sz, dlzl, duzu, cs, cl, cu
+
+    def log_factors(self, n: int, p: int, ss, x, lb, ub, hl, hu) -> tuple:
+        """(ps, pb, lo, hi) of ``ipm._log_factors_np``: the barrier's products, each stage's slacks' and
+        each variable's two bound distances', and the smallest and largest of 1 and their entries (NaN
+        where one is NaN).
+
+        Parameters
+        ----------
+        n, p : int
+            Samples and variables per sample.
+        ss : ndarray, (ms, n + 2)
+            Slacks.
+        x, lb, ub : ndarray, (n p,)
+            The point and its bounds (normalised units).
+        hl, hu : ndarray of bool, (n p,), or None
+            Where the bounds are finite (None: everywhere).
+        """
+        ms = self._rows(ss)
+        ps, pb, ext = np.empty(n + 2), np.empty(n * p), np.empty(2)
+        self._ok(self._log_factors(n, p, ms, ss, x, lb, ub, hl, hu, ps, pb, ext), "log_factors")
+        return ps, pb, float(ext[0]), float(ext[1])
 
 def kernels() -> Optional[Kernels]:
     """The interior point's fused passes (:class:`Kernels`) where the C replay is available

@@ -115,7 +115,8 @@ class VectorFunction:
         self._fill = np.empty if len(written) == sum(self.out_nnz) else np.zeros
         self._replay = _compile(prog, self.name)
         # the same program as one C loop over the samples where it can be (module docstring)
-        self._native = native.replay(prog, [fun.nnz_in(i) for i in range(fun.n_in())], self.out_nnz, self.sz_w)
+        self._native = native.replay(prog, [fun.nnz_in(i) for i in range(fun.n_in())], self.out_nnz, self.sz_w,
+                                     _direct_outputs(prog))
         if len(_PROGRAMS) >= _CACHE_MAX:
             _PROGRAMS.clear()
         _PROGRAMS[id(fun)] = (fun, self.name, self.n_out, self.out_nnz, self.sz_w, self.prog, self._replay,
