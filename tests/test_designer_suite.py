@@ -182,3 +182,16 @@ def test_wide_v4_crawl_from_the_filter_output_without_the_coarse_start(by_name, 
     assert "coarse-grid start" not in slow.detail
     assert window_solve.WIDE_MAX_ITER < slow.iterations <= window_solve.WIDE_V4_MAX_ITER
     assert abs(now.ise - res.ise) <= 1e-4 * res.ise
+
+
+def test_wide_v4_window_leaves_a_coarse_start_that_does_not_help_early(tmp_path):
+    # r263-108 (1 -> 1e6 -> 1 N/m, 500 Hz, a seed no change was measured on): from the coarse start
+    # the window crawled to the iteration limit (window_solve.WIDE_V4_MAX_ITER), then the filter's
+    # output ran its own 2,000 (7.7 s CPU against 3.3 s without the coarse start, the same ISE); the
+    # fine solve from the coarse start gets COARSE_FINE_MAX_ITER iterations before the filter's start
+    from vicopt.designer import window_solve
+
+    res, win = _wide_v4(by_id(tmp_path, 109, {"r263-108"}, seed=263)["r263-108"])
+    assert "coarse-grid start" in win.detail and "then from the filter's output" in win.detail
+    assert win.iterations <= window_solve.COARSE_FINE_MAX_ITER + window_solve.WIDE_V4_MAX_ITER
+    assert abs(res.ise - 1.09819) < 1e-4

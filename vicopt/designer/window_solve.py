@@ -294,6 +294,14 @@ class WindowSolution:
 #: not succeed, the window is solved from the filter's output as before and the better stands.
 COARSE_STEP = 5
 COARSE_ITER = 80
+#: Iterations of the fine solve from the coarse start before the window goes to the filter's
+#: output (at most; the window's own limit where lower). Where the coarse start helps, the fine
+#: solve succeeds in 195-323 iterations (r137-158, r9-158, huge_step.yaml, r73-108); where it
+#: does not, it crawled to WIDE_V4_MAX_ITER before the filter's start ran its own 2,000:
+#: r263-108-edge-edge-huge (1 -> 1e6 -> 1 N/m, 500 Hz) 7.7 s CPU against 3.3 s without the coarse
+#: start, the same ISE (the filter's start stands). r31-033 also succeeds from the coarse start
+#: (1,544 iterations, as from the filter's output: 1,556) and now takes the filter's.
+COARSE_FINE_MAX_ITER = 500
 #: Fewest free samples of a window that gets the coarse start (the coarse window has 1 / COARSE_STEP).
 COARSE_MIN_SAMPLES = 200
 
@@ -786,7 +794,9 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
         coarse = _coarse_start(model, left, right, P, lb, ub, x0, w.lo, N)
     if coarse is not None:  # COARSE_STEP; the solve from the filter's output where it does not succeed
         xs, cres = coarse
-        first = _solve_nlp(nlp, xs, *args, None, "monotone", max_iter, wide=True)
+        fine_iter = min(max_iter, COARSE_FINE_MAX_ITER)
+        first = _solve_nlp(nlp, xs, storage, free, opts, arrive, fine_iter, progress, fallback, bound_push, None,
+                           "monotone", fine_iter, wide=True)
         how = f"from the coarse-grid start (every {COARSE_STEP}th sample, {cres.iterations} iterations)"
         res, status, detail, deferred = first
         if not first[0].success:
