@@ -787,7 +787,12 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     t0 = time.perf_counter()
     nlp = stage_nlp(model, left, right, P, lb.ravel(), ub.ravel())
     t1 = time.perf_counter()
-    args = (storage, free, opts, arrive, max_iter, progress, fallback, bound_push)
+
+    def run_from(x, iters: int, start_mu0: Optional[float], warm_iters: int):
+        # _solve_nlp from ``x`` with this window's solver settings (wide windows: the monotone rule)
+        return _solve_nlp(nlp, x, storage, free, opts, arrive, iters, progress, fallback, bound_push, start_mu0,
+                          _barrier_rule(storage, free, wide), warm_iters, wide=wide)
+
     coarse = None
     if (COARSE_STEP > 1 and wide and storage == "v4" and not free and arrive is None and not grown
             and opts.solver == "ipm" and model.held_eps is None and n >= COARSE_MIN_SAMPLES):
@@ -795,12 +800,11 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
     if coarse is not None:  # COARSE_STEP; the solve from the filter's output where it does not succeed
         xs, cres = coarse
         fine_iter = min(max_iter, COARSE_FINE_MAX_ITER)
-        first = _solve_nlp(nlp, xs, storage, free, opts, arrive, fine_iter, progress, fallback, bound_push, None,
-                           "monotone", fine_iter, wide=True)
+        first = run_from(xs, fine_iter, None, fine_iter)
         how = f"from the coarse-grid start (every {COARSE_STEP}th sample, {cres.iterations} iterations)"
         res, status, detail, deferred = first
         if not first[0].success:
-            second = _solve_nlp(nlp, x0.ravel(), *args, mu0, "monotone", warm_max_iter, wide=True)
+            second = run_from(x0.ravel(), max_iter, mu0, warm_max_iter)
             one, two = first[0], second[0]
             keep = not two.success and _feasible(one) and (not _feasible(two) or one.f <= two.f)
             res, status, detail, deferred = first if keep else second
@@ -809,8 +813,7 @@ def solve_window(problem: Problem, axis: str, w: Window, storage: str, opts: Des
             res = replace(res, iterations=one.iterations + two.iterations)
         detail = f"{detail} ({how})" if detail else how
     else:
-        res, status, detail, deferred = _solve_nlp(nlp, x0.ravel(), *args, mu0, _barrier_rule(storage, free, wide),
-                                                   warm_max_iter, wide=wide)
+        res, status, detail, deferred = run_from(x0.ravel(), max_iter, mu0, warm_max_iter)
     t2 = time.perf_counter()
 
     def again(**change) -> "WindowSolution":
